@@ -1,0 +1,73 @@
+# arm workspace: `make demo` and `make test` are all a new user needs.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+VPY := $(VENV)/bin/python
+ROOT := $(abspath .)
+SITE = $(shell $(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+PYVER = $(shell $(VPY) -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}")')
+PACKAGES := arm_msgs_py arm_sim arm_control
+SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
+ACTIVATE := source $(VENV)/bin/activate
+AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
+
+.PHONY: setup build demo test lint format bench clean
+
+setup: $(VENV)/.deps build
+
+# 1. the virtual environment with every pinned dependency
+$(VENV)/.deps: requirements.txt
+	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
+	@$(VPY) -c "import rclpy, numpy, yaml, mcap, rosbags, sensor_msgs, trajectory_msgs" \
+		|| { echo "setup: dependency install failed"; exit 1; }
+	@touch $@
+
+# 2. the ament_python packages, built by colcon into install/ (the layout ros2 run needs)
+build: install/.built
+
+install/.built: $(VENV)/.deps $(SOURCES) tools/ros2 Makefile
+	@rm -rf build install
+	@mkdir -p log
+	@COLCON_LOG_PATH=log $(VENV)/bin/colcon build --base-paths src --build-base build \
+		--install-base install --event-handlers console_cohesion- summary- \
+		> log/colcon-build.txt 2>&1 || { mkdir -p log; cat log/colcon-build.txt; exit 1; }
+	@for p in $(PACKAGES); do \
+		test -f install/$$p/share/ament_index/resource_index/packages/$$p \
+			|| { echo "setup: colcon did not build $$p as ament_python"; exit 1; }; done
+	@# make the installed modules importable from the venv, and point the ament index
+	@# at the packages and at the venv prefix (where the ROS wheels put their share/)
+	@printf '%s\n' $(foreach p,$(PACKAGES),$(ROOT)/install/$(p)/lib/$(PYVER)/site-packages) \
+		> $(SITE)/arm_workspace.pth
+	@sed -i '/# >>> arm workspace >>>/,/# <<< arm workspace <<</d' $(VENV)/bin/activate
+	@{ echo '# >>> arm workspace >>>'; \
+	   echo 'export AMENT_PREFIX_PATH="$(AMENT_PATH)"'; \
+	   echo 'export ROS_AUTOMATIC_DISCOVERY_RANGE="$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"'; \
+	   echo '# <<< arm workspace <<<'; } >> $(VENV)/bin/activate
+	@# the minimal `ros2` stand-in (run, param), never over a real ros2
+	@if PATH="$$(echo "$$PATH" | tr ':' '\n' | grep -v "$(ROOT)/$(VENV)/bin" | paste -sd:)" \
+		command -v ros2 >/dev/null 2>&1; then \
+		echo "setup: a real ros2 is installed; not installing the stand-in"; rm -f $(VENV)/bin/ros2; \
+	else sed '1s|.*|#!$(ROOT)/$(VPY)|' tools/ros2 > $(VENV)/bin/ros2 && chmod +x $(VENV)/bin/ros2; fi
+	@touch $@
+	@echo "setup: built $(PACKAGES) into install/"
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: setup
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+test: setup lint
+	$(ACTIVATE) && python -m pytest
+
+bench: setup
+	$(ACTIVATE) && python bench/run.py
+
+demo: setup
+	@echo "demo: not yet (needs the node graph and recording issues)"
+
+clean:
+	rm -rf build install log $(VENV)

@@ -1,0 +1,26 @@
+"""Shared fixtures: seeded random arms and states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from arm_sim.model import PlanarArm
+
+
+def random_arm(rng: np.random.Generator, n: int, gravity: float = 9.81) -> PlanarArm:
+    """A physically plausible random N-link arm."""
+    lengths = rng.uniform(0.3, 1.5, n)
+    masses = rng.uniform(0.5, 3.0, n)
+    fractions = rng.uniform(0.1, 0.9, n)
+    inertias = masses * lengths**2 * rng.uniform(0.02, 0.12, n)
+    return PlanarArm(lengths, masses, fractions, inertias, gravity)
+
+
+def seed_arm() -> PlanarArm:
+    """The seed's three-link arm as the scenarios use it (1 m, 1 kg uniform rods)."""
+    return PlanarArm([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5], [1.0 / 12.0] * 3)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261214)
