@@ -8,7 +8,19 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE = ["arm_sim.model", "arm_sim.physics"]
+CORE = [
+    "arm_sim.model",
+    "arm_sim.physics",
+    "arm_sim.params",
+    "arm_sim.scenario",
+    "arm_control.trajectories",
+    "arm_control.tasks",
+    "arm_control.stack",
+    "arm_control.controller",
+    "arm_control.setpoints",
+    "arm_control.offline",
+    "arm_control.metrics",
+]
 
 
 def test_core_does_not_import_rclpy():

@@ -1,0 +1,95 @@
+"""Benchmarks of the arm workspace (`make bench`): prints a table, asserts nothing.
+
+Goals (from the issues): >= 20,000 RK4 steps/s for the three-link arm;
+< 50 us per controller tick for the three-level Q5 stack.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+for pkg in ("arm_msgs_py", "arm_sim", "arm_control"):
+    sys.path.insert(0, str(ROOT / "src" / pkg))
+
+from arm_sim.model import PlanarArm  # noqa: E402
+from arm_sim.physics import ArmPhysics, Friction  # noqa: E402
+
+ROWS: list[tuple[str, str, str, str]] = []
+
+
+def per_call_us(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
+    """Best-of-``repeat`` mean time of one call [us]."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best * 1e6
+
+
+def row(name: str, value: float, unit: str, goal: str = "") -> None:
+    ROWS.append((name, f"{value:,.1f}", unit, goal))
+
+
+def bench_model() -> None:
+    arm = PlanarArm([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5], [1.0 / 12.0] * 3)
+    q = np.array([0.3, -0.4, 0.8])
+    qd = np.array([0.5, -0.2, 0.9])
+    row("model: A(q), 3 links", per_call_us(lambda: arm.mass_matrix(q), 20000), "us/call")
+    row("model: b(q, qd), 3 links", per_call_us(lambda: arm.bias_forces(q, qd), 20000), "us/call")
+    row(
+        "model: terms(q, qd) (all at once)", per_call_us(lambda: arm.terms(q, qd), 20000), "us/call"
+    )
+    ql, qdl, tau = q.tolist(), qd.tolist(), [0.0, 0.0, 0.0]
+    row(
+        "model: forward dynamics, 3 links",
+        per_call_us(lambda: arm.forward_dynamics_lists(ql, qdl, tau), 20000),
+        "us/call",
+    )
+    friction = Friction.create(3, viscous=0.05, coulomb=0.1, static=0.2, stiction_velocity=0.02)
+    for substeps in (1, 2):
+        phys = ArmPhysics(arm, friction, dt=1e-3, substeps=substeps)
+        phys.reset(q, qd)
+        us = per_call_us(lambda phys=phys: phys.step([0.0, 0.0, 0.0]), 3000)
+        row(
+            f"physics: RK4 steps/s (substeps={substeps}, friction)",
+            substeps * 1e6 / us,
+            "steps/s",
+            ">= 20,000",
+        )
+
+
+SECTIONS: dict[str, Callable[[], None]] = {"model": bench_model}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument(
+        "sections", nargs="*", choices=[[], *SECTIONS], help="sections to run (default: all)"
+    )
+    args = parser.parse_args()
+    for name in args.sections or SECTIONS:
+        SECTIONS[name]()
+    widths = [
+        max(len(r[i]) for r in [("benchmark", "value", "unit", "goal"), *ROWS]) for i in range(4)
+    ]
+    header = ("benchmark", "value", "unit", "goal")
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+    print("  ".join("-" * w for w in widths))
+    for r in ROWS:
+        print(
+            "  ".join([r[0].ljust(widths[0]), r[1].rjust(widths[1]), r[2].ljust(widths[2]), r[3]])
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

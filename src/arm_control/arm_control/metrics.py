@@ -1,0 +1,112 @@
+"""Metrics of a run (offline or from a bag): tracking errors, torques, obstacle clearance."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from arm_control.tasks.obstacle import closest_point, parse_segments
+
+if TYPE_CHECKING:
+    from arm_control.offline import RunData
+
+__all__ = ["compute_metrics", "format_table", "obstacle_distances", "settle_time"]
+
+SETTLE_TOLERANCE = 1e-2  # [rad or m] error norm that counts as settled
+
+
+def settle_time(t: np.ndarray, err_norm: np.ndarray, tol: float = SETTLE_TOLERANCE) -> float | None:
+    """First time after which ``err_norm`` stays below ``tol`` (None if it never does)."""
+    above = np.flatnonzero(err_norm >= tol)
+    if above.size == 0:
+        return float(t[0])
+    if above[-1] == len(t) - 1:
+        return None
+    return float(t[above[-1] + 1])
+
+
+def obstacle_distances(
+    ee_xy: np.ndarray, segments: np.ndarray, infinite: bool = False
+) -> np.ndarray:
+    """(K, k) distance of the end effector to each obstacle segment [m]."""
+    return np.array(
+        [
+            [float(np.linalg.norm(p - closest_point(p, seg, infinite)[0])) for seg in segments]
+            for p in ee_xy
+        ]
+    )
+
+
+def compute_metrics(data: RunData) -> dict[str, Any]:
+    """JSON-ready metrics: per task RMS/final/max error and settle time, peak torques,
+    final joint angles and end-effector pose, minimum obstacle distance."""
+    out: dict[str, Any] = {
+        "duration_s": float(data.t[-1] - data.t[0]),
+        "samples": int(data.t.size),
+        "task_stack": list(data.task_stack),
+        "peak_torque_Nm": np.max(np.abs(data.tau), axis=0).round(6).tolist(),
+        "final_q_deg": np.degrees(data.q[-1]).round(4).tolist(),
+        "final_ee": {
+            "theta_deg": round(math.degrees(float(data.ee[-1, 0])), 4),
+            "x_m": round(float(data.ee[-1, 1]), 6),
+            "y_m": round(float(data.ee[-1, 2]), 6),
+        },
+        "tasks": {},
+    }
+    for name, err in data.task_errors.items():
+        if name == "obstacle":
+            continue
+        norm = np.linalg.norm(err, axis=1)
+        out["tasks"][name] = {
+            "rms_error": float(np.sqrt(np.mean(norm**2))),
+            "max_error": float(norm.max()),
+            "final_error": float(norm[-1]),
+            "settle_time_s": settle_time(data.t, norm),
+        }
+    ctrl = data.params.get("controller", {})
+    if ctrl.get("obstacles.segments"):
+        segs = parse_segments(ctrl["obstacles.segments"])
+        d = obstacle_distances(
+            data.ee[:, 1:], segs, bool(ctrl.get("obstacles.infinite_lines", False))
+        )
+        beta = float(ctrl.get("obstacles.safety_distance", 0.1))
+        entry = {
+            "min_distance_m": float(d.min()),
+            "safety_distance_m": beta,
+            "inside_safety_distance": bool(d.min() < beta),
+        }
+        if "obstacle" in data.activation:
+            h = data.activation["obstacle"].max(axis=1)
+            on = np.flatnonzero(h > 0.0)
+            entry["active_fraction"] = float(on.size / h.size)
+            entry["first_active_s"] = float(data.t[on[0]]) if on.size else None
+        out["obstacles"] = entry
+    return out
+
+
+def format_table(metrics: dict[str, Any]) -> str:
+    """A short human-readable table of :func:`compute_metrics` output."""
+    lines = [
+        f"task stack: {' > '.join(metrics['task_stack'])}   duration {metrics['duration_s']:.3f} s, {metrics['samples']} samples",
+        f"{'task':<12} {'rms error':>12} {'max error':>12} {'final error':>12} {'settle [s]':>11}",
+    ]
+    for name, m in metrics["tasks"].items():
+        settle = "never" if m["settle_time_s"] is None else f"{m['settle_time_s']:.3f}"
+        lines.append(
+            f"{name:<12} {m['rms_error']:>12.3e} {m['max_error']:>12.3e} {m['final_error']:>12.3e} {settle:>11}"
+        )
+    lines.append("peak torque [N m]: " + ", ".join(f"{v:.3f}" for v in metrics["peak_torque_Nm"]))
+    lines.append("final q [deg]: " + ", ".join(f"{v:.2f}" for v in metrics["final_q_deg"]))
+    e = metrics["final_ee"]
+    lines.append(
+        f"final end effector: theta {e['theta_deg']:.3f} deg, x {e['x_m']:.4f} m, y {e['y_m']:.4f} m"
+    )
+    if "obstacles" in metrics:
+        o = metrics["obstacles"]
+        lines.append(
+            f"obstacle: min distance {o['min_distance_m']:.4f} m (safety {o['safety_distance_m']:.3f} m, "
+            f"{'VIOLATED' if o['inside_safety_distance'] else 'kept'})"
+        )
+    return "\n".join(lines)

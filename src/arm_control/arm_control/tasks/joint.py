@@ -1,0 +1,33 @@
+"""Joint-space tracking of a trajectory for every joint (the seed's Q2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arm_control.state import ControlState, joint_names
+from arm_control.tasks.base import Task
+
+__all__ = ["JointTask"]
+
+
+class JointTask(Task):
+    """``X = q``: ``J = I``, ``J-dot qd = 0``.  As the only level of a stack it gives
+    the seed's computed-torque law ``tau = A qdd_ref + b``."""
+
+    name = "joint"
+
+    def __init__(self, n: int, kp: float, kd: float) -> None:
+        super().__init__(kp, kd)
+        self.coordinates = joint_names(n)
+        self._eye = np.eye(n)
+        self._eye.flags.writeable = False
+        self._zero = np.zeros(n)
+
+    def value(self, state: ControlState) -> np.ndarray:
+        return state.q
+
+    def jacobian(self, state: ControlState) -> np.ndarray:
+        return self._eye
+
+    def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
+        return self._zero

@@ -1,0 +1,219 @@
+"""Properties of the prioritized task stack on seeded random arms and states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from arm_control.controller import Controller
+from arm_control.errors import ConfigError, UnknownTask
+from arm_control.stack import TaskStack, damped_pinv_psd
+from arm_control.state import ControlState
+from arm_control.tasks import (
+    JointPostureTask,
+    JointTask,
+    ObstacleAvoidanceTask,
+    OperationalTask,
+    OrientationTask,
+    Reference,
+)
+from conftest import random_arm, seed_arm
+
+
+def random_refs(stack, state, rng):
+    refs = {}
+    for task in stack.tasks:
+        m = task.dim
+        refs[task.name] = Reference(
+            task.value(state) + rng.normal(scale=0.3, size=m),
+            rng.normal(size=m),
+            rng.normal(size=m),
+        )
+    return refs
+
+
+def accelerations(state, tau):
+    return state.A_inv @ (tau - state.terms.b)
+
+
+def stacks(n):
+    return [
+        [OrientationTask(100, 20), JointPostureTask(n, 25, 10)],
+        [OperationalTask(100, 20, ["x", "y"]), JointPostureTask(n, 25, 10)],
+        [
+            OrientationTask(50, 10),
+            OperationalTask(100, 20, ["x", "y"]),
+            JointPostureTask(n, 25, 10),
+        ],
+        [OperationalTask(100, 20, ["y"]), OrientationTask(50, 10), JointTask(n, 10, 5)],
+    ]
+
+
+@pytest.mark.parametrize("n", [3, 4, 6])
+def test_lower_levels_never_change_a_higher_levels_acceleration(n, rng):
+    """J_k A^-1 tau_lower = 0 for every level k and all levels below it."""
+    arm = random_arm(rng, n)
+    for tasks in stacks(n):
+        stack = TaskStack(tasks)
+        for _ in range(5):
+            state = ControlState.compute(arm, 0.0, rng.uniform(-2, 2, n), rng.uniform(-1, 1, n))
+            res = stack.compute(state, random_refs(stack, state, rng))
+            for k, task in enumerate(stack.tasks):
+                lower = sum((lv.torque for lv in res.levels[k + 1 :]), np.zeros(n))
+                J = task.jacobian(state)
+                scale = 1.0 + np.abs(lower).max()
+                np.testing.assert_allclose(J @ state.A_inv @ lower, 0.0, atol=1e-9 * scale)
+
+
+def test_each_level_gets_its_acceleration_when_the_levels_fit(rng):
+    """theta (1 row) and x, y (2 rows) on three joints: both met exactly, highest first."""
+    arm = random_arm(rng, 3)
+    stack = TaskStack([OrientationTask(100, 20), OperationalTask(100, 20, ["x", "y"])])
+    for _ in range(10):
+        q = rng.uniform(-2, 2, 3)
+        q[1] = rng.choice([-1, 1]) * rng.uniform(0.3, 2.5)  # away from the stretched singularity
+        q[2] = rng.choice([-1, 1]) * rng.uniform(0.3, 2.5)
+        state = ControlState.compute(arm, 0.0, q, rng.uniform(-1, 1, 3))
+        res = stack.compute(state, random_refs(stack, state, rng))
+        qdd = accelerations(state, res.tau)
+        for task, level in zip(stack.tasks, res.levels):
+            Xdd = task.jacobian(state) @ qdd + task.jacobian_dot_qdot(state)
+            np.testing.assert_allclose(Xdd, level.acceleration, atol=1e-8)
+
+
+def test_one_level_joint_stack_is_the_seeds_q2_law(rng):
+    arm = random_arm(rng, 3)
+    stack = TaskStack([JointTask(3, 100, 20)])
+    for _ in range(5):
+        state = ControlState.compute(arm, 0.0, rng.uniform(-3, 3, 3), rng.uniform(-1, 1, 3))
+        refs = random_refs(stack, state, rng)
+        r = refs["joint"]
+        qdd_ref = r.acceleration + 100 * (r.position - state.q) + 20 * (r.velocity - state.qd)
+        tau = stack.compute(state, refs).tau
+        np.testing.assert_allclose(
+            tau, state.terms.A @ qdd_ref + state.terms.b, rtol=1e-10, atol=1e-9
+        )
+
+
+def test_one_level_full_operational_stack_is_the_seeds_q3_law(rng):
+    arm = random_arm(rng, 3)
+    stack = TaskStack([OperationalTask(100, 20)])
+    for _ in range(5):
+        q = np.array([rng.uniform(-3, 3), rng.uniform(0.4, 2.5), rng.uniform(-2.5, -0.4)])
+        state = ControlState.compute(arm, 0.0, q, rng.uniform(-1, 1, 3))
+        refs = random_refs(stack, state, rng)
+        r = refs["operational"]
+        t = state.terms
+        Xdd_ref = r.acceleration + 100 * (r.position - t.X) + 20 * (r.velocity - t.J @ state.qd)
+        expected = t.A @ np.linalg.pinv(t.J) @ (Xdd_ref - t.Jdot_qd) + t.b
+        np.testing.assert_allclose(stack.compute(state, refs).tau, expected, rtol=1e-8, atol=1e-8)
+
+
+def test_torques_stay_bounded_at_and_near_the_stretched_singularity():
+    """The arm straight along x with the full [theta, x, y] task asked to reach beyond it."""
+    arm = seed_arm()
+    stack = TaskStack([OperationalTask(100, 20)])
+    unreachable = Reference(np.array([0.0, 3.5, 0.2]), np.zeros(3), np.zeros(3))
+    peaks = []
+    for eps in (1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 0.0):
+        state = ControlState.compute(arm, 0.0, [0.0, eps, -eps], [0.0, 0.0, 0.0])
+        tau = stack.compute(state, {"operational": unreachable}).tau
+        assert np.all(np.isfinite(tau))
+        peaks.append(np.abs(tau - state.terms.b).max())
+    assert max(peaks) < 2000.0, peaks
+
+
+def test_obstacle_activation_blends_in_without_a_torque_jump():
+    """Walk the end effector towards a wall through the whole activation band: the
+    torque is continuous (its largest change halves when the step halves)."""
+    arm = seed_arm()
+    tasks = [
+        ObstacleAvoidanceTask(200, 30, [0.5, 1.9, 3.0, 1.9], 0.1, 0.1),
+        OperationalTask(100, 20, ["x", "y"]),
+        JointPostureTask(3, 10, 6),
+    ]
+    stack = TaskStack(tasks)
+    goal = Reference(np.array([1.6, 2.0]), np.zeros(2), np.zeros(2))
+    q = np.array([-0.2, 1.0, 0.3])
+    qd = np.array([0.3, -0.2, 0.4])
+    J_dir = np.linalg.pinv(arm.jacobian(q)[1:]) @ np.array([0.0, 1.0])  # move the end effector up
+
+    def walk(samples):
+        taus, hs, ds = [], [], []
+        for s in np.linspace(0.0, 0.36, samples):
+            state = ControlState.compute(arm, 0.0, q + s * J_dir, qd)
+            refs = {
+                "obstacle": tasks[0].hold_reference(state),
+                "operational": goal,
+                "posture": tasks[2].hold_reference(state),
+            }
+            res = stack.compute(state, refs)
+            taus.append(res.tau)
+            hs.append(res.levels[0].activation[0])
+            ds.append(tasks[0].value(state)[0])
+        return np.array(taus), np.array(hs), np.array(ds)
+
+    taus, hs, ds = walk(1201)
+    assert hs[0] == 0.0 and hs.max() == 1.0  # the walk crosses the whole band
+    assert ds.min() > 0.1  # and stays outside the safety distance
+    coarse = np.abs(np.diff(taus, axis=0)).max()
+    fine = np.abs(np.diff(walk(2401)[0], axis=0)).max()
+    assert coarse < 2.0, f"largest torque change between neighbouring poses {coarse:.3f} N m"
+    assert fine < 0.6 * coarse, (fine, coarse)
+
+
+def test_damped_pinv_is_exact_away_from_singularity_and_bounded_near_it(rng):
+    B = rng.normal(size=(3, 3))
+    M = B @ B.T + np.eye(3)
+    inv, rank = damped_pinv_psd(M, 1e-3)
+    np.testing.assert_allclose(inv, np.linalg.inv(M), rtol=1e-10)
+    assert rank == 3
+    v = rng.normal(size=3)
+    singular = np.outer(v, v)  # rank one
+    inv, rank = damped_pinv_psd(singular, 1e-3)
+    assert rank == 1
+    np.testing.assert_allclose(inv, np.linalg.pinv(singular), rtol=1e-6, atol=1e-9)
+    vals = [damped_pinv_psd(np.array([[s]]), 1e-3)[0][0, 0] for s in np.linspace(0, 2e-3, 201)]
+    assert max(vals) < 2e3 and np.all(np.abs(np.diff(vals)) < 50.0)
+
+
+def test_stack_rejects_empty_and_duplicate_levels():
+    with pytest.raises(ConfigError, match="at least one"):
+        TaskStack([])
+    with pytest.raises(ConfigError, match="once"):
+        TaskStack([JointTask(3, 1, 1), JointTask(3, 1, 1)])
+
+
+def test_controller_reconfigure_is_atomic_and_rejects_with_reasons():
+    ctrl = Controller.from_params({"task_stack": ["orientation", "posture"]})
+    before = ctrl.stack
+    for change, match in (
+        ({"task_stack": ["orientation", "flying"]}, "unknown task"),
+        ({"task_stack": []}, "at least one"),
+        ({"tasks.posture.kp": -1.0}, "tasks.posture.kp"),
+        ({"tasks.joint.kd": float("nan")}, "tasks.joint.kd"),
+        ({"task_stack": ["obstacle"]}, "obstacles.segments"),
+        ({"obstacles.segments": [0.0, 1.0, 2.0]}, "segments"),
+        ({"task_stack": ["posture"], "tasks.orientation.kp": float("inf")}, "orientation.kp"),
+        ({"tasks.operational.coordinates": ["x", "q"]}, "coordinates"),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            ctrl.reconfigure(change)
+        assert ctrl.stack is before
+    with pytest.raises(UnknownTask):
+        ctrl.reconfigure({"task_stack": ["jointt"]})
+    ctrl.reconfigure({"task_stack": ["operational"], "tasks.operational.kp": 50.0})
+    assert ctrl.stack.names == ("operational",)
+    assert ctrl.stack.tasks[0].kp == 50.0
+
+
+def test_controller_holds_the_pose_when_the_setpoint_lacks_the_tasks_coordinates():
+    ctrl = Controller.from_params(
+        {"task_stack": ["operational"], "tasks.operational.coordinates": ["x", "y"]}
+    )
+    q = np.array([0.3, 0.8, -0.4])
+    out = ctrl.update(0.0, q, np.zeros(3), {"joint1": (1.0, 0.0, 0.0)})
+    assert out.held == ("operational",)
+    # holding where it is, at rest: the torque only compensates gravity
+    np.testing.assert_allclose(out.tau, out.state.terms.b, atol=1e-9)
+    out = ctrl.update(0.001, q, np.zeros(3), {"x": (1.0, 0.0, 0.0), "y": (1.0, 0.0, 0.0)})
+    assert out.held == ()
