@@ -67,7 +67,44 @@ def bench_model() -> None:
         )
 
 
-SECTIONS: dict[str, Callable[[], None]] = {"model": bench_model}
+def bench_control() -> None:
+    from arm_control.controller import Controller
+    from arm_control.offline import run_scenario
+    from arm_sim.scenario import load_scenario
+
+    for name in (
+        "q2_joint_space",
+        "q3_operational_space",
+        "q4_task_hierarchy",
+        "q5_obstacle_avoidance",
+    ):
+        scen = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
+        data = run_scenario(scen, duration=0.5)
+        ctrl = Controller.from_params(scen["controller"])
+        # a state and setpoint from the run, where every level of the stack is evaluated
+        k = len(data.t) // 2
+        q, qd = data.q[k], data.qd[k]
+        setpoint = {c: tuple(v[k]) for c, v in data.setpoint.items()}
+        us = per_call_us(
+            lambda ctrl=ctrl, q=q, qd=qd, sp=setpoint: ctrl.update(0.0, q, qd, sp), 2000
+        )
+        levels = len(ctrl.stack.tasks)
+        goal = "< 50" if name.startswith("q5") else ""
+        row(f"controller tick: {name} ({levels} level{'s' * (levels > 1)})", us, "us/tick", goal)
+    for name in (
+        "q2_joint_space",
+        "q3_operational_space",
+        "q4_task_hierarchy",
+        "q5_obstacle_avoidance",
+    ):
+        path = ROOT / "config" / "scenarios" / f"{name}.yaml"
+        t0 = time.perf_counter()
+        data = run_scenario(path)
+        wall = time.perf_counter() - t0
+        row(f"offline run: {name} ({data.t[-1]:.0f} s sim)", wall * 1e3, "ms wall", "")
+
+
+SECTIONS: dict[str, Callable[[], None]] = {"model": bench_model, "control": bench_control}
 
 
 def main() -> int:

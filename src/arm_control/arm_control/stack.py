@@ -53,9 +53,15 @@ def damped_pinv_psd(M: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
     if m == 1:
         s = float(M[0, 0])
         return np.array([[_damped_inverse(s, threshold)]]), int(s >= threshold)
+    if m == 2:  # closed form: the common case of an x, y task
+        a, b, c = float(M[0, 0]), float(M[0, 1]), float(M[1, 1])
+        half_tr, root = 0.5 * (a + c), math.hypot(0.5 * (a - c), b)
+        if half_tr - root >= threshold:
+            det = a * c - b * b
+            return np.array([[c / det, -b / det], [-b / det, a / det]]), 2
     s, V = np.linalg.eigh(M)
-    inv = np.array([_damped_inverse(float(x), threshold) for x in s])
-    return (V * inv) @ V.T, int(np.sum(s >= threshold))
+    inv = [_damped_inverse(x, threshold) for x in s.tolist()]
+    return (V * inv) @ V.T, sum(x >= threshold for x in s.tolist())
 
 
 def _damped_inverse(s: float, eps: float) -> float:
@@ -82,7 +88,6 @@ class LevelResult(NamedTuple):
 class StackResult(NamedTuple):
     tau: np.ndarray  # (N,) total torque, b included
     levels: tuple[LevelResult, ...]
-    projector: np.ndarray  # (N, N) N_K, the freedom left below the last level
 
 
 class TaskStack:
@@ -136,23 +141,24 @@ class TaskStack:
                 f"{len(partial)} partly active task rows at once; at most 6 are blended"
             )
         n = state.n
-        tau_sum = np.zeros(n)
-        level_tau = [np.zeros(n) for _ in terms]
-        best = (-1.0, None, None)
-        for combo in range(1 << len(partial)):
-            weight = 1.0
-            combo_masks = [None if m is None else m.copy() for m in masks]
-            for bit, (k, r, h) in enumerate(partial):
-                on = bool(combo >> bit & 1)
-                weight *= h if on else 1.0 - h
-                combo_masks[k][r] = on
-            tau, taus, N, ranks = self._strict(state, terms, combo_masks)
-            tau_sum += weight * tau
-            for k, t_k in enumerate(taus):
-                level_tau[k] += weight * t_k
-            if weight > best[0]:
-                best = (weight, N, ranks)
-        _, N, ranks = best
+        if not partial:  # the common case: one strict pass
+            tau_sum, level_tau, ranks = self._strict(state, terms, masks)
+        else:
+            tau_sum = np.zeros(n)
+            level_tau = [np.zeros(n) for _ in terms]
+            best = -1.0
+            for combo in range(1 << len(partial)):
+                weight = 1.0
+                combo_masks = [None if m is None else m.copy() for m in masks]
+                for bit, (k, r, h) in enumerate(partial):
+                    on = bool(combo >> bit & 1)
+                    weight *= h if on else 1.0 - h
+                    combo_masks[k][r] = on
+                tau, taus, combo_ranks = self._strict(state, terms, combo_masks)
+                tau_sum = tau_sum + weight * tau
+                level_tau = [acc + weight * t_k for acc, t_k in zip(level_tau, taus)]
+                if weight > best:
+                    best, ranks = weight, combo_ranks
         levels = tuple(
             LevelResult(
                 task.name,
@@ -165,18 +171,22 @@ class TaskStack:
             )
             for k, (task, tt) in enumerate(zip(self.tasks, terms))
         )
-        return StackResult(tau_sum + state.terms.b, levels, N)
+        return StackResult(tau_sum + state.terms.b, levels)
 
     def _strict(self, state: ControlState, terms, masks):
-        """The strict recursion over the rows that ``masks`` keep (None: all rows)."""
+        """The strict recursion over the rows that ``masks`` keep (None: all rows).
+
+        Returns the summed task torque (b excluded), each level's torque and rank.
+        """
         n = state.n
         A_inv = state.A_inv
-        N = None  # identity, kept implicit until the first level changes it
-        tau_tasks = np.zeros(n)
+        N = None  # the identity, kept implicit until the first level changes it
+        tau_tasks = None  # zero until the first level adds to it
         taus = []
         ranks = []
         eps = self.singularity_threshold
-        for tt, mask in zip(terms, masks):
+        last = len(terms) - 1
+        for k, (tt, mask) in enumerate(zip(terms, masks)):
             if mask is None:
                 J, acc, jdot = tt.J, tt.acceleration, tt.Jdot_qd
             elif not mask.any():
@@ -185,14 +195,18 @@ class TaskStack:
                 continue
             else:
                 J, acc, jdot = tt.J[mask], tt.acceleration[mask], tt.Jdot_qd[mask]
-            Jp = J if N is None else J @ N  # J_k|prev
-            JpAinv = Jp @ A_inv
-            Lam, rank = damped_pinv_psd(JpAinv @ Jp.T, eps)
-            F = Lam @ (acc - jdot - J @ (A_inv @ tau_tasks))
+            Jp = J if N is None else J @ N  # J_k|prev            (m, N)
+            JpAinv = Jp @ A_inv  #                                  (m, N)
+            Lam, rank = damped_pinv_psd(JpAinv @ Jp.T, eps)  # Lambda_k|prev (m, m)
+            if tau_tasks is None:
+                F = Lam @ (acc - jdot)
+            else:  # minus what the levels above already do to this task
+                F = Lam @ (acc - jdot - J @ (A_inv @ tau_tasks))
             tau_k = Jp.T @ F
-            tau_tasks = tau_tasks + tau_k
-            Jbar = JpAinv.T @ Lam  # A^-1 J^T Lambda (A^-1 symmetric)
-            N = (np.eye(n) if N is None else N) - Jbar @ Jp
+            tau_tasks = tau_k if tau_tasks is None else tau_tasks + tau_k
             taus.append(tau_k)
             ranks.append(rank)
-        return tau_tasks, taus, np.eye(n) if N is None else N, ranks
+            if k < last:
+                Jbar_Jp = JpAinv.T @ (Lam @ Jp)  # Jbar_k|prev J_k|prev, A^-1 symmetric
+                N = (np.eye(n) - Jbar_Jp) if N is None else N - Jbar_Jp
+        return (np.zeros(n) if tau_tasks is None else tau_tasks), taus, ranks

@@ -290,24 +290,39 @@ class PlanarArm:
 
     def terms(self, q, qd) -> ArmTerms:
         """All kinematic and dynamic terms of one state, computed once."""
-        qq = self._q(q)
-        qdd = self._qd(qd)
+        qq = self._fast_list("q", q)
+        qdd = self._fast_list("qd", qd)
         A, bias, grav, (c, s, px, py, w) = self._dynamics(qq, qdd)
-        jx, jy = self._jacobian_lists(px, py)
-        J = np.array([[1.0] * self.n, jx, jy])
-        qd_arr = np.array(qdd)
-        return ArmTerms(
-            q=_frozen(np.array(qq)),
-            qd=_frozen(qd_arr),
-            joint_positions=_frozen(np.column_stack([px, py])),
-            X=_frozen(np.array([math.fsum(qq), px[-1], py[-1]])),
-            Xd=_frozen(J @ qd_arr),
-            J=_frozen(J),
-            Jdot_qd=_frozen(np.array(self._jdot_qd_lists(c, s, w))),
-            A=_frozen(np.array(A)),
-            b=_frozen(np.array(bias)),
-            gravity=_frozen(np.array(grav)),
+        n = self.n
+        ex, ey = px[n], py[n]
+        jx = [py[k] - ey for k in range(n)]
+        jy = [ex - px[k] for k in range(n)]
+        xd = [sum(qdd), sum(a * b for a, b in zip(jx, qdd)), sum(a * b for a, b in zip(jy, qdd))]
+        arrays = (
+            np.array(qq),
+            np.array(qdd),
+            np.array([px, py]).T,
+            np.array([sum(qq), ex, ey]),
+            np.array(xd),
+            np.array([[1.0] * n, jx, jy]),
+            np.array(self._jdot_qd_lists(c, s, w)),
+            np.array(A),
+            np.array(bias),
+            np.array(grav),
         )
+        for a in arrays:
+            a.flags.writeable = False
+        return ArmTerms(*arrays)
+
+    def _fast_list(self, name: str, v) -> list[float]:
+        """``v`` as a list of N finite floats (cheap check for the per-tick path)."""
+        try:
+            out = v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+        except (TypeError, ValueError):
+            return check_vector(name, v, self.n).tolist()  # raises with the full reason
+        if len(out) != self.n or not all(isinstance(x, float) and math.isfinite(x) for x in out):
+            return check_vector(name, v, self.n).tolist()
+        return out
 
     def forward_dynamics_lists(self, q: list[float], qd: list[float], tau: list[float]):
         """``qdd = A^-1 (tau - b)`` on plain float lists (the integrator's hot path).
