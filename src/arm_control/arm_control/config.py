@@ -29,6 +29,7 @@ from arm_control.tasks import (
 from arm_control.trajectories import KINDS, Trajectory
 
 __all__ = [
+    "CONTROLLER_NODE_OPTIONS",
     "CONTROLLER_PARAMS",
     "TRAJECTORY_PARAMS",
     "build_stack",
@@ -115,12 +116,37 @@ CONTROLLER_PARAMS = (
 )
 
 
+# the controller node's own options (not part of the control law)
+CONTROLLER_NODE_OPTIONS = (
+    ParamSpec(
+        "require_setpoint", "bool", False,
+        "always wait for the setpoint of each state (bringup sets it when it starts a trajectory node); "
+        "otherwise wait only while a setpoint publisher exists",
+    ),
+    ParamSpec(
+        "setpoint_timeout", "double", 0.05,
+        "wall time to wait for the setpoint of a state before holding the latest one [s]", low=0.0, high=10.0,
+    ),
+    ParamSpec(
+        "state_timeout", "double", 1.0,
+        "wall time without a state after which the controller reports the simulator lost [s]", low=1e-3, high=60.0,
+    ),
+)
+
+
 def check_controller_params(values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
-    """Defaults overridden by ``values``, each validated (ConfigError with the reason)."""
+    """Defaults overridden by ``values``, each validated (ConfigError with the reason).
+
+    The node's own options are accepted (a scenario's controller section may set
+    them) and left out of the result, which holds the control-law parameters only.
+    """
     try:
-        return check_params(CONTROLLER_PARAMS, values, strict)
+        checked = check_params((*CONTROLLER_PARAMS, *CONTROLLER_NODE_OPTIONS), values, strict)
     except ParamError as exc:
         raise ConfigError(str(exc)) from exc
+    for spec in CONTROLLER_NODE_OPTIONS:
+        checked.pop(spec.name)
+    return checked
 
 
 def build_task(name: str, p: Mapping[str, Any], n: int) -> Task:

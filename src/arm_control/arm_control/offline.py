@@ -21,16 +21,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from arm_sim.params import SIMULATOR_PARAMS, ParamError, check_params, physics_from_params
+from arm_sim.params import SIMULATOR_NODE_PARAMS, ParamError, check_params, physics_from_params
 from arm_sim.scenario import load_scenario
 
 from arm_control.config import TRAJECTORY_PARAMS, trajectory_from_params
 from arm_control.controller import Controller
 from arm_control.errors import ConfigError
 from arm_control.metrics import compute_metrics, format_table
-from arm_control.setpoints import SetpointGenerator
+from arm_control.setpoints import SetpointGenerator, start_values
 
-__all__ = ["RunData", "run_scenario", "scenario_duration", "start_values"]
+__all__ = ["RunData", "run_scenario", "scenario_duration"]
 
 
 def scenario_duration(scenario: Mapping[str, Mapping[str, Any]]) -> float:
@@ -43,18 +43,6 @@ def scenario_duration(scenario: Mapping[str, Mapping[str, Any]]) -> float:
     if not (np.isfinite(d) and d > 0.0):
         raise ConfigError(f"bringup.duration: must be finite and > 0 [s], got {value!r}")
     return d
-
-
-def start_values(q, ee_xy) -> dict[str, tuple[float, float]]:
-    """The measured start of every coordinate as the trajectory node sees it: joint
-    angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose; rates zero
-    (the trajectory starts at rest, as every scenario does)."""
-    q = [float(v) for v in q]
-    values = {f"joint{i + 1}": (v, 0.0) for i, v in enumerate(q)}
-    values["theta"] = (float(np.sum(q)), 0.0)
-    values["x"] = (float(ee_xy[0]), 0.0)
-    values["y"] = (float(ee_xy[1]), 0.0)
-    return values
 
 
 @dataclass
@@ -82,7 +70,7 @@ def run_scenario(
     """Run a scenario (a file path or ``load_scenario`` output) closed loop, offline."""
     scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     try:
-        sim_p = check_params(SIMULATOR_PARAMS, scen.get("simulator", {}))
+        sim_p = check_params(SIMULATOR_NODE_PARAMS, scen.get("simulator", {}))
         traj_p = check_params(TRAJECTORY_PARAMS, scen.get("trajectory", {}))
     except ParamError as exc:
         raise ConfigError(str(exc)) from exc

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
+
 from arm_control.trajectories import Trajectory
 
-__all__ = ["SetpointGenerator"]
+__all__ = ["SetpointGenerator", "start_values"]
 
 
 class SetpointGenerator:
@@ -48,3 +50,15 @@ class SetpointGenerator:
             c: (float(s.position[i]), float(s.velocity[i]), float(s.acceleration[i]))
             for i, c in enumerate(self.trajectory.coordinates)
         }
+
+
+def start_values(q, ee_xy) -> dict[str, tuple[float, float]]:
+    """The measured start of every coordinate as the trajectory node sees it: joint
+    angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose; rates zero
+    (the trajectory starts at rest, as every scenario does)."""
+    q = [float(v) for v in q]
+    values = {f"joint{i + 1}": (v, 0.0) for i, v in enumerate(q)}
+    values["theta"] = (float(np.sum(q)), 0.0)
+    values["x"] = (float(ee_xy[0]), 0.0)
+    values["y"] = (float(ee_xy[1]), 0.0)
+    return values

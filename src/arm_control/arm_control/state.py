@@ -5,19 +5,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from arm_msgs_py.names import coordinate_names, joint_names
 from arm_sim.model import ArmTerms, PlanarArm
 
 __all__ = ["ControlState", "coordinate_names", "joint_names"]
-
-
-def joint_names(n: int) -> tuple[str, ...]:
-    """``joint1 .. jointN``."""
-    return tuple(f"joint{i + 1}" for i in range(n))
-
-
-def coordinate_names(n: int) -> tuple[str, ...]:
-    """Every coordinate a setpoint may name: the joints, then theta, x, y."""
-    return (*joint_names(n), "theta", "x", "y")
 
 
 class ControlState(NamedTuple):

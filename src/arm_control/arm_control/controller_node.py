@@ -1,0 +1,172 @@
+"""The controller node: task-stack torques for every state, switchable at runtime.
+
+For each /joint_states message (time t_k) it takes the setpoint stamped t_k
+(the trajectory node sends it one period ahead, so it is usually there first;
+otherwise it waits up to ``setpoint_timeout`` of wall time, then holds the
+latest one) and publishes /arm/joint_commands stamped t_k.  The stack and every
+gain change with ``ros2 param set``: a bad value is rejected with its reason
+and the running stack is untouched; a good one takes effect on the next tick.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from arm_msgs_py.convert import (
+    MessageError,
+    command_msg,
+    parse_joint_state,
+    parse_setpoint,
+    seconds_to_time,
+    task_errors_msg,
+)
+from arm_msgs_py.params import declare_specs
+from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
+from arm_msgs_py.spin import run_nodes
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from arm_control.config import CONTROLLER_NODE_OPTIONS, CONTROLLER_PARAMS
+from arm_control.controller import Controller
+from arm_msgs_py import names
+
+__all__ = ["ControllerNode", "main"]
+
+class ControllerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("controller", **kwargs)
+        values = declare_specs(self, (*CONTROLLER_PARAMS, *CONTROLLER_NODE_OPTIONS), self._on_params)
+        self.opts = {s.name: values[s.name] for s in CONTROLLER_NODE_OPTIONS}
+        core = {k: v for k, v in values.items() if k not in self.opts}
+        self.controller = Controller.from_params(core)
+        self.joint_names = names.joint_names(self.controller.arm.n)
+        self.known = names.coordinate_names(self.controller.arm.n)
+        self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
+        self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS)
+        self.create_subscription(JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS)
+        self.setpoints: dict[int, dict] = {}  # stamp [ns] -> setpoint
+        self.latest_setpoint: tuple[int, dict] | None = None
+        self.pending = None  # (stamp_ns, t, q, qd, wall time it arrived)
+        self.last_state_ns = -1
+        self.last_state_wall: float | None = None
+        self.simulator_lost = False
+        self.counts = {"ticks": 0, "rejected_states": 0, "rejected_setpoints": 0, "setpoint_waits_timed_out": 0}
+        wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.002, self._watch, clock=wall)
+        self.create_timer(1.0, self._publish_diagnostics, clock=wall)
+        self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
+
+    # ---------------------------------------------------------------- parameters
+    def _on_params(self, changes: dict) -> None:
+        node_opts = {k: v for k, v in changes.items() if k in self.opts}
+        core = {k: v for k, v in changes.items() if k not in self.opts}
+        before = self.controller.stack.names
+        if core:
+            self.controller.reconfigure(core)  # ConfigError (a ValueError) rejects it all
+        self.opts.update(node_opts)
+        if self.controller.stack.names != before:
+            self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
+
+    # ------------------------------------------------------------------ inputs
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            t, q, qd, _ = parse_joint_state(msg, self.joint_names)
+        except MessageError as exc:
+            self._reject("rejected_states", str(exc))
+            return
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if stamp_ns <= self.last_state_ns:
+            self._reject("rejected_states", f"{names.JOINT_STATES}: stamp {t:.9f} s is not after the last state")
+            return
+        self.last_state_ns = stamp_ns
+        self.last_state_wall = time.monotonic()
+        if self.simulator_lost:
+            self.simulator_lost = False
+            self.get_logger().info("states are back: commanding again")
+        if self.pending is not None:  # a newer state replaces one still waiting
+            self._process(use_latest=True)
+        self.pending = (stamp_ns, t, q, qd, time.monotonic())
+        self._process()
+
+    def _on_setpoint(self, msg: JointTrajectory) -> None:
+        try:
+            stamp_ns, sp = parse_setpoint(msg, self.known)
+        except MessageError as exc:
+            self._reject("rejected_setpoints", str(exc))
+            return
+        self.setpoints[stamp_ns] = sp
+        if self.latest_setpoint is None or stamp_ns >= self.latest_setpoint[0]:
+            self.latest_setpoint = (stamp_ns, sp)
+        if self.pending is not None and self.pending[0] == stamp_ns:
+            self._process()
+
+    def _reject(self, counter: str, reason: str) -> None:
+        self.counts[counter] += 1
+        self.get_logger().warning(f"rejected: {reason}", throttle_duration_sec=1.0)
+
+    # ------------------------------------------------------------------ control
+    def _waiting_for_setpoint(self) -> bool:
+        return self.opts["require_setpoint"] or self.count_publishers(names.SETPOINT) > 0
+
+    def _process(self, use_latest: bool = False) -> None:
+        stamp_ns, t, q, qd, arrived = self.pending
+        sp = self.setpoints.get(stamp_ns)
+        if sp is None:
+            if not use_latest and self._waiting_for_setpoint():
+                if time.monotonic() - arrived < self.opts["setpoint_timeout"]:
+                    return  # the watch timer or the setpoint itself resumes
+                self.counts["setpoint_waits_timed_out"] += 1
+            # hold the latest setpoint at or before this state (none: hold the pose)
+            older = [k for k in self.setpoints if k <= stamp_ns]
+            sp = self.setpoints[max(older)] if older else None
+        self.pending = None
+        out = self.controller.update(t, q, qd, sp)
+        if not np.all(np.isfinite(out.tau)):
+            self.get_logger().error(f"non-finite torque {out.tau.tolist()} at t = {t:.6f} s: not sent")
+            return
+        self.pub_cmd.publish(command_msg(t, self.joint_names, out.tau))
+        self.pub_err.publish(task_errors_msg(t, out.result.levels))
+        self.counts["ticks"] += 1
+        # forget setpoints older than the one just used (keep it for holding)
+        for k in [k for k in self.setpoints if k < stamp_ns]:
+            del self.setpoints[k]
+
+    def _watch(self) -> None:
+        if self.pending is not None:
+            self._process()
+        if (
+            self.last_state_wall is not None
+            and not self.simulator_lost
+            and time.monotonic() - self.last_state_wall > self.opts["state_timeout"]
+        ):
+            self.simulator_lost = True
+            self.get_logger().error(
+                f"no state for {self.opts['state_timeout']:g} s: simulator lost, not commanding until it is back"
+            )
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR if self.simulator_lost else DiagnosticStatus.OK,
+            name="arm/controller",
+            message="simulator lost" if self.simulator_lost else " > ".join(self.controller.stack.names),
+            hardware_id="controller",
+            values=[KeyValue(key=k, value=str(v)) for k, v in self.counts.items()],
+        )
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = seconds_to_time(self.last_state_ns / 1e9 if self.last_state_ns >= 0 else 0.0)
+        self.pub_diag.publish(arr)
+
+
+def main(args=None) -> int:
+    return run_nodes([ControllerNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,53 @@
+"""Topic names, frames, joint and coordinate names (pure Python, no ROS import)."""
+
+from __future__ import annotations
+
+__all__ = [
+    "CLOCK",
+    "COMMANDS",
+    "DIAGNOSTICS",
+    "EE_POSE",
+    "JOINT_STATES",
+    "MARKERS",
+    "OPERATIONAL",
+    "SETPOINT",
+    "TASK_ERRORS",
+    "TOPIC_TYPES",
+    "WORLD_FRAME",
+    "coordinate_names",
+    "joint_names",
+]
+
+CLOCK = "/clock"
+JOINT_STATES = "/joint_states"
+SETPOINT = "/arm/setpoint"
+COMMANDS = "/arm/joint_commands"
+MARKERS = "/arm/markers"
+EE_POSE = "/arm/ee_pose"
+TASK_ERRORS = "/arm/task_errors"
+DIAGNOSTICS = "/diagnostics"
+WORLD_FRAME = "world"
+
+# every topic of the graph and its type (what the recorder records by default)
+TOPIC_TYPES = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    SETPOINT: "trajectory_msgs/msg/JointTrajectory",
+    COMMANDS: "sensor_msgs/msg/JointState",
+    MARKERS: "visualization_msgs/msg/MarkerArray",
+    EE_POSE: "geometry_msgs/msg/PoseStamped",
+    TASK_ERRORS: "sensor_msgs/msg/JointState",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+OPERATIONAL = ("theta", "x", "y")
+
+
+def joint_names(n: int) -> tuple[str, ...]:
+    """``joint1 .. jointN``."""
+    return tuple(f"joint{i + 1}" for i in range(n))
+
+
+def coordinate_names(n: int) -> tuple[str, ...]:
+    """Every coordinate a setpoint may name: joint1..N, theta, x, y."""
+    return (*joint_names(n), *OPERATIONAL)

@@ -1,0 +1,122 @@
+"""ParamSpecs as ROS parameters: descriptors, start-up validation, set-parameters callback.
+
+Numbers are declared with dynamic typing so ``kp: 400`` in a file or
+``ros2 param set /controller tasks.joint.kp 100`` (an integer) is accepted as
+the double it means; every value, whatever its wire type, then goes through the
+same :meth:`ParamSpec.check` the core uses, and a rejected value comes back to
+the caller with its reason.  A change is applied as a whole or not at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node
+
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+
+__all__ = ["declare_specs", "descriptor", "plain"]
+
+_STATIC_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL,
+    "string": ParameterType.PARAMETER_STRING,
+    "bool_array": ParameterType.PARAMETER_BOOL_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    constraints = []
+    if spec.low is not None or spec.high is not None:
+        constraints.append(f"range [{spec.low if spec.low is not None else '-inf'}, {spec.high if spec.high is not None else 'inf'}]")
+    if spec.choices:
+        constraints.append(f"one of {list(spec.choices)}")
+    d = ParameterDescriptor(
+        name=spec.name,
+        description=spec.description,
+        additional_constraints="; ".join(constraints),
+        read_only=spec.read_only,
+    )
+    if spec.type in _STATIC_TYPES:
+        d.type = _STATIC_TYPES[spec.type]
+    elif spec.type.endswith("_array") and not spec.default:
+        pass  # an empty default is declared by its type (rclpy cannot type [] dynamically)
+    else:  # numbers: accept ints for doubles, check ourselves
+        d.dynamic_typing = True
+        if spec.type == "double" and spec.low is not None and spec.high is not None:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
+        if spec.type == "integer" and spec.low is not None and spec.high is not None:
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    return d
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as plain Python (array.array and numpy to lists)."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return value
+
+
+def declare_specs(
+    node: Node,
+    specs: Sequence[ParamSpec],
+    apply: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Declare every spec on ``node``; return the validated start-up values.
+
+    ``apply(changes)`` is called from the set-parameters callback with the
+    checked new values; it may raise ValueError to reject the whole change (the
+    reason goes back to the caller).  Start-up values that fail their spec raise
+    ParamError naming the parameter.
+    """
+    by_name = {s.name: s for s in specs}
+    values = {}
+    for spec in specs:
+        default = spec.default
+        if spec.type.endswith("_array") and not default:
+            # an empty default has no type; declare it by its type so it can be set
+            value = node.declare_parameter(spec.name, _empty_array_type(spec), descriptor(spec)).value
+        else:
+            value = node.declare_parameter(spec.name, default, descriptor(spec)).value
+        values[spec.name] = spec.check(plain(value) if value is not None else [])
+
+    def on_set(params) -> SetParametersResult:
+        changes = {}
+        for p in params:
+            spec = by_name.get(p.name)
+            if spec is None:
+                continue  # use_sim_time and other rclpy parameters
+            try:
+                changes[p.name] = spec.check(plain(p.value) if p.value is not None else [])
+            except ParamError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if changes and apply is not None:
+            try:
+                apply(changes)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True, reason="")
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def _empty_array_type(spec: ParamSpec):
+    from rclpy.parameter import Parameter
+
+    return {
+        "double_array": Parameter.Type.DOUBLE_ARRAY,
+        "integer_array": Parameter.Type.INTEGER_ARRAY,
+        "string_array": Parameter.Type.STRING_ARRAY,
+        "bool_array": Parameter.Type.BOOL_ARRAY,
+    }[spec.type]

@@ -1,0 +1,80 @@
+"""Running nodes: one executor, clean shutdown on SIGINT and SIGTERM (exit 0)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+__all__ = ["StopFlag", "make_executor", "run_nodes"]
+
+
+class StopFlag:
+    """SIGINT/SIGTERM set a flag that the spin loop checks between callbacks, so a
+    node is never shut down in the middle of a callback (rclpy's own handlers
+    would invalidate the context under a running callback)."""
+
+    def __init__(self) -> None:
+        self.stop = False
+        self.signal: int | None = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        self.stop = True
+        self.signal = signum
+
+
+def make_executor(kind: str = "events"):
+    """The EventsExecutor (much faster; spun with a timeout so signals are seen) or
+    the single-threaded one."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def run_nodes(
+    factories: Sequence[Callable[[], Node]],
+    args: Sequence[str] | None = None,
+    executor_kind: str = "events",
+    until: Callable[[], bool] | None = None,
+) -> int:
+    """Init rclpy, build the nodes, spin until shutdown (or ``until()``), clean up.
+
+    A node whose construction fails (bad parameters) prints the reason and the
+    process exits with status 2.
+    """
+    flag = StopFlag()
+    rclpy.init(args=list(args) if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    nodes: list[Node] = []
+    status = 0
+    try:
+        try:
+            for factory in factories:
+                nodes.append(factory())
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        executor = make_executor(executor_kind)
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not flag.stop and not (until is not None and until()):
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in reversed(nodes):
+            try:
+                node.destroy_node()
+            except Exception as exc:  # keep destroying the others
+                print(f"error while stopping {node.get_name()}: {exc}", file=sys.stderr)
+                status = 1
+        rclpy.try_shutdown()
+    return status

@@ -1,0 +1,282 @@
+"""bringup: run a scenario as a ROS 2 graph, to a duration in sim time, then stop cleanly.
+
+    ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \\
+        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process]
+
+Starts the controller, trajectory, (recorder) and simulator nodes as separate
+processes with the scenario file (and the extra files, later ones override),
+or all in this process on one executor with ``--in-process`` (as ROS 2
+composition does: same topics, same results).  It watches /clock, and when sim
+time reaches the duration (default: the scenario's ``bringup.duration``) it
+stops every node it started: SIGINT, then SIGTERM, then SIGKILL, each after a
+grace period.  It exits non-zero if a node failed, and prints a summary.
+
+The in-process mode imports the arm_control nodes by module name (arm_control
+depends on arm_sim, so arm_sim cannot declare the reverse dependency).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from arm_sim.scenario import ScenarioError, load_scenario, merge_scenarios
+
+__all__ = ["main"]
+
+NODES = {  # name -> (package, executable, module, class)
+    "controller": ("arm_control", "controller", "arm_control.controller_node", "ControllerNode"),
+    "trajectory": ("arm_control", "trajectory", "arm_control.trajectory_node", "TrajectoryNode"),
+    "recorder": ("arm_sim", "recorder", "arm_sim.recorder_node", "RecorderNode"),
+    "simulator": ("arm_sim", "simulator", "arm_sim.simulator_node", "SimulatorNode"),
+}
+GRACE_S = 5.0
+
+
+def find_executable(package: str, executable: str) -> list[str]:
+    """The command for ``ros2 run package executable``: the ament index lookup of
+    ros2run (``<prefix>/lib/<package>/<executable>``), or the module when running
+    from a source tree without an install."""
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        marker = Path(prefix, "share", "ament_index", "resource_index", "packages", package)
+        path = Path(prefix, "lib", package, executable)
+        if marker.is_file() and path.is_file() and os.access(path, os.X_OK):
+            return [str(path)]
+    module = next(m for p, e, m, _ in NODES.values() if (p, e) == (package, executable))
+    return [sys.executable, "-m", module]
+
+
+def scenario_duration(scen: dict) -> float:
+    value = scen.get("bringup", {}).get("duration", 5.0)
+    d = float(value)
+    if not d > 0.0:
+        raise ScenarioError(f"bringup.duration: must be > 0 [s], got {value!r}")
+    return d
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", help="scenario parameter file (config/scenarios/*.yaml)")
+    parser.add_argument("--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)")
+    parser.add_argument("--params", nargs="+", default=[], metavar="EXTRA.yaml", help="parameter files that override the scenario, in order")
+    parser.add_argument("--record", metavar="DIR", default=None, help="record the run to DIR (rosbag2: metadata.yaml + .mcap)")
+    parser.add_argument("--in-process", action="store_true", help="all nodes in this process on one executor")
+    parser.add_argument("--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]")
+    parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
+    return parser.parse_args(argv)
+
+
+class Run:
+    """The graph of one bringup: files, node list, processes, the clock watcher."""
+
+    def __init__(self, args) -> None:
+        self.args = args
+        files = [Path(args.scenario), *map(Path, args.params)]
+        scen: dict = {}
+        for f in files:
+            scen = merge_scenarios(scen, load_scenario(f))
+        self.scenario = scen
+        self.duration = args.duration if args.duration is not None else scenario_duration(scen)
+        self.dt = float(scen.get("simulator", {}).get("control_period", 0.001))
+        if not self.duration > 0.0:
+            raise ScenarioError(f"--duration: must be > 0 [s], got {self.duration}")
+        self.nodes = ["controller", "trajectory"] + (["recorder"] if args.record else []) + ["simulator"]
+        self.tmp = tempfile.TemporaryDirectory(prefix="arm_bringup_")
+        overrides = {
+            "simulator": {"ros__parameters": {
+                "wait_for_subscribers": len(self.nodes) - 1,  # all but itself listen to /joint_states
+                "stop_time": float(self.duration),
+            }},
+            "controller": {"ros__parameters": {"require_setpoint": True}},
+        }
+        if args.record:
+            overrides["recorder"] = {"ros__parameters": {"output": str(Path(args.record).resolve())}}
+        self.override_file = Path(self.tmp.name, "bringup_overrides.yaml")
+        self.override_file.write_text(yaml.safe_dump(overrides))
+        self.ros_args = ["--ros-args"]
+        for f in [*files, self.override_file]:
+            self.ros_args += ["--params-file", str(f.resolve())]
+
+
+def _stop(procs: dict[str, subprocess.Popen]) -> None:
+    """SIGINT, then SIGTERM, then SIGKILL, to the processes this run started."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [p for p in procs.values() if p.poll() is None]
+        if not alive:
+            return
+        for p in alive:
+            p.send_signal(sig)
+        deadline = time.monotonic() + GRACE_S
+        for p in alive:
+            try:
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    try:
+        run = Run(args)
+    except (ScenarioError, ValueError, OSError) as exc:
+        print(f"bringup: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return _run_in_process(run) if args.in_process else _run_processes(run)
+    finally:
+        run.tmp.cleanup()
+
+
+class _Watcher:
+    """A small node on its own executor that follows /clock, for the stop and the summary."""
+
+    def __init__(self, node) -> None:
+        from arm_msgs_py.spin import make_executor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        from arm_msgs_py import names
+
+        self.node = node
+        self.sim_time = 0.0
+        self.clock_msgs = 0
+        self.node.create_subscription(
+            Clock, names.CLOCK, self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
+        self.executor = make_executor("events")
+        self.executor.add_node(node)
+
+    def _on_clock(self, msg) -> None:
+        self.clock_msgs += 1
+        self.sim_time = max(self.sim_time, msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def spin_once(self, timeout: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+
+
+def _summary(run: Run, watcher: _Watcher, wall: float, statuses: dict[str, int | None], reached: bool) -> None:
+    ticks = int(round(watcher.sim_time / run.dt)) if run.dt else 0
+    print("bringup summary")
+    print(f"  scenario   {run.args.scenario}  ({'in-process' if run.args.in_process else 'separate processes'})")
+    print(f"  sim time   {watcher.sim_time:.3f} s of {run.duration:g} s ({'reached' if reached else 'NOT reached'})")
+    print(f"  wall time  {wall:.2f} s, {ticks} ticks, {ticks / wall if wall > 0 else 0:.0f} ticks/s, "
+          f"{watcher.sim_time / wall if wall > 0 else 0:.2f}x real time")
+    if run.args.record:
+        print(f"  recorded   {run.args.record}")
+    for name, code in statuses.items():
+        print(f"  {name:<11} exit {code}")
+
+
+def _run_processes(run: Run) -> int:
+    import rclpy
+
+    env = dict(os.environ)
+    procs: dict[str, subprocess.Popen] = {}
+    out = subprocess.DEVNULL if run.args.quiet else None
+    from arm_msgs_py.spin import StopFlag
+    from rclpy.signals import SignalHandlerOptions
+
+    flag = StopFlag()
+    rclpy.init(args=["--ros-args"], signal_handler_options=SignalHandlerOptions.NO)
+    watcher = _Watcher(rclpy.create_node("bringup"))
+    t0 = time.monotonic()
+    failed = []
+    reached = False
+    try:
+        for name in run.nodes:
+            package, executable, _, _ = NODES[name]
+            cmd = [*find_executable(package, executable), *run.ros_args]
+            procs[name] = subprocess.Popen(cmd, env=env, stdout=out, stderr=None, start_new_session=True)
+        deadline = t0 + run.args.timeout
+        while time.monotonic() < deadline:
+            if flag.stop:
+                print("bringup: interrupted", file=sys.stderr)
+                break
+            watcher.spin_once(0.05)
+            if watcher.sim_time >= run.duration - 1e-9:
+                reached = True
+                break
+            dead = [n for n, p in procs.items() if p.poll() is not None]
+            if dead:
+                failed += dead
+                print(f"bringup: node(s) {dead} exited early", file=sys.stderr)
+                break
+        else:
+            print(f"bringup: timed out after {run.args.timeout:g} s wall at sim time {watcher.sim_time:.3f} s", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("bringup: interrupted", file=sys.stderr)
+    finally:
+        wall = time.monotonic() - t0
+        _stop(procs)
+        watcher.close()
+        rclpy.try_shutdown()
+    statuses = {n: p.returncode for n, p in procs.items()}
+    _summary(run, watcher, wall, statuses, reached)
+    bad = [n for n, c in statuses.items() if c not in (0, -signal.SIGINT)]
+    return 0 if reached and not bad and not failed else 1
+
+
+def _run_in_process(run: Run) -> int:
+    import rclpy
+    from arm_msgs_py.spin import StopFlag, make_executor
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    flag = StopFlag()
+    rclpy.init(args=run.ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    nodes = []
+    t0 = time.monotonic()
+    reached = False
+    status = 0
+    try:
+        try:
+            for name in run.nodes:
+                _, _, module, cls = NODES[name]
+                nodes.append(getattr(importlib.import_module(module), cls)())
+        except ValueError as exc:
+            print(f"bringup: {exc}", file=sys.stderr)
+            return 2
+        watcher = _Watcher(rclpy.create_node("bringup"))
+        watcher.executor.remove_node(watcher.node)  # one executor for everything in-process
+        executor = make_executor("events")
+        for node in [*nodes, watcher.node]:
+            executor.add_node(node)
+        deadline = t0 + run.args.timeout
+        try:
+            while rclpy.ok() and time.monotonic() < deadline and not flag.stop:
+                executor.spin_once(timeout_sec=0.05)
+                if watcher.sim_time >= run.duration - 1e-9:
+                    reached = True
+                    break
+        except (KeyboardInterrupt, ExternalShutdownException):
+            print("bringup: interrupted", file=sys.stderr)
+        wall = time.monotonic() - t0
+        for node in reversed(nodes):
+            try:
+                node.destroy_node()
+            except Exception as exc:
+                print(f"bringup: error stopping {node.get_name()}: {exc}", file=sys.stderr)
+                status = 1
+        _summary(run, watcher, wall, {n: status for n in run.nodes}, reached)
+        watcher.node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return 0 if reached and status == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

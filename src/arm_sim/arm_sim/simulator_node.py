@@ -1,0 +1,220 @@
+"""The simulator node: integrates the arm and publishes clock, state, markers and pose.
+
+Lockstep (default): publish the state for t_k, wait for the command stamped
+t_k, integrate one control period with it, repeat: deterministic, as fast as
+the graph allows.  It starts once ``wait_for_subscribers`` nodes listen to
+/joint_states and a command publisher exists.  Real-time mode: a wall timer
+steps every control period with the latest command held.
+
+A command that does not come within ``command_timeout`` (wall time) is a
+fault: the simulator applies the safe torque ``tau = g(q) - D qd`` (gravity
+compensation plus joint damping, from its own model) and steps on in real time
+until a controller answers again; it says so in the log and on /diagnostics.
+A command that cannot be used (NaN, wrong names or length, wrong stamp) is
+rejected with the reason and counted; nothing non-finite is ever integrated.
+
+Joint-state ``effort`` is the torque actually applied over the period that
+ended at the state's stamp (after actuator saturation).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import numpy as np
+from arm_msgs_py.convert import (
+    MessageError,
+    clock_msg,
+    joint_state_msg,
+    markers_msg,
+    parse_command,
+    pose_msg,
+    seconds_to_time,
+)
+from arm_msgs_py.params import declare_specs
+from arm_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
+from arm_msgs_py.spin import run_nodes
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from arm_msgs_py import names
+from arm_sim.params import SIMULATOR_NODE_PARAMS, physics_from_params
+
+__all__ = ["SimulatorNode", "main"]
+
+class SimulatorNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("simulator", **kwargs)
+        self.p = declare_specs(self, SIMULATOR_NODE_PARAMS, self._on_params)
+        self.physics, q0, qd0 = physics_from_params(self.p)
+        self.arm = self.physics.arm
+        self.joint_names = names.joint_names(self.arm.n)
+        self.state = self.physics.reset(q0, qd0)
+        self.lockstep = self.p["mode"] == "lockstep"
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
+        self.pub_state = self.create_publisher(JointState, names.JOINT_STATES, CONTROL_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, CONTROL_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
+        self.sub_cmd = self.create_subscription(JointState, names.COMMANDS, self._on_command, CONTROL_QOS)
+        self.started = False
+        self.stopped = False
+        self.fault = False
+        self.latest_tau = np.zeros(self.arm.n)
+        self.rejected = 0
+        self.faults = 0
+        self.ticks = 0
+        self.path: deque[tuple[float, float]] = deque(maxlen=max(1, int(self.p["path_length"])))
+        self.last_command_wall = time.monotonic()
+        self._segments = np.asarray(self.p["obstacles.segments"], dtype=float).reshape(-1, 4)
+        # wall timers: start-up / fault watch, and the real-time or fault stepping
+        wall = SteadyClock(clock_type=ClockType.STEADY_TIME)  # not /clock: we publish it
+        self.watch = self.create_timer(0.01, self._watch, clock=wall)
+        self.stepper = self.create_timer(self.physics.dt, self._realtime_step, clock=wall)
+        self.stepper.cancel()
+        self.diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=wall)
+        self.get_logger().info(
+            f"{self.arm.n}-link arm, dt {self.physics.dt * 1e3:g} ms x {self.physics.substeps} RK4, "
+            f"mode {self.p['mode']}; waiting for {self.p['wait_for_subscribers']} subscriber(s) on {names.JOINT_STATES}"
+        )
+
+    # ---------------------------------------------------------------- parameters
+    def _on_params(self, changes: dict) -> None:
+        self.p.update(changes)  # the physics parameters are read-only; the rest apply at once
+
+    # ------------------------------------------------------------------ stepping
+    def _publish_state(self) -> None:
+        s = self.state
+        t = s.t
+        self.pub_clock.publish(clock_msg(t))
+        self.pub_state.publish(joint_state_msg(t, self.joint_names, s.q, s.qd, s.tau_applied))
+        X = self.arm.forward_kinematics(s.q)
+        self.pub_pose.publish(pose_msg(t, X[0], X[1], X[2]))
+        self.path.append((float(X[1]), float(X[2])))
+        if self.ticks % int(self.p["marker_every"]) == 0:
+            self.pub_markers.publish(
+                markers_msg(
+                    t,
+                    self.arm.joint_positions(s.q),
+                    self.path,
+                    self._segments,
+                    self.p["obstacles.safety_distance"],
+                    self.p["obstacles.infinite_lines"],
+                )
+            )
+
+    def _step(self, tau) -> None:
+        stop = self.p["stop_time"]
+        if stop > 0.0 and self.state.t >= stop - 0.5 * self.physics.dt:
+            if not self.stopped:
+                self.stopped = True
+                self.stepper.cancel()
+                self.get_logger().info(f"stop_time {stop:g} s reached after {self.ticks} ticks: holding")
+            return
+        self.state = self.physics.step(tau)
+        self.ticks += 1
+        self._publish_state()
+
+    def _safe_torque(self) -> np.ndarray:
+        s = self.state
+        return self.arm.gravity_torques(s.q) - self.p["safe_damping"] * s.qd
+
+    def _state_ns(self) -> int:
+        return int(round(self.state.t * 1e9))  # as the state's stamp was written
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            stamp_ns, tau = parse_command(msg, self.joint_names)
+        except MessageError as exc:
+            self._reject(str(exc))
+            return
+        now_ns = self._state_ns()
+        if self.lockstep and not self.fault and self.started and stamp_ns != now_ns:
+            if stamp_ns > now_ns:
+                self._reject(f"{names.COMMANDS}: stamp {stamp_ns} ns is ahead of the state ({now_ns} ns)")
+            return  # an answer to an older state: already handled
+        self.last_command_wall = time.monotonic()
+        self.latest_tau = tau
+        if self.fault:
+            self.fault = False
+            self.get_logger().info("controller is back: commands resumed")
+            if self.lockstep:
+                self.stepper.cancel()
+                self._step(tau)
+            return
+        if self.lockstep and self.started:
+            self._step(tau)
+
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f"rejected command: {reason}", throttle_duration_sec=1.0)
+
+    def _watch(self) -> None:
+        if self.stopped:  # keep the final time visible to late or lossy /clock subscribers
+            self.pub_clock.publish(clock_msg(self.state.t))
+            return
+        if not self.started:
+            subs = self.count_subscribers(names.JOINT_STATES)
+            if subs >= self.p["wait_for_subscribers"] and (
+                not self.lockstep or self.count_publishers(names.COMMANDS) > 0
+            ):
+                self.started = True
+                self.last_command_wall = time.monotonic()
+                self.get_logger().info(f"starting: {subs} subscriber(s) on {names.JOINT_STATES}")
+                self._publish_state()
+                if not self.lockstep:
+                    self.stepper.reset()
+            return
+        if not self.stopped and not self.fault and time.monotonic() - self.last_command_wall > self.p["command_timeout"]:
+            self.fault = True
+            self.faults += 1
+            self.get_logger().error(
+                f"no command for {self.p['command_timeout']:g} s at t = {self.state.t:.3f} s: "
+                "applying the safe torque (gravity compensation + damping)"
+            )
+            if self.lockstep:
+                self.stepper.reset()
+
+    def _realtime_step(self) -> None:
+        if not self.started:
+            return
+        if self.fault:
+            tau = self._safe_torque()
+        else:
+            tau = self.latest_tau
+            if time.monotonic() - self.last_command_wall > self.p["command_timeout"]:
+                return  # the watch timer declares the fault
+        self._step(tau)
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR if self.fault else DiagnosticStatus.OK,
+            name="arm/simulator",
+            message="no command: safe torque applied" if self.fault else "running" if self.started else "waiting",
+            hardware_id="sim",
+            values=[
+                KeyValue(key="sim_time", value=f"{self.state.t:.6f}"),
+                KeyValue(key="ticks", value=str(self.ticks)),
+                KeyValue(key="rejected_commands", value=str(self.rejected)),
+                KeyValue(key="command_faults", value=str(self.faults)),
+                KeyValue(key="saturated", value=str(list(self.state.saturated))),
+            ],
+        )
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = seconds_to_time(self.state.t)
+        self.pub_diag.publish(arr)
+
+
+def main(args=None) -> int:
+    return run_nodes([SimulatorNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
