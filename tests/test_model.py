@@ -11,7 +11,9 @@ import math
 
 import numpy as np
 import pytest
+
 from arm_sim.model import PlanarArm
+
 from conftest import random_arm, seed_arm
 
 EPS = 1e-6

@@ -6,8 +6,10 @@ import math
 
 import numpy as np
 import pytest
+
 from arm_sim.model import PlanarArm
 from arm_sim.physics import ArmPhysics, Friction
+
 from conftest import random_arm, seed_arm
 
 

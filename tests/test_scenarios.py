@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from arm_control.metrics import compute_metrics, obstacle_distances
 from arm_control.offline import main as offline_main
 from arm_control.offline import run_scenario

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from arm_control.controller import Controller
 from arm_control.errors import ConfigError, UnknownTask
 from arm_control.stack import TaskStack, damped_pinv_psd
@@ -16,6 +17,7 @@ from arm_control.tasks import (
     OrientationTask,
     Reference,
 )
+
 from conftest import random_arm, seed_arm
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from arm_control.errors import ConfigError, InvalidGain
 from arm_control.state import ControlState
 from arm_control.tasks import (
@@ -14,6 +15,7 @@ from arm_control.tasks import (
     OrientationTask,
 )
 from arm_control.tasks.obstacle import closest_point
+
 from conftest import random_arm
 
 EPS = 1e-6

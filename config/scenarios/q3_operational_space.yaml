@@ -31,7 +31,7 @@ simulator:
 
 trajectory:
   ros__parameters:
-    coordinates: [theta, x, y]
+    coordinates: [theta, x, "y"]
     kind: cubic
     times: [0.0, 3.0]
     # from the measured pose (theta 60 deg, x 1.366 m, y 2.366 m) to theta 0 deg at (2.0, 1.0) m
@@ -49,7 +49,7 @@ controller:
       gravity: 9.81
     task_stack: [operational]
     tasks:
-      operational: {kp: 400.0, kd: 40.0, coordinates: [theta, x, y]}   # wn = 20 rad/s
+      operational: {kp: 400.0, kd: 40.0, coordinates: [theta, x, "y"]}   # wn = 20 rad/s
 
 recorder:
   ros__parameters:

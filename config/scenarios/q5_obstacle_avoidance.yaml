@@ -38,7 +38,7 @@ simulator:
 
 trajectory:
   ros__parameters:
-    coordinates: [x, y]
+    coordinates: [x, "y"]
     kind: cubic
     times: [0.0, 4.0]
     waypoints: [2.349, 0.465,
@@ -56,7 +56,7 @@ controller:
     task_stack: [obstacle, operational, posture]
     tasks:
       obstacle: {kp: 200.0, kd: 30.0, activation_margin: 0.1}   # 2 kp: wn = 20 rad/s
-      operational: {kp: 100.0, kd: 20.0, coordinates: [x, y]}     # wn = 10 rad/s: gentle when it rounds the wall
+      operational: {kp: 100.0, kd: 20.0, coordinates: [x, "y"]}     # wn = 10 rad/s: gentle when it rounds the wall
       posture: {kp: 10.0, kd: 6.0, target: [0.0, 0.0, 0.0]}
     obstacles:
       segments: [1.45, 1.25, 2.8, 1.25]   # x1 y1 x2 y2 [m]: a wall at y = 1.25 m

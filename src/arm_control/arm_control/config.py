@@ -9,9 +9,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from arm_sim.model import PlanarArm
-from arm_sim.params import ARM_PARAMS, ParamError, ParamSpec, check_params
-
 from arm_control.errors import ConfigError, UnknownCoordinate, UnknownTask
 from arm_control.stack import TaskStack
 from arm_control.state import coordinate_names
@@ -27,6 +24,8 @@ from arm_control.tasks import (
     Task,
 )
 from arm_control.trajectories import KINDS, Trajectory
+from arm_sim.model import PlanarArm
+from arm_sim.params import ARM_PARAMS, ParamError, ParamSpec, check_params
 
 __all__ = [
     "CONTROLLER_NODE_OPTIONS",
@@ -119,17 +118,28 @@ CONTROLLER_PARAMS = (
 # the controller node's own options (not part of the control law)
 CONTROLLER_NODE_OPTIONS = (
     ParamSpec(
-        "require_setpoint", "bool", False,
+        "require_setpoint",
+        "bool",
+        False,
         "always wait for the setpoint of each state (bringup sets it when it starts a trajectory node); "
         "otherwise wait only while a setpoint publisher exists",
     ),
     ParamSpec(
-        "setpoint_timeout", "double", 0.05,
-        "wall time to wait for the setpoint of a state before holding the latest one [s]", low=0.0, high=10.0,
+        "setpoint_timeout",
+        "double",
+        0.5,
+        "wall time to wait for the setpoint of a state before holding the latest one (then it does not "
+        "wait again until setpoints come back) [s]",
+        low=0.0,
+        high=10.0,
     ),
     ParamSpec(
-        "state_timeout", "double", 1.0,
-        "wall time without a state after which the controller reports the simulator lost [s]", low=1e-3, high=60.0,
+        "state_timeout",
+        "double",
+        1.0,
+        "wall time without a state after which the controller reports the simulator lost [s]",
+        low=1e-3,
+        high=60.0,
     ),
 )
 
@@ -224,6 +234,14 @@ TRAJECTORY_PARAMS = (
         "bool",
         True,
         "replace the first waypoint by the measured value when the first state arrives",
+    ),
+    ParamSpec(
+        "lookahead",
+        "integer",
+        20,
+        "setpoints are kept published this many control periods ahead of the state",
+        low=1,
+        high=10000,
     ),
     ParamSpec(
         "num_joints",

@@ -17,13 +17,13 @@ from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
-from arm_sim.model import PlanarArm
-from arm_sim.params import arm_from_params
 
 from arm_control.config import build_stack, check_controller_params
 from arm_control.stack import StackResult, TaskStack
 from arm_control.state import ControlState
 from arm_control.tasks import Reference
+from arm_sim.model import PlanarArm
+from arm_sim.params import arm_from_params
 
 __all__ = ["ControlOutput", "Controller", "SetpointDict"]
 

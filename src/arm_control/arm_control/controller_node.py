@@ -13,6 +13,16 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from arm_control.config import CONTROLLER_NODE_OPTIONS, CONTROLLER_PARAMS
+from arm_control.controller import Controller
+from arm_msgs_py import names
 from arm_msgs_py.convert import (
     MessageError,
     command_msg,
@@ -24,23 +34,16 @@ from arm_msgs_py.convert import (
 from arm_msgs_py.params import declare_specs
 from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
 from arm_msgs_py.spin import run_nodes
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.clock import Clock as SteadyClock
-from rclpy.clock import ClockType
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
-
-from arm_control.config import CONTROLLER_NODE_OPTIONS, CONTROLLER_PARAMS
-from arm_control.controller import Controller
-from arm_msgs_py import names
 
 __all__ = ["ControllerNode", "main"]
+
 
 class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        values = declare_specs(self, (*CONTROLLER_PARAMS, *CONTROLLER_NODE_OPTIONS), self._on_params)
+        values = declare_specs(
+            self, (*CONTROLLER_PARAMS, *CONTROLLER_NODE_OPTIONS), self._on_params
+        )
         self.opts = {s.name: values[s.name] for s in CONTROLLER_NODE_OPTIONS}
         core = {k: v for k, v in values.items() if k not in self.opts}
         self.controller = Controller.from_params(core)
@@ -52,12 +55,19 @@ class ControllerNode(Node):
         self.create_subscription(JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS)
         self.create_subscription(JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS)
         self.setpoints: dict[int, dict] = {}  # stamp [ns] -> setpoint
-        self.latest_setpoint: tuple[int, dict] | None = None
+        self.setpoints_absent = False  # a wait timed out: do not wait again until one comes
         self.pending = None  # (stamp_ns, t, q, qd, wall time it arrived)
         self.last_state_ns = -1
         self.last_state_wall: float | None = None
         self.simulator_lost = False
-        self.counts = {"ticks": 0, "rejected_states": 0, "rejected_setpoints": 0, "setpoint_waits_timed_out": 0}
+        self._publishers_checked = -1.0
+        self._has_setpoint_publisher = False
+        self.counts = {
+            "ticks": 0,
+            "rejected_states": 0,
+            "rejected_setpoints": 0,
+            "setpoint_waits_timed_out": 0,
+        }
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.002, self._watch, clock=wall)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
@@ -83,7 +93,10 @@ class ControllerNode(Node):
             return
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if stamp_ns <= self.last_state_ns:
-            self._reject("rejected_states", f"{names.JOINT_STATES}: stamp {t:.9f} s is not after the last state")
+            self._reject(
+                "rejected_states",
+                f"{names.JOINT_STATES}: stamp {t:.9f} s is not after the last state",
+            )
             return
         self.last_state_ns = stamp_ns
         self.last_state_wall = time.monotonic()
@@ -102,8 +115,9 @@ class ControllerNode(Node):
             self._reject("rejected_setpoints", str(exc))
             return
         self.setpoints[stamp_ns] = sp
-        if self.latest_setpoint is None or stamp_ns >= self.latest_setpoint[0]:
-            self.latest_setpoint = (stamp_ns, sp)
+        if self.setpoints_absent:
+            self.setpoints_absent = False
+            self.get_logger().info("setpoints are back")
         if self.pending is not None and self.pending[0] == stamp_ns:
             self._process()
 
@@ -113,30 +127,45 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ control
     def _waiting_for_setpoint(self) -> bool:
-        return self.opts["require_setpoint"] or self.count_publishers(names.SETPOINT) > 0
+        if self.opts["require_setpoint"]:
+            return True
+        now = time.monotonic()
+        if now - self._publishers_checked > 0.1:  # a graph query: not on every tick
+            self._publishers_checked = now
+            self._has_setpoint_publisher = self.count_publishers(names.SETPOINT) > 0
+        return self._has_setpoint_publisher
 
     def _process(self, use_latest: bool = False) -> None:
         stamp_ns, t, q, qd, arrived = self.pending
-        sp = self.setpoints.get(stamp_ns)
-        if sp is None:
-            if not use_latest and self._waiting_for_setpoint():
+        used = stamp_ns if stamp_ns in self.setpoints else None
+        if used is None:
+            if not use_latest and not self.setpoints_absent and self._waiting_for_setpoint():
                 if time.monotonic() - arrived < self.opts["setpoint_timeout"]:
                     return  # the watch timer or the setpoint itself resumes
                 self.counts["setpoint_waits_timed_out"] += 1
-            # hold the latest setpoint at or before this state (none: hold the pose)
+                self.setpoints_absent = True  # stop waiting until setpoints come again
+                self.get_logger().warning(
+                    f"no setpoint for t = {t:.6f} s within {self.opts['setpoint_timeout']:g} s: "
+                    "holding the last one (or the measured pose) until setpoints come again"
+                )
+            # hold the latest setpoint at or before this state (none: the tasks hold the pose)
             older = [k for k in self.setpoints if k <= stamp_ns]
-            sp = self.setpoints[max(older)] if older else None
+            used = max(older) if older else None
+        sp = self.setpoints.get(used) if used is not None else None
         self.pending = None
         out = self.controller.update(t, q, qd, sp)
         if not np.all(np.isfinite(out.tau)):
-            self.get_logger().error(f"non-finite torque {out.tau.tolist()} at t = {t:.6f} s: not sent")
+            self.get_logger().error(
+                f"non-finite torque {out.tau.tolist()} at t = {t:.6f} s: not sent"
+            )
             return
         self.pub_cmd.publish(command_msg(t, self.joint_names, out.tau))
-        self.pub_err.publish(task_errors_msg(t, out.result.levels))
+        if self.pub_err.get_subscription_count():
+            self.pub_err.publish(task_errors_msg(t, out.result.levels))
         self.counts["ticks"] += 1
-        # forget setpoints older than the one just used (keep it for holding)
-        for k in [k for k in self.setpoints if k < stamp_ns]:
-            del self.setpoints[k]
+        if used is not None:  # forget what is older than the setpoint used (keep it for holding)
+            for k in [k for k in self.setpoints if k < used]:
+                del self.setpoints[k]
 
     def _watch(self) -> None:
         if self.pending is not None:
@@ -155,12 +184,16 @@ class ControllerNode(Node):
         status = DiagnosticStatus(
             level=DiagnosticStatus.ERROR if self.simulator_lost else DiagnosticStatus.OK,
             name="arm/controller",
-            message="simulator lost" if self.simulator_lost else " > ".join(self.controller.stack.names),
+            message="simulator lost"
+            if self.simulator_lost
+            else " > ".join(self.controller.stack.names),
             hardware_id="controller",
             values=[KeyValue(key=k, value=str(v)) for k, v in self.counts.items()],
         )
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = seconds_to_time(self.last_state_ns / 1e9 if self.last_state_ns >= 0 else 0.0)
+        arr.header.stamp = seconds_to_time(
+            self.last_state_ns / 1e9 if self.last_state_ns >= 0 else 0.0
+        )
         self.pub_diag.publish(arr)
 
 

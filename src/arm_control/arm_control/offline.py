@@ -21,14 +21,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from arm_sim.params import SIMULATOR_NODE_PARAMS, ParamError, check_params, physics_from_params
-from arm_sim.scenario import load_scenario
 
 from arm_control.config import TRAJECTORY_PARAMS, trajectory_from_params
 from arm_control.controller import Controller
 from arm_control.errors import ConfigError
 from arm_control.metrics import compute_metrics, format_table
 from arm_control.setpoints import SetpointGenerator, start_values
+from arm_sim.params import SIMULATOR_NODE_PARAMS, ParamError, check_params, physics_from_params
+from arm_sim.scenario import load_scenario
 
 __all__ = ["RunData", "run_scenario", "scenario_duration"]
 

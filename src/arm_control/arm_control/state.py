@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
 from arm_msgs_py.names import coordinate_names, joint_names
 from arm_sim.model import ArmTerms, PlanarArm
 

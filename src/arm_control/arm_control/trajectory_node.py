@@ -2,18 +2,15 @@
 
 On the first state (t_0) it starts the trajectory from the measured pose (joint
 angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose) when
-``start_from_measured`` is set, and publishes the setpoint for t_0.  On each
-state t_k it then publishes the setpoint for t_k + dt (dt learned from the
-state stamps), so in lockstep the setpoint a controller needs is on its way
-before the state it answers: the trajectory is off the critical path.
+``start_from_measured`` is set, and publishes the setpoint for t_0.  From then
+on it keeps the setpoints of the next ``lookahead`` periods published (dt
+learned from the state stamps), in bursts of half that, so in lockstep the
+setpoint a controller needs is there before the state it answers: the
+trajectory is off the critical path.
 """
 
 from __future__ import annotations
 
-from arm_msgs_py.convert import MessageError, parse_joint_state, setpoint_msg, time_to_ns
-from arm_msgs_py.params import declare_specs
-from arm_msgs_py.qos import CONTROL_QOS
-from arm_msgs_py.spin import run_nodes
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -22,6 +19,10 @@ from trajectory_msgs.msg import JointTrajectory
 from arm_control.config import TRAJECTORY_PARAMS, trajectory_from_params
 from arm_control.setpoints import SetpointGenerator, start_values
 from arm_msgs_py import names
+from arm_msgs_py.convert import MessageError, parse_joint_state, setpoint_msg, time_to_ns
+from arm_msgs_py.params import declare_specs
+from arm_msgs_py.qos import CONTROL_QOS
+from arm_msgs_py.spin import run_nodes
 
 __all__ = ["TrajectoryNode", "main"]
 
@@ -30,14 +31,19 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory", **kwargs)
         self.p = declare_specs(self, TRAJECTORY_PARAMS, self._on_params)
-        self.generator = SetpointGenerator(trajectory_from_params(self.p), self.p["start_from_measured"])
+        self.generator = SetpointGenerator(
+            trajectory_from_params(self.p), self.p["start_from_measured"]
+        )
         self.joint_names = names.joint_names(int(self.p["num_joints"]))
         coords = self.generator.planned.coordinates
         self.needs_pose = self.p["start_from_measured"] and any(c in ("x", "y") for c in coords)
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, CONTROL_QOS)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS)
+        self.pose_sub = None
         if self.needs_pose:
-            self.create_subscription(PoseStamped, names.EE_POSE, self._on_pose, CONTROL_QOS)
+            self.pose_sub = self.create_subscription(
+                PoseStamped, names.EE_POSE, self._on_pose, CONTROL_QOS
+            )
         self.poses: dict[int, tuple[float, float]] = {}
         self.first_state = None  # (stamp_ns, q) waiting for its pose
         self.prev_ns: int | None = None
@@ -49,7 +55,9 @@ class TrajectoryNode(Node):
 
     def _on_params(self, changes: dict) -> None:
         if self.generator.started:
-            raise ValueError("the trajectory is running; its parameters can change before it starts only")
+            raise ValueError(
+                "the trajectory is running; its parameters can change before it starts only"
+            )
         merged = {**self.p, **changes}
         traj = trajectory_from_params(merged)  # raises with the reason
         self.p = merged
@@ -79,6 +87,9 @@ class TrajectoryNode(Node):
             xy = self.poses[stamp_ns]
         self.generator.start(start_values(q, xy))
         self.poses.clear()
+        if self.pose_sub is not None:  # needed for the start only
+            self.destroy_subscription(self.pose_sub)
+            self.pose_sub = None
         self.first_state = None
         self.get_logger().info(f"started at t = {stamp_ns / 1e9:.6f} s from the measured state")
         self._publish(stamp_ns)
@@ -99,8 +110,12 @@ class TrajectoryNode(Node):
             return
         if self.prev_ns is not None and stamp_ns > self.prev_ns:
             dt_ns = stamp_ns - self.prev_ns
-            self._publish(stamp_ns)  # in case the lookahead could not be sent yet
-            self._publish(stamp_ns + dt_ns)
+            ahead = int(self.p["lookahead"])
+            if self.published_ns < stamp_ns + dt_ns * max(1, ahead // 2):
+                k = stamp_ns if self.published_ns < stamp_ns else self.published_ns + dt_ns
+                while k <= stamp_ns + dt_ns * ahead:
+                    self._publish(k)
+                    k += dt_ns
         self.prev_ns = stamp_ns
 
 

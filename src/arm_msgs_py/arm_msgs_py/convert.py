@@ -59,6 +59,8 @@ def time_to_ns(stamp: Time) -> int:
 
 
 def _array(topic: str, field: str, values, length: int, required: bool = True) -> np.ndarray | None:
+    if len(values) == length and length and all(-MAX_ABS <= v <= MAX_ABS for v in values):
+        return np.array(values, dtype=float)  # the common, valid case (NaN fails the test)
     arr = np.asarray(values, dtype=float)
     if arr.size == 0 and not required:
         return None
@@ -73,9 +75,11 @@ def _array(topic: str, field: str, values, length: int, required: bool = True) -
     return arr
 
 
-def _order(topic: str, names: Sequence[str], expected: Sequence[str]) -> np.ndarray:
+def _order(topic: str, names: Sequence[str], expected: Sequence[str]) -> np.ndarray | slice:
     """Index array mapping ``expected`` order into the message's ``names``."""
     names = list(names)
+    if names == list(expected):
+        return slice(None)
     if len(set(names)) != len(names):
         raise MessageError(f"{topic}: duplicate names in {names}")
     unknown = [n for n in names if n not in expected]
@@ -221,14 +225,21 @@ def _marker(t: float, ns: str, mid: int, kind: int, scale: float, color: ColorRG
     return m
 
 
-def _band_outline(seg: np.ndarray, beta: float, infinite: bool, points: int = 16) -> list[tuple[float, float]]:
+def _band_outline(
+    seg: np.ndarray, beta: float, infinite: bool, points: int = 16
+) -> list[tuple[float, float]]:
     """The closed outline at distance beta around a segment (a capsule), or the two lines."""
     p1, p2 = seg[:2], seg[2:]
     a = (p2 - p1) / np.linalg.norm(p2 - p1)
     nrm = np.array([-a[1], a[0]])
     if infinite:
         ext = 10.0 * a
-        return [tuple(p1 - ext + beta * nrm), tuple(p2 + ext + beta * nrm), tuple(p2 + ext - beta * nrm), tuple(p1 - ext - beta * nrm)]
+        return [
+            tuple(p1 - ext + beta * nrm),
+            tuple(p2 + ext + beta * nrm),
+            tuple(p2 + ext - beta * nrm),
+            tuple(p1 - ext - beta * nrm),
+        ]
     base = math.atan2(nrm[1], nrm[0])
     out = []
     for i in range(points + 1):  # around p2, from +n to -n
@@ -270,7 +281,10 @@ def markers_msg(
             if infinite_lines:
                 d = (p2 - p1) / np.linalg.norm(p2 - p1) * 10.0
                 p1, p2 = p1 - d, p2 + d
-            walls.points += [Point(x=float(p1[0]), y=float(p1[1])), Point(x=float(p2[0]), y=float(p2[1]))]
+            walls.points += [
+                Point(x=float(p1[0]), y=float(p1[1])),
+                Point(x=float(p2[0]), y=float(p2[1])),
+            ]
             outline = _band_outline(seg, safety_distance, infinite_lines)
             if infinite_lines:
                 pairs = [(outline[0], outline[1]), (outline[2], outline[3])]

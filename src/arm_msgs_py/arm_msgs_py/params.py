@@ -36,7 +36,9 @@ _STATIC_TYPES = {
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     constraints = []
     if spec.low is not None or spec.high is not None:
-        constraints.append(f"range [{spec.low if spec.low is not None else '-inf'}, {spec.high if spec.high is not None else 'inf'}]")
+        constraints.append(
+            f"range [{spec.low if spec.low is not None else '-inf'}, {spec.high if spec.high is not None else 'inf'}]"
+        )
     if spec.choices:
         constraints.append(f"one of {list(spec.choices)}")
     d = ParameterDescriptor(
@@ -52,9 +54,13 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     else:  # numbers: accept ints for doubles, check ourselves
         d.dynamic_typing = True
         if spec.type == "double" and spec.low is not None and spec.high is not None:
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))
+            ]
         if spec.type == "integer" and spec.low is not None and spec.high is not None:
-            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+            d.integer_range = [
+                IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)
+            ]
     return d
 
 
@@ -85,7 +91,9 @@ def declare_specs(
         default = spec.default
         if spec.type.endswith("_array") and not default:
             # an empty default has no type; declare it by its type so it can be set
-            value = node.declare_parameter(spec.name, _empty_array_type(spec), descriptor(spec)).value
+            value = node.declare_parameter(
+                spec.name, _empty_array_type(spec), descriptor(spec)
+            ).value
         else:
             value = node.declare_parameter(spec.name, default, descriptor(spec)).value
         values[spec.name] = spec.check(plain(value) if value is not None else [])
@@ -107,6 +115,31 @@ def declare_specs(
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True, reason="")
 
+    def coerce(params):
+        """Keep declared doubles doubles when set with an integer (``kp 100``)."""
+        from rclpy.parameter import Parameter
+
+        out = []
+        for p in params:
+            spec = by_name.get(p.name)
+            v = p.value
+            if (
+                spec is not None
+                and spec.type == "double"
+                and isinstance(v, int)
+                and not isinstance(v, bool)
+            ):
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(v))
+            elif (
+                spec is not None
+                and spec.type == "double_array"
+                and p.type_ == Parameter.Type.INTEGER_ARRAY
+            ):
+                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
+            out.append(p)
+        return out
+
+    node.add_pre_set_parameters_callback(coerce)
     node.add_on_set_parameters_callback(on_set)
     return values
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CLOCK_QOS", "CONTROL_QOS", "VIEW_QOS"]
+__all__ = ["CLOCK_QOS", "CONTROL_QOS", "TOPIC_QOS", "VIEW_QOS"]
 
 CONTROL_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -18,5 +18,21 @@ CONTROL_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
-VIEW_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+)
+VIEW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+
+# the QoS each topic is published with (the recorder stores it as offered_qos_profiles)
+TOPIC_QOS = {
+    "/clock": CLOCK_QOS,
+    "/joint_states": CONTROL_QOS,
+    "/arm/setpoint": CONTROL_QOS,
+    "/arm/joint_commands": CONTROL_QOS,
+    "/arm/task_errors": CONTROL_QOS,
+    "/arm/ee_pose": CONTROL_QOS,
+    "/arm/markers": VIEW_QOS,
+    "/diagnostics": VIEW_QOS,
+}

@@ -52,7 +52,10 @@ def run_nodes(
     process exits with status 2.
     """
     flag = StopFlag()
-    rclpy.init(args=list(args) if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=list(args) if args is not None else sys.argv,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     nodes: list[Node] = []
     status = 0
     try:

@@ -66,11 +66,28 @@ def scenario_duration(scen: dict) -> float:
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
     parser.add_argument("scenario", help="scenario parameter file (config/scenarios/*.yaml)")
-    parser.add_argument("--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)")
-    parser.add_argument("--params", nargs="+", default=[], metavar="EXTRA.yaml", help="parameter files that override the scenario, in order")
-    parser.add_argument("--record", metavar="DIR", default=None, help="record the run to DIR (rosbag2: metadata.yaml + .mcap)")
-    parser.add_argument("--in-process", action="store_true", help="all nodes in this process on one executor")
-    parser.add_argument("--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
+    )
+    parser.add_argument(
+        "--params",
+        nargs="+",
+        default=[],
+        metavar="EXTRA.yaml",
+        help="parameter files that override the scenario, in order",
+    )
+    parser.add_argument(
+        "--record",
+        metavar="DIR",
+        default=None,
+        help="record the run to DIR (rosbag2: metadata.yaml + .mcap)",
+    )
+    parser.add_argument(
+        "--in-process", action="store_true", help="all nodes in this process on one executor"
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
+    )
     parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
     return parser.parse_args(argv)
 
@@ -89,17 +106,27 @@ class Run:
         self.dt = float(scen.get("simulator", {}).get("control_period", 0.001))
         if not self.duration > 0.0:
             raise ScenarioError(f"--duration: must be > 0 [s], got {self.duration}")
-        self.nodes = ["controller", "trajectory"] + (["recorder"] if args.record else []) + ["simulator"]
+        self.nodes = (
+            ["controller", "trajectory"] + (["recorder"] if args.record else []) + ["simulator"]
+        )
         self.tmp = tempfile.TemporaryDirectory(prefix="arm_bringup_")
         overrides = {
-            "simulator": {"ros__parameters": {
-                "wait_for_subscribers": len(self.nodes) - 1,  # all but itself listen to /joint_states
-                "stop_time": float(self.duration),
-            }},
+            "simulator": {
+                "ros__parameters": {
+                    "wait_for_subscribers": len(self.nodes)
+                    - 1,  # all but itself listen to /joint_states
+                    "stop_time": float(self.duration),
+                }
+            },
             "controller": {"ros__parameters": {"require_setpoint": True}},
         }
         if args.record:
-            overrides["recorder"] = {"ros__parameters": {"output": str(Path(args.record).resolve())}}
+            overrides["recorder"] = {
+                "ros__parameters": {
+                    "output": str(Path(args.record).resolve()),
+                    "scenario_files": [str(f.resolve()) for f in files],
+                }
+            }
         self.override_file = Path(self.tmp.name, "bringup_overrides.yaml")
         self.override_file.write_text(yaml.safe_dump(overrides))
         self.ros_args = ["--ros-args"]
@@ -138,27 +165,33 @@ def main(argv=None) -> int:
 
 
 class _Watcher:
-    """A small node on its own executor that follows /clock, for the stop and the summary."""
+    """A small node on its own executor that follows the simulator's /diagnostics
+    (1 Hz, and once more when it reaches its stop time), for the stop and the summary:
+    it does not wake for every tick as a /clock subscriber would."""
 
     def __init__(self, node) -> None:
-        from arm_msgs_py.spin import make_executor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
+        from diagnostic_msgs.msg import DiagnosticArray
 
         from arm_msgs_py import names
+        from arm_msgs_py.qos import VIEW_QOS
+        from arm_msgs_py.spin import make_executor
 
         self.node = node
         self.sim_time = 0.0
-        self.clock_msgs = 0
+        self.stopped = False
         self.node.create_subscription(
-            Clock, names.CLOCK, self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+            DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, VIEW_QOS
         )
         self.executor = make_executor("events")
         self.executor.add_node(node)
 
-    def _on_clock(self, msg) -> None:
-        self.clock_msgs += 1
-        self.sim_time = max(self.sim_time, msg.clock.sec + msg.clock.nanosec * 1e-9)
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name != "arm/simulator":
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            self.sim_time = max(self.sim_time, float(values.get("sim_time", 0.0)))
+            self.stopped = self.stopped or status.message == "stopped"
 
     def spin_once(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -168,13 +201,21 @@ class _Watcher:
         self.node.destroy_node()
 
 
-def _summary(run: Run, watcher: _Watcher, wall: float, statuses: dict[str, int | None], reached: bool) -> None:
+def _summary(
+    run: Run, watcher: _Watcher, wall: float, statuses: dict[str, int | None], reached: bool
+) -> None:
     ticks = int(round(watcher.sim_time / run.dt)) if run.dt else 0
     print("bringup summary")
-    print(f"  scenario   {run.args.scenario}  ({'in-process' if run.args.in_process else 'separate processes'})")
-    print(f"  sim time   {watcher.sim_time:.3f} s of {run.duration:g} s ({'reached' if reached else 'NOT reached'})")
-    print(f"  wall time  {wall:.2f} s, {ticks} ticks, {ticks / wall if wall > 0 else 0:.0f} ticks/s, "
-          f"{watcher.sim_time / wall if wall > 0 else 0:.2f}x real time")
+    print(
+        f"  scenario   {run.args.scenario}  ({'in-process' if run.args.in_process else 'separate processes'})"
+    )
+    print(
+        f"  sim time   {watcher.sim_time:.3f} s of {run.duration:g} s ({'reached' if reached else 'NOT reached'})"
+    )
+    print(
+        f"  wall time  {wall:.2f} s, {ticks} ticks, {ticks / wall if wall > 0 else 0:.0f} ticks/s, "
+        f"{watcher.sim_time / wall if wall > 0 else 0:.2f}x real time"
+    )
     if run.args.record:
         print(f"  recorded   {run.args.record}")
     for name, code in statuses.items():
@@ -187,8 +228,9 @@ def _run_processes(run: Run) -> int:
     env = dict(os.environ)
     procs: dict[str, subprocess.Popen] = {}
     out = subprocess.DEVNULL if run.args.quiet else None
-    from arm_msgs_py.spin import StopFlag
     from rclpy.signals import SignalHandlerOptions
+
+    from arm_msgs_py.spin import StopFlag
 
     flag = StopFlag()
     rclpy.init(args=["--ros-args"], signal_handler_options=SignalHandlerOptions.NO)
@@ -200,15 +242,17 @@ def _run_processes(run: Run) -> int:
         for name in run.nodes:
             package, executable, _, _ = NODES[name]
             cmd = [*find_executable(package, executable), *run.ros_args]
-            procs[name] = subprocess.Popen(cmd, env=env, stdout=out, stderr=None, start_new_session=True)
+            procs[name] = subprocess.Popen(
+                cmd, env=env, stdout=out, stderr=None, start_new_session=True
+            )
         deadline = t0 + run.args.timeout
         while time.monotonic() < deadline:
             if flag.stop:
                 print("bringup: interrupted", file=sys.stderr)
                 break
             watcher.spin_once(0.05)
-            if watcher.sim_time >= run.duration - 1e-9:
-                reached = True
+            if watcher.stopped:
+                reached = watcher.sim_time >= run.duration - 1e-9
                 break
             dead = [n for n, p in procs.items() if p.poll() is not None]
             if dead:
@@ -216,7 +260,10 @@ def _run_processes(run: Run) -> int:
                 print(f"bringup: node(s) {dead} exited early", file=sys.stderr)
                 break
         else:
-            print(f"bringup: timed out after {run.args.timeout:g} s wall at sim time {watcher.sim_time:.3f} s", file=sys.stderr)
+            print(
+                f"bringup: timed out after {run.args.timeout:g} s wall at sim time {watcher.sim_time:.3f} s",
+                file=sys.stderr,
+            )
     except KeyboardInterrupt:
         print("bringup: interrupted", file=sys.stderr)
     finally:
@@ -232,9 +279,10 @@ def _run_processes(run: Run) -> int:
 
 def _run_in_process(run: Run) -> int:
     import rclpy
-    from arm_msgs_py.spin import StopFlag, make_executor
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
+
+    from arm_msgs_py.spin import StopFlag, make_executor
 
     flag = StopFlag()
     rclpy.init(args=run.ros_args, signal_handler_options=SignalHandlerOptions.NO)
@@ -259,8 +307,8 @@ def _run_in_process(run: Run) -> int:
         try:
             while rclpy.ok() and time.monotonic() < deadline and not flag.stop:
                 executor.spin_once(timeout_sec=0.05)
-                if watcher.sim_time >= run.duration - 1e-9:
-                    reached = True
+                if watcher.stopped:
+                    reached = watcher.sim_time >= run.duration - 1e-9
                     break
         except (KeyboardInterrupt, ExternalShutdownException):
             print("bringup: interrupted", file=sys.stderr)

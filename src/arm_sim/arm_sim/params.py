@@ -9,8 +9,8 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params, defaults
 
+from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params, defaults
 from arm_sim.model import PlanarArm
 from arm_sim.physics import ArmPhysics, Friction
 
@@ -232,15 +232,46 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
 SIMULATOR_NODE_PARAMS = (
     *SIMULATOR_PARAMS,
     ParamSpec(
-        "wait_for_subscribers", "integer", 1,
-        "lockstep starts when this many subscribers listen to /joint_states", low=0, high=100,
+        "wait_for_subscribers",
+        "integer",
+        1,
+        "lockstep starts when this many subscribers listen to /joint_states",
+        low=0,
+        high=100,
     ),
     ParamSpec(
-        "stop_time", "double", 0.0,
-        "sim time at which the simulator stops stepping and holds (0 = run until stopped) [s]", low=0.0,
+        "start_delay",
+        "double",
+        0.25,
+        "wall time to wait once the subscribers are there, so every topic's discovery settles [s]",
+        low=0.0,
+        high=60.0,
     ),
-    ParamSpec("safe_damping", "double", 2.0, "joint damping D of the safe torque g(q) - D qd [N m s/rad]", low=0.0, high=1e4),
-    ParamSpec("obstacles.segments", "double_array", [], "obstacles to draw (x1 y1 x2 y2 per segment) [m]"),
-    ParamSpec("obstacles.safety_distance", "double", 0.1, "safety band to draw around the obstacles [m]", low=0.0, high=10.0),
+    ParamSpec(
+        "stop_time",
+        "double",
+        0.0,
+        "sim time at which the simulator stops stepping and holds (0 = run until stopped) [s]",
+        low=0.0,
+    ),
+    ParamSpec(
+        "safe_damping",
+        "double",
+        2.0,
+        "joint damping D of the safe torque g(q) - D qd [N m s/rad]",
+        low=0.0,
+        high=1e4,
+    ),
+    ParamSpec(
+        "obstacles.segments", "double_array", [], "obstacles to draw (x1 y1 x2 y2 per segment) [m]"
+    ),
+    ParamSpec(
+        "obstacles.safety_distance",
+        "double",
+        0.1,
+        "safety band to draw around the obstacles [m]",
+        low=0.0,
+        high=10.0,
+    ),
     ParamSpec("obstacles.infinite_lines", "bool", False, "draw the obstacles as infinite lines"),
 )

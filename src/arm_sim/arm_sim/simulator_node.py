@@ -23,6 +23,17 @@ import time
 from collections import deque
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from arm_msgs_py import names
 from arm_msgs_py.convert import (
     MessageError,
     clock_msg,
@@ -35,23 +46,18 @@ from arm_msgs_py.convert import (
 from arm_msgs_py.params import declare_specs
 from arm_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
 from arm_msgs_py.spin import run_nodes
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
-from rclpy.clock import Clock as SteadyClock
-from rclpy.clock import ClockType
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from visualization_msgs.msg import MarkerArray
-
-from arm_msgs_py import names
 from arm_sim.params import SIMULATOR_NODE_PARAMS, physics_from_params
 
 __all__ = ["SimulatorNode", "main"]
 
+
 class SimulatorNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
+        if self.get_parameter("use_sim_time").value:
+            # the simulator is the clock: it stamps everything with its own time and
+            # must not also follow (and wake up for) the /clock it publishes
+            self.set_parameters([Parameter("use_sim_time", value=False)])
         self.p = declare_specs(self, SIMULATOR_NODE_PARAMS, self._on_params)
         self.physics, q0, qd0 = physics_from_params(self.p)
         self.arm = self.physics.arm
@@ -63,8 +69,11 @@ class SimulatorNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, CONTROL_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
-        self.sub_cmd = self.create_subscription(JointState, names.COMMANDS, self._on_command, CONTROL_QOS)
+        self.sub_cmd = self.create_subscription(
+            JointState, names.COMMANDS, self._on_command, CONTROL_QOS
+        )
         self.started = False
+        self.ready_since: float | None = None
         self.stopped = False
         self.fault = False
         self.latest_tau = np.zeros(self.arm.n)
@@ -93,12 +102,17 @@ class SimulatorNode(Node):
     def _publish_state(self) -> None:
         s = self.state
         t = s.t
-        self.pub_clock.publish(clock_msg(t))
+        # the state first: it is what the controller waits for
         self.pub_state.publish(joint_state_msg(t, self.joint_names, s.q, s.qd, s.tau_applied))
+        self.pub_clock.publish(clock_msg(t))
         X = self.arm.forward_kinematics(s.q)
-        self.pub_pose.publish(pose_msg(t, X[0], X[1], X[2]))
+        if self.pub_pose.get_subscription_count():
+            self.pub_pose.publish(pose_msg(t, X[0], X[1], X[2]))
         self.path.append((float(X[1]), float(X[2])))
-        if self.ticks % int(self.p["marker_every"]) == 0:
+        if (
+            self.ticks % int(self.p["marker_every"]) == 0
+            and self.pub_markers.get_subscription_count()
+        ):
             self.pub_markers.publish(
                 markers_msg(
                     t,
@@ -116,7 +130,10 @@ class SimulatorNode(Node):
             if not self.stopped:
                 self.stopped = True
                 self.stepper.cancel()
-                self.get_logger().info(f"stop_time {stop:g} s reached after {self.ticks} ticks: holding")
+                self.get_logger().info(
+                    f"stop_time {stop:g} s reached after {self.ticks} ticks: holding"
+                )
+                self._publish_diagnostics()
             return
         self.state = self.physics.step(tau)
         self.ticks += 1
@@ -138,7 +155,9 @@ class SimulatorNode(Node):
         now_ns = self._state_ns()
         if self.lockstep and not self.fault and self.started and stamp_ns != now_ns:
             if stamp_ns > now_ns:
-                self._reject(f"{names.COMMANDS}: stamp {stamp_ns} ns is ahead of the state ({now_ns} ns)")
+                self._reject(
+                    f"{names.COMMANDS}: stamp {stamp_ns} ns is ahead of the state ({now_ns} ns)"
+                )
             return  # an answer to an older state: already handled
         self.last_command_wall = time.monotonic()
         self.latest_tau = tau
@@ -162,9 +181,15 @@ class SimulatorNode(Node):
             return
         if not self.started:
             subs = self.count_subscribers(names.JOINT_STATES)
-            if subs >= self.p["wait_for_subscribers"] and (
+            ready = subs >= self.p["wait_for_subscribers"] and (
                 not self.lockstep or self.count_publishers(names.COMMANDS) > 0
-            ):
+            )
+            if not ready:
+                self.ready_since = None
+                return
+            if self.ready_since is None:
+                self.ready_since = time.monotonic()
+            if time.monotonic() - self.ready_since >= self.p["start_delay"]:
                 self.started = True
                 self.last_command_wall = time.monotonic()
                 self.get_logger().info(f"starting: {subs} subscriber(s) on {names.JOINT_STATES}")
@@ -172,7 +197,11 @@ class SimulatorNode(Node):
                 if not self.lockstep:
                     self.stepper.reset()
             return
-        if not self.stopped and not self.fault and time.monotonic() - self.last_command_wall > self.p["command_timeout"]:
+        if (
+            not self.stopped
+            and not self.fault
+            and time.monotonic() - self.last_command_wall > self.p["command_timeout"]
+        ):
             self.fault = True
             self.faults += 1
             self.get_logger().error(
@@ -197,7 +226,15 @@ class SimulatorNode(Node):
         status = DiagnosticStatus(
             level=DiagnosticStatus.ERROR if self.fault else DiagnosticStatus.OK,
             name="arm/simulator",
-            message="no command: safe torque applied" if self.fault else "running" if self.started else "waiting",
+            message=(
+                "stopped"
+                if self.stopped
+                else "no command: safe torque applied"
+                if self.fault
+                else "running"
+                if self.started
+                else "waiting"
+            ),
             hardware_id="sim",
             values=[
                 KeyValue(key="sim_time", value=f"{self.state.t:.6f}"),

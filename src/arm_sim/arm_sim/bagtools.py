@@ -1,0 +1,110 @@
+"""Bag utilities: recover what a killed recorder left behind.
+
+A recorder stopped by SIGKILL leaves a ``.mcap`` without summary or footer and
+no metadata.yaml.  Every chunk it finished was flushed to disk; :func:`recover`
+reads the file record by record with the mcap library's stream reader (which
+decompresses and checks each chunk) up to the first incomplete record, and
+writes the messages it got into a new, valid rosbag2 directory.
+
+    ros2 run arm_sim recorder --recover bags/killed_run [--out bags/killed_run_recovered]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+
+__all__ = ["RecoveryResult", "main", "recover"]
+
+
+class RecoveryResult:
+    def __init__(
+        self, out: Path, messages: int, topics: dict[str, int], truncated: bool, reason: str
+    ) -> None:
+        self.out = out
+        self.messages = messages
+        self.topics = topics
+        self.truncated = truncated
+        self.reason = reason
+
+
+def _mcap_file(path: Path) -> Path:
+    if path.is_file():
+        return path
+    files = sorted(path.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"{path}: no .mcap file")
+    return files[0]
+
+
+def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
+    """Copy every complete message of ``src`` (a bag directory or .mcap) into a new bag ``out``."""
+    from arm_msgs_py.qos import TOPIC_QOS
+    from arm_sim.recorder_node import _rosbags_qos, open_writer
+
+    src = Path(src)
+    mcap_path = _mcap_file(src)
+    out = (
+        Path(out)
+        if out is not None
+        else src.with_name(src.name.removesuffix(".mcap") + "_recovered")
+    )
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    counts: dict[str, int] = {}
+    truncated, reason = False, "complete"
+    writer = open_writer(out)
+    conns = {}
+    total = 0
+    try:
+        with mcap_path.open("rb") as stream:
+            try:
+                for record in StreamReader(stream, validate_crcs=True).records:
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record
+                    elif isinstance(record, Message):
+                        ch = channels[record.channel_id]
+                        if ch.id not in conns:
+                            schema = schemas[ch.schema_id]
+                            qos = TOPIC_QOS.get(ch.topic)
+                            conns[ch.id] = writer.add_connection(
+                                ch.topic,
+                                schema.name,
+                                msgdef=schema.data.decode(),
+                                offered_qos_profiles=[_rosbags_qos(qos)] if qos is not None else [],
+                            )
+                        writer.write(conns[ch.id], record.log_time, record.data)
+                        counts[ch.topic] = counts.get(ch.topic, 0) + 1
+                        total += 1
+            except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
+                truncated, reason = True, f"{type(exc).__name__}: {exc}"
+    finally:
+        writer.close()
+    return RecoveryResult(out, total, counts, truncated, reason)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="recorder --recover", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("bag", help="bag directory or .mcap left by a killed recorder")
+    parser.add_argument("--out", default=None, help="new bag directory (default: <bag>_recovered)")
+    args = parser.parse_args(argv)
+    try:
+        res = recover(args.bag, args.out)
+    except (OSError, FileExistsError) as exc:
+        print(f"recover: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"recovered {res.messages} messages into {res.out} ({'stopped at: ' + res.reason if res.truncated else 'file was complete'})"
+    )
+    for topic, n in sorted(res.topics.items()):
+        print(f"  {topic}: {n}")
+    return 0

@@ -1,0 +1,101 @@
+"""Helpers for multi-process ROS tests: an own ROS_DOMAIN_ID, bounded waits, own pids only."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "config" / "scenarios"
+VENV_BIN = Path(sys.executable).parent
+
+
+def domain_id() -> int:
+    """A ROS_DOMAIN_ID for this test run (0-232), from the pid so parallel runs differ."""
+    return 1 + os.getpid() % 200
+
+
+def ros_env(**extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
+    env["PYTHONUNBUFFERED"] = "1"
+    env.update(extra)
+    return env
+
+
+def ros2(*args: str, timeout: float = 60.0, check: bool = False) -> subprocess.CompletedProcess:
+    """``ros2 ...`` (the workspace's stand-in where no real ros2 exists)."""
+    return subprocess.run(
+        ["ros2", *args],
+        env=ros_env(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=check,
+        cwd=ROOT,
+    )
+
+
+def bringup(scenario: str, *args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
+    return ros2(
+        "run",
+        "arm_sim",
+        "bringup",
+        str(SCENARIOS / f"{scenario}.yaml"),
+        "--quiet",
+        *args,
+        timeout=timeout,
+    )
+
+
+class Proc:
+    """A node process started by a test; stopped by its own pid only."""
+
+    def __init__(self, *cmd: str, log: Path) -> None:
+        self.log = log
+        self._fh = log.open("w")
+        self.p = subprocess.Popen(
+            list(cmd), env=ros_env(), stdout=self._fh, stderr=subprocess.STDOUT, cwd=ROOT
+        )
+
+    def text(self) -> str:
+        self._fh.flush()
+        return self.log.read_text()
+
+    def wait_for(self, needle: str, timeout: float = 30.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if needle in self.text():
+                return True
+            if self.p.poll() is not None:
+                return needle in self.text()
+            time.sleep(0.05)
+        return False
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 15.0) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+            try:
+                self.p.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait(timeout=timeout)
+        self._fh.close()
+        return self.p.returncode
+
+
+def node(package: str, executable: str, log: Path, *ros_args: str) -> Proc:
+    return Proc(
+        "ros2",
+        "run",
+        package,
+        executable,
+        *(["--ros-args", *ros_args] if ros_args else []),
+        log=log,
+    )

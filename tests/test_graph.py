@@ -1,0 +1,146 @@
+"""The node graph in separate processes: same results as offline, deterministic,
+switchable at runtime, real-time mode.  Every wait is bounded; each test run has
+its own ROS_DOMAIN_ID and stops only the processes it started."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from arm_control.bagdata import read_bag
+from arm_control.offline import run_scenario
+
+from rosgraph import SCENARIOS, bringup, node, ros2
+
+pytestmark = pytest.mark.ros
+
+
+def recorded(tmp_path, scenario, *args):
+    bag = tmp_path / f"{scenario}_bag"
+    res = bringup(scenario, "--record", str(bag), *args)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return read_bag(bag), res.stdout
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    ["q2_joint_space", "q3_operational_space", "q4_task_hierarchy", "q5_obstacle_avoidance"],
+)
+def test_graph_reaches_the_offline_result_to_numerical_precision(tmp_path, scenario):
+    """In lockstep the graph computes exactly what the offline loop computes."""
+    graph, out = recorded(tmp_path, scenario)
+    offline = run_scenario(SCENARIOS / f"{scenario}.yaml")
+    assert "reached" in out
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(graph.qd, offline.qd, atol=1e-9)
+    np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
+
+
+def test_two_runs_give_identical_joint_states(tmp_path):
+    a, _ = recorded(tmp_path / "a", "q5_obstacle_avoidance", "--duration", "1.5")
+    b, _ = recorded(tmp_path / "b", "q5_obstacle_avoidance", "--duration", "1.5")
+    assert a.t.size == b.t.size == 1501
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.qd, b.qd) and np.array_equal(a.tau, b.tau)
+
+
+def test_in_process_graph_gives_the_same_result(tmp_path):
+    graph, out = recorded(tmp_path, "q5_obstacle_avoidance", "--duration", "1.5", "--in-process")
+    assert "in-process" in out
+    offline = run_scenario(SCENARIOS / "q5_obstacle_avoidance.yaml", duration=1.5)
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+
+
+def test_switching_the_stack_at_runtime_from_another_process(tmp_path):
+    scen = str(SCENARIOS / "q4_task_hierarchy.yaml")
+    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", scen)
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        scen,
+        "-p",
+        "mode:=realtime",
+    )
+    try:
+        assert ctrl.wait_for("task stack"), ctrl.text()
+        assert sim.wait_for("starting"), sim.text()
+        ok = ros2("param", "set", "/controller", "task_stack", "[operational, posture]")
+        assert ok.returncode == 0 and "Set parameter successful" in ok.stdout, ok.stdout + ok.stderr
+        got = ros2("param", "get", "/controller", "task_stack")
+        assert "['operational', 'posture']" in got.stdout, got.stdout
+        assert ctrl.wait_for("task stack: operational > posture")
+        for args, reason in (
+            (("task_stack", "[orientation, flying]"), "unknown task"),
+            (("task_stack", "[]"), "at least one"),
+            (("tasks.posture.kp", "-5.0"), "tasks.posture.kp"),
+            (("tasks.joint.kd", "nan"), "tasks.joint.kd"),
+            (("tasks.joint.kp", "fast"), "expected a number"),
+            (("task_stack", "[obstacle]"), "obstacles.segments"),
+            (("arm.link_lengths", "[2.0, 2.0, 2.0]"), "read-only"),
+        ):
+            bad = ros2("param", "set", "/controller", *args)
+            assert bad.returncode != 0, (args, bad.stdout)
+            assert "Setting parameter failed" in bad.stdout and reason in bad.stdout, (
+                args,
+                bad.stdout,
+            )
+        # the running stack is untouched, and a good gain change is accepted
+        assert (
+            "['operational', 'posture']" in ros2("param", "get", "/controller", "task_stack").stdout
+        )
+        assert ros2("param", "set", "/controller", "tasks.operational.kp", "150").returncode == 0
+        assert (
+            "Double value is: 150.0"
+            in ros2("param", "get", "/controller", "tasks.operational.kp").stdout
+        )
+        listed = ros2("param", "list", "/controller").stdout
+        assert "task_stack" in listed and "obstacles.safety_distance" in listed
+        time.sleep(0.5)
+        assert "no command" not in sim.text()  # the controller kept answering throughout
+    finally:
+        assert ctrl.stop() == 0
+        assert sim.stop() == 0
+
+
+def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
+    scen = str(SCENARIOS / "q4_task_hierarchy.yaml")
+    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", scen)
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        scen,
+        "-p",
+        "mode:=realtime",
+    )
+    rec_bag = tmp_path / "rt_bag"
+    rec = node(
+        "arm_sim",
+        "recorder",
+        tmp_path / "recorder.log",
+        "-p",
+        f"output:={rec_bag}",
+        "-p",
+        "topics:=[/joint_states]",
+    )
+    try:
+        assert sim.wait_for("starting"), sim.text()
+        t0 = time.monotonic()
+        time.sleep(2.0)
+        wall = time.monotonic() - t0
+    finally:
+        rec.stop()
+        ctrl.stop()
+        sim.stop()
+    data = read_bag(rec_bag)
+    span = data.t[-1] - data.t[0]
+    # sim time never runs ahead of the wall clock, and keeps up with most of it
+    assert span <= wall + 0.3, (span, wall)
+    assert span >= 0.5 * wall, (span, wall)
+    assert np.all(np.diff(data.t) > 0)
