@@ -11,7 +11,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
 
-.PHONY: setup build demo test lint format bench clean
+.PHONY: setup build demo plots test lint format bench clean
 
 setup: $(VENV)/.deps build
 
@@ -66,8 +66,22 @@ test: setup lint
 bench: setup
 	$(ACTIVATE) && python bench/run.py
 
+# q5 through the ROS graph (separate processes, lockstep), recorded to bags/demo, analysed
+DEMO_SCENARIO ?= config/scenarios/q5_obstacle_avoidance.yaml
 demo: setup
-	@echo "demo: not yet (needs the node graph and recording issues)"
+	@rm -rf bags/demo
+	$(ACTIVATE) && ros2 run arm_sim bringup $(DEMO_SCENARIO) --record bags/demo --quiet
+	$(ACTIVATE) && ros2 run arm_control analyze bags/demo --out bags/demo/analysis
+	@echo "demo: bag in bags/demo (open it in Foxglove with config/foxglove/arm.json), plots in bags/demo/analysis"
+
+# the README's figures: every scenario through the graph, recorded and analysed into docs/plots/
+SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance
+plots: setup
+	@for s in $(SCENARIOS); do \
+		rm -rf bags/$$s && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/$$s.yaml --record bags/$$s --quiet \
+		&& ros2 run arm_control analyze bags/$$s --out docs/plots/$$s > /dev/null || exit 1; \
+		rm -f docs/plots/$$s/metrics.json.tmp; done
+	@echo "plots: docs/plots/<scenario>/*.png"
 
 clean:
 	rm -rf build install log $(VENV)

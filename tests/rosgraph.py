@@ -57,11 +57,13 @@ def bringup(scenario: str, *args: str, timeout: float = 240.0) -> subprocess.Com
 class Proc:
     """A node process started by a test; stopped by its own pid only."""
 
-    def __init__(self, *cmd: str, log: Path) -> None:
+    def __init__(
+        self, *cmd: str, log: Path, env: dict[str, str] | None = None, cwd: Path = ROOT
+    ) -> None:
         self.log = log
         self._fh = log.open("w")
         self.p = subprocess.Popen(
-            list(cmd), env=ros_env(), stdout=self._fh, stderr=subprocess.STDOUT, cwd=ROOT
+            list(cmd), env=env or ros_env(), stdout=self._fh, stderr=subprocess.STDOUT, cwd=cwd
         )
 
     def text(self) -> str:

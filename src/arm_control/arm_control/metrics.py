@@ -59,11 +59,15 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         if name == "obstacle":
             continue
         norm = np.linalg.norm(err, axis=1)
+        ok = np.isfinite(norm)  # a bag may lack the errors of some ticks (a stack switch)
+        if not ok.any():
+            continue
+        t, norm = data.t[ok], norm[ok]
         out["tasks"][name] = {
             "rms_error": float(np.sqrt(np.mean(norm**2))),
             "max_error": float(norm.max()),
             "final_error": float(norm[-1]),
-            "settle_time_s": settle_time(data.t, norm),
+            "settle_time_s": settle_time(t, norm),
         }
     ctrl = data.params.get("controller", {})
     if ctrl.get("obstacles.segments"):
@@ -78,7 +82,7 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             "inside_safety_distance": bool(d.min() < beta),
         }
         if "obstacle" in data.activation:
-            h = data.activation["obstacle"].max(axis=1)
+            h = np.nan_to_num(data.activation["obstacle"], nan=0.0).max(axis=1)
             on = np.flatnonzero(h > 0.0)
             entry["active_fraction"] = float(on.size / h.size)
             entry["first_active_s"] = float(data.t[on[0]]) if on.size else None

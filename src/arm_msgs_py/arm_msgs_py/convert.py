@@ -32,6 +32,7 @@ __all__ = [
     "parse_joint_state",
     "parse_setpoint",
     "pose_msg",
+    "safety_band_outline",
     "seconds_to_time",
     "setpoint_msg",
     "task_errors_msg",
@@ -225,7 +226,7 @@ def _marker(t: float, ns: str, mid: int, kind: int, scale: float, color: ColorRG
     return m
 
 
-def _band_outline(
+def safety_band_outline(
     seg: np.ndarray, beta: float, infinite: bool, points: int = 16
 ) -> list[tuple[float, float]]:
     """The closed outline at distance beta around a segment (a capsule), or the two lines."""
@@ -285,7 +286,7 @@ def markers_msg(
                 Point(x=float(p1[0]), y=float(p1[1])),
                 Point(x=float(p2[0]), y=float(p2[1])),
             ]
-            outline = _band_outline(seg, safety_distance, infinite_lines)
+            outline = safety_band_outline(seg, safety_distance, infinite_lines)
             if infinite_lines:
                 pairs = [(outline[0], outline[1]), (outline[2], outline[3])]
             else:

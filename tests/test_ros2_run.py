@@ -1,0 +1,169 @@
+"""The packages build with colcon into the ament layout, and `ros2 run` starts every executable."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rosgraph import ROOT, SCENARIOS, VENV_BIN, Proc, ros_env
+
+pytestmark = pytest.mark.ros
+
+EXECUTABLES = {
+    "arm_sim": ["simulator", "recorder", "bringup"],
+    "arm_control": ["trajectory", "controller", "analyze", "offline"],
+}
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    """A fresh colcon build of src/ into a temporary folder."""
+    ws = tmp_path_factory.mktemp("ws")
+    colcon = VENV_BIN / "colcon"
+    res = subprocess.run(
+        [
+            str(colcon),
+            "build",
+            "--base-paths",
+            str(ROOT / "src"),
+            "--build-base",
+            str(ws / "build"),
+            "--install-base",
+            str(ws / "install"),
+            "--event-handlers",
+            "console_cohesion-",
+        ],
+        cwd=ws,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "COLCON_LOG_PATH": str(ws / "log")},
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    return ws / "install"
+
+
+def env_for(install: Path) -> dict[str, str]:
+    prefixes = [str(install / p) for p in ("arm_msgs_py", "arm_sim", "arm_control")]
+    site = [
+        str(
+            install
+            / p
+            / "lib"
+            / f"python{sys.version_info[0]}.{sys.version_info[1]}"
+            / "site-packages"
+        )
+        for p in ("arm_msgs_py", "arm_sim", "arm_control")
+    ]
+    return ros_env(
+        AMENT_PREFIX_PATH=os.pathsep.join([*prefixes, str(VENV_BIN.parent)]),
+        PYTHONPATH=os.pathsep.join(site),
+    )
+
+
+def test_colcon_installs_every_executable_where_ros2run_looks(workspace):
+    for package, exes in EXECUTABLES.items():
+        marker = (
+            workspace / package / "share" / "ament_index" / "resource_index" / "packages" / package
+        )
+        assert marker.is_file(), f"{package} is not registered in the ament index"
+        assert (workspace / package / "share" / package / "package.xml").is_file()
+        for exe in exes:
+            path = workspace / package / "lib" / package / exe
+            assert path.is_file() and os.access(path, os.X_OK), path
+
+
+def test_ros2_standin_says_what_it_is():
+    res = subprocess.run(
+        ["ros2", "--help"], env=ros_env(), capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode == 0 and "stand-in" in res.stdout
+    res = subprocess.run(
+        ["ros2", "run", "arm_sim", "nosuch"],
+        env=ros_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode != 0 and "No executable found" in res.stderr
+    res = subprocess.run(
+        ["ros2", "run", "nopkg", "x"], env=ros_env(), capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode != 0 and "not found" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("package", "exe", "args", "ready"),
+    [
+        (
+            "arm_sim",
+            "simulator",
+            ["--params-file", str(SCENARIOS / "q4_task_hierarchy.yaml")],
+            "waiting for",
+        ),
+        (
+            "arm_control",
+            "controller",
+            ["--params-file", str(SCENARIOS / "q5_obstacle_avoidance.yaml")],
+            "task stack",
+        ),
+        (
+            "arm_control",
+            "trajectory",
+            ["--params-file", str(SCENARIOS / "q3_operational_space.yaml")],
+            "trajectory of",
+        ),
+        ("arm_sim", "recorder", ["-p", "output:=RECORD_DIR"], "recording"),
+    ],
+)
+def test_ros2_run_starts_each_node_from_the_fresh_build(
+    workspace, tmp_path, package, exe, args, ready
+):
+    args = [a.replace("RECORD_DIR", str(tmp_path / "bag")) for a in args]
+    cmd = ("ros2", "run", package, exe, "--ros-args", *args)
+    proc = Proc(*cmd, log=tmp_path / f"{exe}.log", env=env_for(workspace), cwd=tmp_path)
+    try:
+        assert proc.wait_for(ready, timeout=30), proc.text()
+        assert str(workspace) in _exe_of(proc.p.pid), "ros2 run did not use the fresh build"
+    finally:
+        code = proc.stop()
+    assert code == 0, proc.text()
+
+
+def _exe_of(pid: int) -> str:
+    cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    return " ".join(part.decode() for part in cmdline)
+
+
+@pytest.mark.parametrize(
+    ("package", "exe"),
+    [("arm_sim", "bringup"), ("arm_control", "analyze"), ("arm_control", "offline")],
+)
+def test_command_line_tools_answer_help(workspace, package, exe):
+    res = subprocess.run(
+        ["ros2", "run", package, exe, "--help"],
+        env=env_for(workspace),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "usage" in res.stdout.lower()
+
+
+def test_a_node_with_bad_parameters_exits_with_the_reason(tmp_path):
+    res = subprocess.run(
+        ["ros2", "run", "arm_control", "controller", "--ros-args", "-p", "task_stack:=[flying]"],
+        env=ros_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 2
+    assert "unknown task" in res.stderr
+    assert shutil.which("ros2")
