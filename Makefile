@@ -13,7 +13,8 @@ AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $
 
 .PHONY: setup build demo plots test lint format bench clean
 
-setup: $(VENV)/.deps build
+FOXGLOVE := tools/foxglove-check
+setup: $(VENV)/.deps build $(FOXGLOVE)/node_modules/.installed
 
 # 1. the virtual environment with every pinned dependency
 $(VENV)/.deps: requirements.txt
@@ -21,6 +22,11 @@ $(VENV)/.deps: requirements.txt
 	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
 	@$(VPY) -c "import rclpy, numpy, yaml, mcap, rosbags, sensor_msgs, trajectory_msgs" \
 		|| { echo "setup: dependency install failed"; exit 1; }
+	@touch $@
+
+# the exact parsers Foxglove uses (npm, from the lockfile), for the bag tests
+$(FOXGLOVE)/node_modules/.installed: $(FOXGLOVE)/package.json $(FOXGLOVE)/package-lock.json
+	cd $(FOXGLOVE) && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
 
 # 2. the ament_python packages, built by colcon into install/ (the layout ros2 run needs)

@@ -25,3 +25,14 @@ def seed_arm() -> PlanarArm:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
+
+
+@pytest.fixture(scope="session")
+def q5_bag(tmp_path_factory):
+    """Q5 run through the graph (separate processes, lockstep) and recorded, once per session."""
+    from rosgraph import bringup
+
+    bag = tmp_path_factory.mktemp("q5") / "bag"
+    res = bringup("q5_obstacle_avoidance", "--record", str(bag))
+    assert res.returncode == 0, res.stdout + res.stderr
+    return bag

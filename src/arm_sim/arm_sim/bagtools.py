@@ -18,6 +18,7 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 __all__ = ["RecoveryResult", "main", "recover"]
 
@@ -47,6 +48,7 @@ def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
     from arm_msgs_py.qos import TOPIC_QOS
     from arm_sim.recorder_node import _rosbags_qos, open_writer
 
+    typestore = get_typestore(Stores.ROS2_JAZZY)
     src = Path(src)
     mcap_path = _mcap_file(src)
     out = (
@@ -74,10 +76,14 @@ def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
                         if ch.id not in conns:
                             schema = schemas[ch.schema_id]
                             qos = TOPIC_QOS.get(ch.topic)
+                            if schema.name not in typestore.types:  # a type Jazzy lacks: its schema
+                                typestore.register(
+                                    get_types_from_msg(schema.data.decode(), schema.name)
+                                )
                             conns[ch.id] = writer.add_connection(
                                 ch.topic,
                                 schema.name,
-                                msgdef=schema.data.decode(),
+                                typestore=typestore,
                                 offered_qos_profiles=[_rosbags_qos(qos)] if qos is not None else [],
                             )
                         writer.write(conns[ch.id], record.log_time, record.data)

@@ -1,0 +1,78 @@
+"""analyze: metrics and plots from a bag; clear errors for what is not a bag."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from arm_control.analyze import main as analyze_main
+from arm_control.analyze import plot_run
+from arm_control.offline import run_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+
+
+@pytest.mark.ros
+def test_analyze_a_recorded_q5_run(q5_bag, tmp_path, capsys):
+    out = tmp_path / "analysis"
+    assert analyze_main([str(q5_bag), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "obstacle > operational > posture" in printed and "kept" in printed
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["obstacles"]["inside_safety_distance"] is False
+    assert metrics["obstacles"]["min_distance_m"] > metrics["obstacles"]["safety_distance_m"]
+    assert metrics["tasks"]["operational"]["final_error"] < 5e-3
+    for name in ("torques", "task_errors", "operational", "path", "repulsion"):
+        png = out / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+
+
+@pytest.mark.parametrize(
+    ("scenario", "plots"),
+    [
+        ("q2_joint_space", {"joints", "torques", "task_errors"}),
+        ("q3_operational_space", {"operational", "torques", "task_errors"}),
+        ("q4_task_hierarchy", {"hierarchy", "torques", "task_errors"}),
+    ],
+)
+def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots):
+    data = run_scenario(SCENARIOS / f"{scenario}.yaml", duration=1.0)
+    from arm_sim.scenario import load_scenario
+
+    data.params = load_scenario(SCENARIOS / f"{scenario}.yaml")
+    paths = plot_run(data, tmp_path)
+    assert {p.stem for p in paths} == plots
+    assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_analyze_says_clearly_what_is_wrong(tmp_path, capsys):
+    assert analyze_main([str(tmp_path / "nope")]) == 2
+    assert "no such bag" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert analyze_main([str(tmp_path / "empty")]) == 2
+    assert "not a bag" in capsys.readouterr().err
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "junk.mcap").write_bytes(b"not an mcap file")
+    assert analyze_main([str(tmp_path / "junk")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_analyze_a_bag_without_joint_states(tmp_path, capsys):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    bag = tmp_path / "clock_only"
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/clock", "rosgraph_msgs/msg/Clock", typestore=ts)
+        Clock = ts.types["rosgraph_msgs/msg/Clock"]
+        Time = ts.types["builtin_interfaces/msg/Time"]
+        w.write(
+            conn,
+            1,
+            ts.serialize_cdr(Clock(clock=Time(sec=0, nanosec=1)), "rosgraph_msgs/msg/Clock"),
+        )
+    assert analyze_main([str(bag)]) == 2
+    assert "/joint_states" in capsys.readouterr().err

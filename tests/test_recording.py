@@ -1,0 +1,137 @@
+"""Recording: valid rosbag2/MCAP read by rosbags and by Foxglove's own parsers; clean and
+killed recorders; sim-time log times."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from arm_msgs_py.names import TOPIC_TYPES
+from arm_sim.bagtools import recover
+
+from rosgraph import ROOT, SCENARIOS, node
+
+pytestmark = pytest.mark.ros
+FOXGLOVE = ROOT / "tools" / "foxglove-check"
+
+
+def read_all(path):
+    """Every message of every topic deserialised with rosbags: {topic: count}."""
+    counts = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if hasattr(msg, "header"):
+                assert t == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return counts
+
+
+def test_bag_layout_schemas_and_qos(q5_bag):
+    meta = yaml.safe_load((q5_bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap"
+    assert meta["version"] == 9
+    topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert set(topics) == set(TOPIC_TYPES)
+    for name, entry in topics.items():
+        md = entry["topic_metadata"]
+        assert md["type"] == TOPIC_TYPES[name]
+        assert md["serialization_format"] == "cdr"
+        assert md["offered_qos_profiles"], name
+    assert "arm.scenario" in meta["custom_data"]
+    mcaps = list(q5_bag.glob("*.mcap"))
+    assert len(mcaps) == 1
+    assert mcaps[0].read_bytes()[:8] == b"\x89MCAP0\r\n"
+
+
+def test_every_message_reads_back_with_rosbags_and_log_times_are_sim_time(q5_bag):
+    counts = read_all(q5_bag)
+    assert counts["/joint_states"] == 6001
+    assert counts["/arm/joint_commands"] == 6001
+    assert set(counts) == set(TOPIC_TYPES)
+    # the bare .mcap reads too
+    assert read_all(next(q5_bag.glob("*.mcap"))) == counts
+
+
+def test_foxglove_parsers_decode_every_message(q5_bag):
+    res = subprocess.run(
+        ["node", str(FOXGLOVE / "decode.mjs"), str(next(q5_bag.glob("*.mcap")))],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=FOXGLOVE,
+    )
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+    out = json.loads(res.stdout)
+    assert out["profile"] == "ros2"
+    assert set(out["channels"]) == set(TOPIC_TYPES)
+    for topic, ch in out["channels"].items():
+        assert ch["encoding"] == "ros2msg" and ch["messageEncoding"] == "cdr", topic
+        assert ch["messages"] > 0 and ch["decoded"] == ch["messages"], (topic, ch)
+        assert ch["qos"], topic
+
+
+def _realtime_graph(tmp_path, bag):
+    scen = str(SCENARIOS / "q5_obstacle_avoidance.yaml")
+    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", scen)
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        scen,
+        "-p",
+        "mode:=realtime",
+        "-p",
+        "marker_every:=1",
+    )
+    rec = node("arm_sim", "recorder", tmp_path / "recorder.log", "-p", f"output:={bag}")
+    assert rec.wait_for("recording"), rec.text()
+    assert sim.wait_for("starting"), sim.text()
+    return ctrl, sim, rec
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
+    bag = tmp_path / "bag"
+    ctrl, sim, rec = _realtime_graph(tmp_path, bag)
+    try:
+        time.sleep(1.5)
+    finally:
+        assert rec.stop(sig) == 0, rec.text()
+        ctrl.stop()
+        sim.stop()
+    assert (bag / "metadata.yaml").is_file()
+    counts = read_all(bag)
+    assert counts["/joint_states"] > 200
+
+
+def test_recorder_killed_leaves_finished_chunks_that_recover(tmp_path):
+    bag = tmp_path / "bag"
+    ctrl, sim, rec = _realtime_graph(tmp_path, bag)
+    try:
+        # markers every tick: well over the 1 MiB chunk size in a few seconds
+        deadline = time.monotonic() + 30
+        mcap = bag / "bag.mcap"
+        while time.monotonic() < deadline and (
+            not mcap.exists() or mcap.stat().st_size < 3 * 2**20
+        ):
+            time.sleep(0.2)
+        assert mcap.stat().st_size >= 3 * 2**20, "the recorder did not flush finished chunks"
+    finally:
+        rec.stop(signal.SIGKILL)
+        ctrl.stop()
+        sim.stop()
+    assert not (bag / "metadata.yaml").exists()  # what SIGKILL costs: no summary, no metadata
+    res = recover(bag, tmp_path / "recovered")
+    assert res.truncated or res.messages > 0
+    assert res.topics.get("/joint_states", 0) > 100
+    counts = read_all(tmp_path / "recovered")
+    assert counts == res.topics
