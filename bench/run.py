@@ -104,7 +104,70 @@ def bench_control() -> None:
         row(f"offline run: {name} ({data.t[-1]:.0f} s sim)", wall * 1e3, "ms wall", "")
 
 
-SECTIONS: dict[str, Callable[[], None]] = {"model": bench_model, "control": bench_control}
+def bench_graph() -> None:
+    """Lockstep ticks/s of the whole graph next to the bare rclpy ring (same hops, types)."""
+    import json
+    import os
+    import re
+    import subprocess
+
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+    def ring(*extra: str) -> float:
+        res = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "bench" / "ring.py"),
+                "--hops",
+                "2",
+                "--ticks",
+                "4000",
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=env,
+            check=True,
+        )
+        return json.loads(res.stdout.strip().splitlines()[-1])["ticks_per_s"]
+
+    def graph(*extra: str) -> float:
+        res = subprocess.run(
+            [
+                "ros2",
+                "run",
+                "arm_sim",
+                "bringup",
+                str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
+                "--quiet",
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env=env,
+            check=True,
+        )
+        return float(re.search(r"rate\s+(\d+) ticks/s", res.stdout).group(1))
+
+    floor = ring()
+    floor_in = ring("--in-process")
+    g = graph()
+    g_in = graph("--in-process")
+    row("ring floor: 2 hops, separate processes", floor, "ticks/s")
+    row("graph q5 lockstep, separate processes", g, "ticks/s", f"ratio {g / floor:.2f} (goal 0.8)")
+    row("ring floor: 2 hops, one process", floor_in, "ticks/s")
+    row("graph q5 lockstep, --in-process", g_in, "ticks/s", f"ratio {g_in / floor_in:.2f}")
+
+
+SECTIONS: dict[str, Callable[[], None]] = {
+    "model": bench_model,
+    "control": bench_control,
+    "graph": bench_graph,
+}
 
 
 def main() -> int:

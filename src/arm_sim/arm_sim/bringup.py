@@ -178,6 +178,7 @@ class _Watcher:
 
         self.node = node
         self.sim_time = 0.0
+        self.rate = 0.0
         self.stopped = False
         self.node.create_subscription(
             DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, VIEW_QOS
@@ -191,6 +192,7 @@ class _Watcher:
                 continue
             values = {kv.key: kv.value for kv in status.values}
             self.sim_time = max(self.sim_time, float(values.get("sim_time", 0.0)))
+            self.rate = float(values.get("ticks_per_s", self.rate))
             self.stopped = self.stopped or status.message == "stopped"
 
     def spin_once(self, timeout: float) -> None:
@@ -212,9 +214,9 @@ def _summary(
     print(
         f"  sim time   {watcher.sim_time:.3f} s of {run.duration:g} s ({'reached' if reached else 'NOT reached'})"
     )
+    print(f"  wall time  {wall:.2f} s in all (start-up included), {ticks} ticks")
     print(
-        f"  wall time  {wall:.2f} s, {ticks} ticks, {ticks / wall if wall > 0 else 0:.0f} ticks/s, "
-        f"{watcher.sim_time / wall if wall > 0 else 0:.2f}x real time"
+        f"  rate       {watcher.rate:.0f} ticks/s once running, {watcher.rate * run.dt:.2f}x real time"
     )
     if run.args.record:
         print(f"  recorded   {run.args.record}")

@@ -73,6 +73,8 @@ class SimulatorNode(Node):
             JointState, names.COMMANDS, self._on_command, CONTROL_QOS
         )
         self.started = False
+        self.start_wall: float | None = None
+        self.stop_wall: float | None = None
         self.ready_since: float | None = None
         self.stopped = False
         self.fault = False
@@ -129,6 +131,7 @@ class SimulatorNode(Node):
         if stop > 0.0 and self.state.t >= stop - 0.5 * self.physics.dt:
             if not self.stopped:
                 self.stopped = True
+                self.stop_wall = time.monotonic()
                 self.stepper.cancel()
                 self.get_logger().info(
                     f"stop_time {stop:g} s reached after {self.ticks} ticks: holding"
@@ -191,6 +194,7 @@ class SimulatorNode(Node):
                 self.ready_since = time.monotonic()
             if time.monotonic() - self.ready_since >= self.p["start_delay"]:
                 self.started = True
+                self.start_wall = time.monotonic()
                 self.last_command_wall = time.monotonic()
                 self.get_logger().info(f"starting: {subs} subscriber(s) on {names.JOINT_STATES}")
                 self._publish_state()
@@ -222,6 +226,13 @@ class SimulatorNode(Node):
                 return  # the watch timer declares the fault
         self._step(tau)
 
+    def _rate(self) -> float:
+        """Ticks per wall second since the start (to the stop, once stopped)."""
+        if self.start_wall is None:
+            return 0.0
+        end = self.stop_wall if self.stop_wall is not None else time.monotonic()
+        return self.ticks / max(end - self.start_wall, 1e-9)
+
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(
             level=DiagnosticStatus.ERROR if self.fault else DiagnosticStatus.OK,
@@ -239,6 +250,7 @@ class SimulatorNode(Node):
             values=[
                 KeyValue(key="sim_time", value=f"{self.state.t:.6f}"),
                 KeyValue(key="ticks", value=str(self.ticks)),
+                KeyValue(key="ticks_per_s", value=f"{self._rate():.1f}"),
                 KeyValue(key="rejected_commands", value=str(self.rejected)),
                 KeyValue(key="command_faults", value=str(self.faults)),
                 KeyValue(key="saturated", value=str(list(self.state.saturated))),
