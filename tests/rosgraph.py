@@ -67,7 +67,8 @@ class Proc:
         )
 
     def text(self) -> str:
-        self._fh.flush()
+        if not self._fh.closed:
+            self._fh.flush()
         return self.log.read_text()
 
     def wait_for(self, needle: str, timeout: float = 30.0) -> bool:

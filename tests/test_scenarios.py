@@ -110,3 +110,37 @@ def test_offline_command_line_rejects_a_bad_scenario(tmp_path, capsys):
     typo.write_text("simulator:\n  ros__parameters:\n    control_perod: 0.001\n")
     assert offline_main([str(typo)]) == 2
     assert "control_perod" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("section", "key", "value", "reason"),
+    [
+        ("simulator", "control_perod", 0.001, "control_perod"),
+        ("simulator", "initial_positions", [0.0, 0.0], "initial_positions"),
+        ("simulator", "substeps", 0, "substeps"),
+        ("simulator", "mode", "fast", "mode"),
+        ("controller", "task_stack", ["joint", "joint"], "once"),
+        ("controller", "tasks.joint.kp", -1.0, "tasks.joint.kp"),
+        ("controller", "obstacles.segments", [0.0, 1.0, 2.0], "segments"),
+        ("controller", "arm.link_lengths", [1.0, 1.0], "expected 2 values"),
+        ("trajectory", "coordinates", ["joint1", "z"], "unknown"),
+        ("trajectory", "waypoints", [0.0, 1.0, 2.0], "waypoints"),
+        ("trajectory", "times", [0.0, 0.0], "times"),
+        ("recorder", "topic", [], "recorder"),
+        ("bringup", "duration", -1.0, "duration"),
+    ],
+)
+def test_scenario_files_with_bad_fields_are_rejected_with_the_field(section, key, value, reason):
+    from arm_control.offline import check_scenario
+
+    scen = copy.deepcopy(scenario("q4_task_hierarchy"))
+    scen[section][key] = value
+    with pytest.raises(ValueError, match=reason):
+        check_scenario(scen)
+
+
+def test_every_shipped_scenario_is_valid():
+    from arm_control.offline import check_scenario
+
+    for path in SCENARIOS.glob("*.yaml"):
+        check_scenario(path)

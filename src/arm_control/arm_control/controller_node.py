@@ -33,14 +33,18 @@ from arm_msgs_py.convert import (
 )
 from arm_msgs_py.params import declare_specs
 from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
-from arm_msgs_py.spin import run_nodes
+from arm_msgs_py.spin import RejectLog, run_nodes
 
 __all__ = ["ControllerNode", "main"]
+
+# a state may arrive a little before the /clock message of its own time
+FUTURE_TOLERANCE_NS = 100_000_000
 
 
 class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
+        self.reject_log = RejectLog(self.get_logger())
         values = declare_specs(
             self, (*CONTROLLER_PARAMS, *CONTROLLER_NODE_OPTIONS), self._on_params
         )
@@ -98,6 +102,13 @@ class ControllerNode(Node):
                 f"{names.JOINT_STATES}: stamp {t:.9f} s is not after the last state",
             )
             return
+        now_ns = self.get_clock().now().nanoseconds  # sim time (/clock) with use_sim_time
+        if stamp_ns > now_ns + FUTURE_TOLERANCE_NS:
+            self._reject(
+                "rejected_states",
+                f"{names.JOINT_STATES}: stamp {t:.9f} s is from the future (clock at {now_ns / 1e9:.9f} s)",
+            )
+            return
         self.last_state_ns = stamp_ns
         self.last_state_wall = time.monotonic()
         if self.simulator_lost:
@@ -123,7 +134,7 @@ class ControllerNode(Node):
 
     def _reject(self, counter: str, reason: str) -> None:
         self.counts[counter] += 1
-        self.get_logger().warning(f"rejected: {reason}", throttle_duration_sec=1.0)
+        self.reject_log(reason)
 
     # ------------------------------------------------------------------ control
     def _waiting_for_setpoint(self) -> bool:

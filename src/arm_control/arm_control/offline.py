@@ -30,7 +30,7 @@ from arm_control.setpoints import SetpointGenerator, start_values
 from arm_sim.params import SIMULATOR_NODE_PARAMS, ParamError, check_params, physics_from_params
 from arm_sim.scenario import load_scenario
 
-__all__ = ["RunData", "run_scenario", "scenario_duration"]
+__all__ = ["RunData", "check_scenario", "run_scenario", "scenario_duration"]
 
 
 def scenario_duration(scenario: Mapping[str, Mapping[str, Any]]) -> float:
@@ -63,20 +63,47 @@ class RunData:
     params: dict[str, dict[str, Any]] = field(default_factory=dict)  # per node
 
 
+def _build(scen: Mapping[str, Mapping[str, Any]]):
+    try:
+        sim_p = check_params(SIMULATOR_NODE_PARAMS, scen.get("simulator", {}))
+        traj_p = check_params(TRAJECTORY_PARAMS, scen.get("trajectory", {}))
+        rec = scen.get("recorder", {})
+        unknown_rec = sorted(
+            k for k in rec if k not in ("topics", "output", "scenario_files", "use_sim_time")
+        )
+        if unknown_rec:
+            raise ParamError(f"recorder: unknown parameter(s) {unknown_rec}")
+    except ParamError as exc:
+        raise ConfigError(str(exc)) from exc
+    physics, q0, qd0 = physics_from_params(sim_p)
+    controller = Controller.from_params(scen.get("controller", {}))
+    trajectory = trajectory_from_params(traj_p)
+    n = physics.arm.n
+    if controller.arm.n != n:
+        raise ConfigError(f"controller.arm has {controller.arm.n} links, simulator.arm has {n}")
+    if int(traj_p["num_joints"]) != n:
+        raise ConfigError(
+            f"trajectory.num_joints is {traj_p['num_joints']}, the arm has {n} joints"
+        )
+    return physics, q0, qd0, controller, trajectory, traj_p
+
+
+def check_scenario(scenario: Mapping[str, Mapping[str, Any]] | str | Path) -> None:
+    """Validate a whole scenario (every section, strictly: a mistyped name is an error)
+    without running it; ConfigError/ScenarioError name the field and say why."""
+    scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+    _build(scen)
+    scenario_duration(scen)
+
+
 def run_scenario(
     scenario: Mapping[str, Mapping[str, Any]] | str | Path,
     duration: float | None = None,
 ) -> RunData:
     """Run a scenario (a file path or ``load_scenario`` output) closed loop, offline."""
     scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
-    try:
-        sim_p = check_params(SIMULATOR_NODE_PARAMS, scen.get("simulator", {}))
-        traj_p = check_params(TRAJECTORY_PARAMS, scen.get("trajectory", {}))
-    except ParamError as exc:
-        raise ConfigError(str(exc)) from exc
-    physics, q0, qd0 = physics_from_params(sim_p)
-    controller = Controller.from_params(scen.get("controller", {}))
-    generator = SetpointGenerator(trajectory_from_params(traj_p), traj_p["start_from_measured"])
+    physics, q0, qd0, controller, trajectory, traj_p = _build(scen)
+    generator = SetpointGenerator(trajectory, traj_p["start_from_measured"])
     T = scenario_duration(scen) if duration is None else float(duration)
     dt = physics.dt
     steps = int(round(T / dt))

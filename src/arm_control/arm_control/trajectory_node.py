@@ -22,7 +22,7 @@ from arm_msgs_py import names
 from arm_msgs_py.convert import MessageError, parse_joint_state, setpoint_msg, time_to_ns
 from arm_msgs_py.params import declare_specs
 from arm_msgs_py.qos import CONTROL_QOS
-from arm_msgs_py.spin import run_nodes
+from arm_msgs_py.spin import RejectLog, run_nodes
 
 __all__ = ["TrajectoryNode", "main"]
 
@@ -30,6 +30,7 @@ __all__ = ["TrajectoryNode", "main"]
 class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory", **kwargs)
+        self.reject_log = RejectLog(self.get_logger())
         self.p = declare_specs(self, TRAJECTORY_PARAMS, self._on_params)
         self.generator = SetpointGenerator(
             trajectory_from_params(self.p), self.p["start_from_measured"]
@@ -99,7 +100,7 @@ class TrajectoryNode(Node):
             _, q, _, _ = parse_joint_state(msg, self.joint_names)
         except MessageError as exc:
             self.rejected += 1
-            self.get_logger().warning(f"rejected: {exc}", throttle_duration_sec=1.0)
+            self.reject_log(str(exc))
             return
         stamp_ns = time_to_ns(msg.header.stamp)
         if not self.generator.started:

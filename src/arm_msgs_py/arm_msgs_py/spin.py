@@ -81,3 +81,33 @@ def run_nodes(
                 status = 1
         rclpy.try_shutdown()
     return status
+
+
+class RejectLog:
+    """Logs each kind of rejection at once, and repeats of one kind at most once a
+    period (a flood of bad messages must not flood the log, nor hide a new reason).
+    The kind is the reason with its numbers taken out."""
+
+    def __init__(self, logger, period: float = 1.0) -> None:
+        import re
+
+        self._logger = logger
+        self._period = period
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+        self._digits = re.compile(r"[-+]?\d[\d.e+-]*")
+
+    def __call__(self, reason: str) -> None:
+        import time
+
+        kind = self._digits.sub("#", reason)
+        now = time.monotonic()
+        last = self._last.get(kind)
+        if last is not None and now - last < self._period:
+            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
+            return
+        more = self._suppressed.pop(kind, 0)
+        self._last[kind] = now
+        self._logger.warning(
+            f"rejected: {reason}" + (f" (and {more} more like it)" if more else "")
+        )

@@ -102,6 +102,12 @@ class Run:
         for f in files:
             scen = merge_scenarios(scen, load_scenario(f))
         self.scenario = scen
+        try:  # the whole scenario, as the nodes will read it (arm_control is optional here)
+            check = importlib.import_module("arm_control.offline").check_scenario
+        except ImportError:
+            check = None
+        if check is not None:
+            check(scen)
         self.duration = args.duration if args.duration is not None else scenario_duration(scen)
         self.dt = float(scen.get("simulator", {}).get("control_period", 0.001))
         if not self.duration > 0.0:

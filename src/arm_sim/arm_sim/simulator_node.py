@@ -45,7 +45,7 @@ from arm_msgs_py.convert import (
 )
 from arm_msgs_py.params import declare_specs
 from arm_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
-from arm_msgs_py.spin import run_nodes
+from arm_msgs_py.spin import RejectLog, run_nodes
 from arm_sim.params import SIMULATOR_NODE_PARAMS, physics_from_params
 
 __all__ = ["SimulatorNode", "main"]
@@ -54,6 +54,7 @@ __all__ = ["SimulatorNode", "main"]
 class SimulatorNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
+        self.reject_log = RejectLog(self.get_logger())
         if self.get_parameter("use_sim_time").value:
             # the simulator is the clock: it stamps everything with its own time and
             # must not also follow (and wake up for) the /clock it publishes
@@ -80,9 +81,15 @@ class SimulatorNode(Node):
         self.fault = False
         self.latest_tau = np.zeros(self.arm.n)
         self.rejected = 0
+        self.stale = 0
+        self.last_command_ns = -1
         self.faults = 0
         self.ticks = 0
         self.path: deque[tuple[float, float]] = deque(maxlen=max(1, int(self.p["path_length"])))
+        self.sent_wall: dict[int, float] = {}  # state stamp [ns] -> wall time it was published
+        self.latencies: deque[float] = deque(maxlen=100_000)  # state -> its command [s]
+        self.late_ticks = 0  # real-time steps that came more than one period late
+        self.rt_next: float | None = None
         self.last_command_wall = time.monotonic()
         self._segments = np.asarray(self.p["obstacles.segments"], dtype=float).reshape(-1, 4)
         # wall timers: start-up / fault watch, and the real-time or fault stepping
@@ -106,6 +113,10 @@ class SimulatorNode(Node):
         t = s.t
         # the state first: it is what the controller waits for
         self.pub_state.publish(joint_state_msg(t, self.joint_names, s.q, s.qd, s.tau_applied))
+        self.sent_wall[int(round(t * 1e9))] = time.monotonic()
+        if len(self.sent_wall) > 1000:
+            for k in sorted(self.sent_wall)[:500]:
+                del self.sent_wall[k]
         self.pub_clock.publish(clock_msg(t))
         X = self.arm.forward_kinematics(s.q)
         if self.pub_pose.get_subscription_count():
@@ -156,12 +167,21 @@ class SimulatorNode(Node):
             self._reject(str(exc))
             return
         now_ns = self._state_ns()
+        if stamp_ns > now_ns:
+            self._reject(
+                f"{names.COMMANDS}: stamp {stamp_ns} ns is ahead of the state ({now_ns} ns)"
+            )
+            return
+        if stamp_ns < self.last_command_ns:
+            self._reject(f"{names.COMMANDS}: stamp {stamp_ns} ns is older than the last command's")
+            return
+        sent = self.sent_wall.pop(stamp_ns, None)
+        if sent is not None:
+            self.latencies.append(time.monotonic() - sent)
         if self.lockstep and not self.fault and self.started and stamp_ns != now_ns:
-            if stamp_ns > now_ns:
-                self._reject(
-                    f"{names.COMMANDS}: stamp {stamp_ns} ns is ahead of the state ({now_ns} ns)"
-                )
-            return  # an answer to an older state: already handled
+            self.stale += 1  # an answer to an older state (after a fault): already handled
+            return
+        self.last_command_ns = stamp_ns
         self.last_command_wall = time.monotonic()
         self.latest_tau = tau
         if self.fault:
@@ -176,7 +196,7 @@ class SimulatorNode(Node):
 
     def _reject(self, reason: str) -> None:
         self.rejected += 1
-        self.get_logger().warning(f"rejected command: {reason}", throttle_duration_sec=1.0)
+        self.reject_log(f"command: {reason}")
 
     def _watch(self) -> None:
         if self.stopped:  # keep the final time visible to late or lossy /clock subscribers
@@ -218,6 +238,14 @@ class SimulatorNode(Node):
     def _realtime_step(self) -> None:
         if not self.started:
             return
+        now = time.monotonic()
+        dt = self.physics.dt
+        if self.rt_next is None:
+            self.rt_next = now
+        if now - self.rt_next > dt:  # a whole period late: a missed tick
+            self.late_ticks += int((now - self.rt_next) / dt)
+            self.rt_next = now
+        self.rt_next += dt
         if self.fault:
             tau = self._safe_torque()
         else:
@@ -225,6 +253,21 @@ class SimulatorNode(Node):
             if time.monotonic() - self.last_command_wall > self.p["command_timeout"]:
                 return  # the watch timer declares the fault
         self._step(tau)
+
+    def _latency(self, pct: float) -> float:
+        """Percentile of the state-to-command latency [us] (wall time, this node's view)."""
+        return (
+            float(np.percentile(np.array(self.latencies), pct) * 1e6)
+            if self.latencies
+            else float("nan")
+        )
+
+    def destroy_node(self) -> None:
+        self.get_logger().info(
+            f"stopping after {self.ticks} ticks: {self._rate():.0f} ticks/s, late ticks {self.late_ticks}, "
+            f"state-to-command latency p50 {self._latency(50):.0f} us, p99 {self._latency(99):.0f} us"
+        )
+        super().destroy_node()
 
     def _rate(self) -> float:
         """Ticks per wall second since the start (to the stop, once stopped)."""
@@ -251,7 +294,11 @@ class SimulatorNode(Node):
                 KeyValue(key="sim_time", value=f"{self.state.t:.6f}"),
                 KeyValue(key="ticks", value=str(self.ticks)),
                 KeyValue(key="ticks_per_s", value=f"{self._rate():.1f}"),
+                KeyValue(key="late_ticks", value=str(self.late_ticks)),
+                KeyValue(key="latency_p50_us", value=f"{self._latency(50):.0f}"),
+                KeyValue(key="latency_p99_us", value=f"{self._latency(99):.0f}"),
                 KeyValue(key="rejected_commands", value=str(self.rejected)),
+                KeyValue(key="stale_commands", value=str(self.stale)),
                 KeyValue(key="command_faults", value=str(self.faults)),
                 KeyValue(key="saturated", value=str(list(self.state.saturated))),
             ],

@@ -1,0 +1,235 @@
+"""Reliability in separate processes: bad input at every boundary, faults, nothing lost.
+
+Each test starts its own nodes (own ROS_DOMAIN_ID), bounds every wait, and stops
+only the processes it started.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import malformed
+import numpy as np
+import pytest
+
+from arm_control.bagdata import read_bag
+
+from rosgraph import SCENARIOS, domain_id, node
+
+pytestmark = pytest.mark.ros
+Q4 = str(SCENARIOS / "q4_task_hierarchy.yaml")
+
+
+@pytest.fixture
+def ros_node(monkeypatch):
+    """An rclpy node in the test process, on the test run's domain."""
+    import rclpy
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id()))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init()
+    node_ = rclpy.create_node("reliability_test")
+    try:
+        yield node_
+    finally:
+        node_.destroy_node()
+        rclpy.try_shutdown()
+
+
+def spin_for(n, seconds: float) -> None:
+    import rclpy
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(n, timeout_sec=0.01)
+
+
+def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ros_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
+
+    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        Q4,
+        "-p",
+        "mode:=realtime",
+    )
+    diag: dict[str, dict[str, str]] = {}
+    states = []
+
+    def on_diag(msg):
+        for s in msg.status:
+            diag[s.name] = {kv.key: kv.value for kv in s.values} | {"_message": s.message}
+
+    ros_node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, VIEW_QOS)
+    ros_node.create_subscription(
+        JointState, "/joint_states", lambda m: states.append(m), CONTROL_QOS
+    )
+    pub_state = ros_node.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+    pub_cmd = ros_node.create_publisher(JointState, "/arm/joint_commands", CONTROL_QOS)
+    pub_sp = ros_node.create_publisher(JointTrajectory, "/arm/setpoint", CONTROL_QOS)
+    try:
+        assert sim.wait_for("starting"), sim.text()
+        deadline = time.monotonic() + 15
+        while not states and time.monotonic() < deadline:
+            spin_for(ros_node, 0.1)
+        now = states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9
+        cases = {
+            "state": [*malformed.joint_states(now), *malformed.joint_states_bad_stamps(now)],
+            "command": [*malformed.commands(now), *malformed.commands_bad_stamps(now)],
+            "setpoint": list(malformed.setpoints(now)),
+        }
+        spin_for(ros_node, 0.5)  # discovery of the new publishers
+        for kind, pub in (("state", pub_state), ("command", pub_cmd), ("setpoint", pub_sp)):
+            for _, msg in cases[kind]:
+                pub.publish(msg)
+                spin_for(ros_node, 0.003)
+        spin_for(ros_node, 0.5)
+        states.clear()  # from here on only the simulator publishes states
+        spin_for(ros_node, 2.5)  # the nodes publish diagnostics once a second
+        tried = sum(len(v) for v in cases.values())
+        print(f"{tried} malformed messages tried")
+        assert tried >= 90
+        sim_d, ctrl_d = diag["arm/simulator"], diag["arm/controller"]
+        assert int(sim_d["rejected_commands"]) >= len(cases["command"]), sim_d
+        assert int(ctrl_d["rejected_states"]) >= len(cases["state"]), ctrl_d
+        assert int(ctrl_d["rejected_setpoints"]) >= len(cases["setpoint"]), ctrl_d
+        assert sim.p.poll() is None and ctrl.p.poll() is None  # both keep running
+        assert int(sim_d["command_faults"]) == 0  # the controller kept commanding throughout
+        # the simulator kept stepping, and only finite torques were ever integrated
+        arr = np.array([[*m.position, *m.velocity, *m.effort] for m in states])
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]
+        assert len(states) > 500 and np.all(np.diff(stamps) > 0)
+        assert np.isfinite(arr).all()
+        logs = ctrl.text() + sim.text()
+        for reason in (
+            "must be finite",
+            "unknown name",
+            "from the future",
+            "not after the last",
+            "ahead of the state",
+        ):
+            assert reason in logs, reason
+    finally:
+        assert ctrl.stop() == 0
+        assert sim.stop() == 0
+
+
+def _held(bag) -> float:
+    data = read_bag(bag)
+    return float(np.abs(data.q - data.q[0]).max())
+
+
+def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
+    bag = tmp_path / "bag"
+    rec = node(
+        "arm_sim",
+        "recorder",
+        tmp_path / "recorder.log",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=[/joint_states]",
+    )
+    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        Q4,
+        "-p",
+        "command_timeout:=0.3",
+        "-p",
+        "wait_for_subscribers:=2",
+    )
+    ctrl2 = None
+    try:
+        assert sim.wait_for("starting"), sim.text()
+        time.sleep(0.5)
+        assert ctrl.stop(signal.SIGKILL) != 0
+        assert sim.wait_for("applying the safe torque", timeout=10), sim.text()
+        time.sleep(1.0)  # the arm under the safe torque for a while
+        ctrl2 = node("arm_control", "controller", tmp_path / "controller2.log", "--params-file", Q4)
+        assert sim.wait_for("controller is back", timeout=20), sim.text()
+        time.sleep(0.3)
+    finally:
+        if ctrl2 is not None:
+            assert ctrl2.stop() == 0
+        assert sim.stop() == 0
+        assert rec.stop() == 0
+    # without a controller, gravity compensation plus damping held the arm where it was
+    assert _held(bag) < 0.05
+
+
+def test_simulator_killed_is_reported_by_the_controller(tmp_path):
+    ctrl = node(
+        "arm_control",
+        "controller",
+        tmp_path / "controller.log",
+        "--params-file",
+        Q4,
+        "-p",
+        "state_timeout:=0.5",
+    )
+    sim = node("arm_sim", "simulator", tmp_path / "simulator.log", "--params-file", Q4)
+    try:
+        assert sim.wait_for("starting"), sim.text()
+        time.sleep(0.5)
+        sim.stop(signal.SIGKILL)
+        assert ctrl.wait_for("simulator lost", timeout=10), ctrl.text()
+        assert ctrl.p.poll() is None
+    finally:
+        assert ctrl.stop() == 0
+
+
+def test_missing_trajectory_node_makes_the_controller_hold(tmp_path):
+    bag = tmp_path / "bag"
+    rec = node(
+        "arm_sim",
+        "recorder",
+        tmp_path / "recorder.log",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=[/joint_states]",
+    )
+    ctrl = node(
+        "arm_control",
+        "controller",
+        tmp_path / "controller.log",
+        "--params-file",
+        Q4,
+        "-p",
+        "require_setpoint:=true",
+        "-p",
+        "setpoint_timeout:=0.2",
+    )
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        Q4,
+        "-p",
+        "wait_for_subscribers:=2",
+        "-p",
+        "stop_time:=1.0",
+    )
+    try:
+        assert ctrl.wait_for("no setpoint", timeout=20), ctrl.text()
+        assert sim.wait_for("stop_time 1 s reached", timeout=60), sim.text()
+    finally:
+        ctrl.stop()
+        sim.stop()
+        rec.stop()
+    assert "applying the safe torque" not in sim.text()
+    assert _held(bag) < 0.01  # it held the measured pose instead of jumping
