@@ -163,19 +163,83 @@ def bench_graph() -> None:
     row("graph q5 lockstep, --in-process", g_in, "ticks/s", f"ratio {g_in / floor_in:.2f}")
 
 
+def bench_load() -> None:
+    """Real-time mode at 1 kHz, alone and with the other core fully loaded by a busy process:
+    late ticks and the state-to-command latency the simulator sees."""
+    import os
+    import re
+    import signal
+    import subprocess
+
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    scen = str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml")
+
+    def start(package: str, exe: str, *extra: str, out=subprocess.DEVNULL) -> subprocess.Popen:
+        cmd = ["ros2", "run", package, exe, "--ros-args", "--params-file", scen, *extra]
+        return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, text=True)
+
+    def run(loaded: bool, seconds: float = 6.0) -> None:
+        hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if loaded else None
+        ctrl = start("arm_control", "controller")
+        traj = start("arm_control", "trajectory")
+        sim = start(
+            "arm_sim",
+            "simulator",
+            "-p",
+            "mode:=realtime",
+            "-p",
+            "wait_for_subscribers:=2",
+            out=subprocess.PIPE,
+        )
+        try:
+            time.sleep(seconds)
+        finally:
+            for p in (sim, ctrl, traj):
+                p.send_signal(signal.SIGINT)
+            out, _ = sim.communicate(timeout=30)
+            for p in (ctrl, traj):
+                p.wait(timeout=30)
+            if hog is not None:
+                hog.kill()
+                hog.wait()
+        tag = "other core loaded" if loaded else "idle machine"
+        m = re.search(
+            r"stopping after (\d+) ticks: (\d+) ticks/s, late ticks (\d+), state-to-command "
+            r"latency p50 (\S+) us, p99 (\S+) us",
+            out,
+        )
+        if not m:
+            row(f"real-time 1 kHz, {tag}: no summary", float("nan"), "", out[-120:])
+            return
+        ticks, rate, late, p50, p99 = m.groups()
+        row(f"real-time 1 kHz, {tag}: rate", float(rate), "ticks/s", "1,000")
+        row(f"real-time 1 kHz, {tag}: late ticks", float(late), f"of {ticks}", "0")
+        row(f"real-time 1 kHz, {tag}: state->command p50", float(p50), "us", "")
+        row(f"real-time 1 kHz, {tag}: state->command p99", float(p99), "us", "< 1,000")
+
+    run(False)
+    run(True)
+
+
 SECTIONS: dict[str, Callable[[], None]] = {
     "model": bench_model,
     "control": bench_control,
     "graph": bench_graph,
+    "load": bench_load,
 }
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
-        "sections", nargs="*", choices=[[], *SECTIONS], help="sections to run (default: all)"
+        "sections", nargs="*", help=f"sections: {', '.join(SECTIONS)} (default: all)"
     )
     args = parser.parse_args()
+    unknown = [s for s in args.sections if s not in SECTIONS]
+    if unknown:
+        parser.error(f"unknown section(s) {unknown}; known: {list(SECTIONS)}")
     for name in args.sections or SECTIONS:
         SECTIONS[name]()
     widths = [

@@ -53,6 +53,25 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
     from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
 
     ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
+    # a second controller whose state input only this test feeds (the first one reads states at
+    # depth 1, newest first, so a bad state there could be replaced by a good one unread)
+    probe = node(
+        "arm_control",
+        "controller",
+        tmp_path / "probe.log",
+        "--params-file",
+        Q4,
+        "-r",
+        "__node:=controller_probe",
+        "-r",
+        "/joint_states:=/probe/joint_states",
+        "-r",
+        "/arm/joint_commands:=/probe/joint_commands",
+        "-r",
+        "/arm/setpoint:=/probe/setpoint",
+        "-r",
+        "/arm/task_errors:=/probe/task_errors",
+    )
     sim = node(
         "arm_sim",
         "simulator",
@@ -73,11 +92,12 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
     ros_node.create_subscription(
         JointState, "/joint_states", lambda m: states.append(m), CONTROL_QOS
     )
-    pub_state = ros_node.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+    pub_state = ros_node.create_publisher(JointState, "/probe/joint_states", CONTROL_QOS)
     pub_cmd = ros_node.create_publisher(JointState, "/arm/joint_commands", CONTROL_QOS)
     pub_sp = ros_node.create_publisher(JointTrajectory, "/arm/setpoint", CONTROL_QOS)
     try:
         assert sim.wait_for("starting"), sim.text()
+        assert probe.wait_for("task stack"), probe.text()
         deadline = time.monotonic() + 15
         while not states and time.monotonic() < deadline:
             spin_for(ros_node, 0.1)
@@ -88,6 +108,13 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             "setpoint": list(malformed.setpoints(now)),
         }
         spin_for(ros_node, 0.5)  # discovery of the new publishers
+        # one good state first, so that "in the past" means something to the probe
+        from arm_msgs_py.convert import joint_state_msg
+
+        pub_state.publish(
+            joint_state_msg(now, malformed.JOINTS, [0.1, 0.2, 0.3], [0.0, 0.0, 0.0], [])
+        )
+        spin_for(ros_node, 0.1)
         for kind, pub in (("state", pub_state), ("command", pub_cmd), ("setpoint", pub_sp)):
             for _, msg in cases[kind]:
                 pub.publish(msg)
@@ -98,18 +125,24 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         tried = sum(len(v) for v in cases.values())
         print(f"{tried} malformed messages tried")
         assert tried >= 90
-        sim_d, ctrl_d = diag["arm/simulator"], diag["arm/controller"]
+        sim_d, ctrl_d, probe_d = (
+            diag["arm/simulator"],
+            diag["arm/controller"],
+            diag["arm/controller_probe"],
+        )
         assert int(sim_d["rejected_commands"]) >= len(cases["command"]), sim_d
-        assert int(ctrl_d["rejected_states"]) >= len(cases["state"]), ctrl_d
+        assert int(probe_d["rejected_states"]) >= len(cases["state"]), probe_d
         assert int(ctrl_d["rejected_setpoints"]) >= len(cases["setpoint"]), ctrl_d
-        assert sim.p.poll() is None and ctrl.p.poll() is None  # both keep running
+        assert (
+            sim.p.poll() is None and ctrl.p.poll() is None and probe.p.poll() is None
+        )  # all keep running
         assert int(sim_d["command_faults"]) == 0  # the controller kept commanding throughout
         # the simulator kept stepping, and only finite torques were ever integrated
         arr = np.array([[*m.position, *m.velocity, *m.effort] for m in states])
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]
         assert len(states) > 500 and np.all(np.diff(stamps) > 0)
         assert np.isfinite(arr).all()
-        logs = ctrl.text() + sim.text()
+        logs = ctrl.text() + sim.text() + probe.text()
         for reason in (
             "must be finite",
             "unknown name",
@@ -121,6 +154,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
     finally:
         assert ctrl.stop() == 0
         assert sim.stop() == 0
+        assert probe.stop() == 0
 
 
 def _held(bag) -> float:

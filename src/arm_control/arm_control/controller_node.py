@@ -32,7 +32,7 @@ from arm_msgs_py.convert import (
     task_errors_msg,
 )
 from arm_msgs_py.params import declare_specs
-from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
+from arm_msgs_py.qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
 
 __all__ = ["ControllerNode", "main"]
@@ -56,7 +56,9 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
         self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS)
+        # the newest state only: in lockstep one is in flight anyway, and in real-time mode a
+        # controller that falls behind answers the newest state instead of a backlog
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_state, LATEST_QOS)
         self.create_subscription(JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS)
         self.setpoints: dict[int, dict] = {}  # stamp [ns] -> setpoint
         self.setpoints_absent = False  # a wait timed out: do not wait again until one comes
@@ -194,7 +196,7 @@ class ControllerNode(Node):
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(
             level=DiagnosticStatus.ERROR if self.simulator_lost else DiagnosticStatus.OK,
-            name="arm/controller",
+            name=f"arm/{self.get_name()}",
             message="simulator lost"
             if self.simulator_lost
             else " > ".join(self.controller.stack.names),

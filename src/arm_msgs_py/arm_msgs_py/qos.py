@@ -10,11 +10,20 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CLOCK_QOS", "CONTROL_QOS", "TOPIC_QOS", "VIEW_QOS"]
+__all__ = ["CLOCK_QOS", "CONTROL_QOS", "LATEST_QOS", "TOPIC_QOS", "VIEW_QOS"]
 
 CONTROL_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+# for a subscriber that acts on the newest message only (the controller's states): in
+# lockstep only one is in flight anyway, and in real-time mode a controller that falls
+# behind must skip to the newest state instead of working off a backlog
+LATEST_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

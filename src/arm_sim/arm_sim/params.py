@@ -179,6 +179,15 @@ SIMULATOR_PARAMS = (
         high=60.0,
     ),
     ParamSpec(
+        "clock_every",
+        "integer",
+        10,
+        "publish /clock every this many ticks (10: 100 Hz at 1 kHz, as gazebo_ros publishes it; "
+        "every node with use_sim_time wakes for each /clock message)",
+        low=1,
+        high=100000,
+    ),
+    ParamSpec(
         "marker_every",
         "integer",
         10,

@@ -117,7 +117,8 @@ class SimulatorNode(Node):
         if len(self.sent_wall) > 1000:
             for k in sorted(self.sent_wall)[:500]:
                 del self.sent_wall[k]
-        self.pub_clock.publish(clock_msg(t))
+        if self.ticks % int(self.p["clock_every"]) == 0:
+            self.pub_clock.publish(clock_msg(t))
         X = self.arm.forward_kinematics(s.q)
         if self.pub_pose.get_subscription_count():
             self.pub_pose.publish(pose_msg(t, X[0], X[1], X[2]))
