@@ -13,20 +13,13 @@ import math
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from arm_msgs_py.convert import seconds_to_time
+from arm_msgs_py.convert import joint_state_msg, seconds_to_time
 
 BAD_VALUES = [math.nan, math.inf, -math.inf, 1e300]
 JOINTS = ["joint1", "joint2", "joint3"]
 
 
-def _js(t, names, pos, vel, eff):
-    msg = JointState()
-    msg.header.stamp = seconds_to_time(t)
-    msg.name = list(names)
-    msg.position = [float(v) for v in pos]
-    msg.velocity = [float(v) for v in vel]
-    msg.effort = [float(v) for v in eff]
-    return msg
+_js = joint_state_msg
 
 
 def joint_states(t: float = 0.0):

@@ -225,8 +225,52 @@ def test_simulator_killed_is_reported_by_the_controller(tmp_path):
         assert ctrl.stop() == 0
 
 
-def test_missing_trajectory_node_makes_the_controller_hold(tmp_path):
+def test_missing_trajectory_node_from_the_start_holds_the_pose(tmp_path):
     bag = tmp_path / "bag"
+    rec = node(
+        "arm_sim",
+        "recorder",
+        tmp_path / "recorder.log",
+        "-p",
+        f"output:={bag}",
+        "-p",
+        "topics:=[/joint_states]",
+    )
+    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
+    sim = node(
+        "arm_sim",
+        "simulator",
+        tmp_path / "simulator.log",
+        "--params-file",
+        Q4,
+        "-p",
+        "wait_for_subscribers:=2",
+        "-p",
+        "stop_time:=1.0",
+    )
+    try:
+        assert sim.wait_for("stop_time 1 s reached", timeout=60), sim.text()
+    finally:
+        ctrl.stop()
+        sim.stop()
+        rec.stop()
+    assert "applying the safe torque" not in sim.text()
+    assert _held(bag) < 0.01  # it held the measured pose instead of jumping
+
+
+def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    bag = tmp_path / "bag"
+    clock = []
+    # this test listens to the states too: the simulator waits for it (wait_for_subscribers 4)
+    ros_node.create_subscription(
+        JointState,
+        "/joint_states",
+        lambda m: clock.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
+    )
     rec = node(
         "arm_sim",
         "recorder",
@@ -247,6 +291,7 @@ def test_missing_trajectory_node_makes_the_controller_hold(tmp_path):
         "-p",
         "setpoint_timeout:=0.2",
     )
+    traj = node("arm_control", "trajectory", tmp_path / "trajectory.log", "--params-file", Q4)
     sim = node(
         "arm_sim",
         "simulator",
@@ -254,16 +299,28 @@ def test_missing_trajectory_node_makes_the_controller_hold(tmp_path):
         "--params-file",
         Q4,
         "-p",
-        "wait_for_subscribers:=2",
+        "wait_for_subscribers:=4",
         "-p",
-        "stop_time:=1.0",
+        "stop_time:=3.0",
     )
     try:
-        assert ctrl.wait_for("no setpoint", timeout=20), ctrl.text()
-        assert sim.wait_for("stop_time 1 s reached", timeout=60), sim.text()
+        deadline = time.monotonic() + 60
+        while not (clock and clock[-1] >= 0.5) and time.monotonic() < deadline:
+            spin_for(ros_node, 0.005)
+        traj.stop(signal.SIGKILL)  # mid-way through its 2 s cubic
+        killed_at = clock[-1]
+        assert killed_at < 1.5
+        assert ctrl.wait_for("no setpoint", timeout=30), ctrl.text()
+        assert sim.wait_for("stop_time 3 s reached", timeout=120), sim.text()
     finally:
         ctrl.stop()
         sim.stop()
         rec.stop()
     assert "applying the safe torque" not in sim.text()
-    assert _held(bag) < 0.01  # it held the measured pose instead of jumping
+    data = read_bag(bag)
+    theta = data.q.sum(axis=1)
+    after = data.t > killed_at + 0.5
+    # it held the last setpoint (short of the 90 degrees the trajectory was heading for) and settled
+    assert np.degrees(theta[-1]) < 85.0
+    assert np.ptp(theta[after]) < 0.05
+    assert np.abs(data.qd[-1]).max() < 0.05

@@ -56,10 +56,14 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
         self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
-        # the newest state only: in lockstep one is in flight anyway, and in real-time mode a
-        # controller that falls behind answers the newest state instead of a backlog
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_state, LATEST_QOS)
         self.create_subscription(JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS)
+        # the newest state only: in lockstep one is in flight anyway, and in real-time mode a
+        # controller that falls behind answers the newest state instead of a backlog.  With
+        # require_setpoint it listens to states only once a setpoint publisher is there, so a
+        # simulator that waits for its subscribers never starts before setpoints can flow.
+        self.state_sub = None
+        if not self.opts["require_setpoint"]:
+            self._listen_to_states()
         self.setpoints: dict[int, dict] = {}  # stamp [ns] -> setpoint
         self.setpoints_absent = False  # a wait timed out: do not wait again until one comes
         self.pending = None  # (stamp_ns, t, q, qd, wall time it arrived)
@@ -165,6 +169,8 @@ class ControllerNode(Node):
             older = [k for k in self.setpoints if k <= stamp_ns]
             used = max(older) if older else None
         sp = self.setpoints.get(used) if used is not None else None
+        if sp is not None and used != stamp_ns:  # a stale setpoint: hold its position, at rest
+            sp = {c: (p, 0.0, 0.0) for c, (p, _, _) in sp.items()}
         self.pending = None
         out = self.controller.update(t, q, qd, sp)
         if not np.all(np.isfinite(out.tau)):
@@ -180,7 +186,15 @@ class ControllerNode(Node):
             for k in [k for k in self.setpoints if k < used]:
                 del self.setpoints[k]
 
+    def _listen_to_states(self) -> None:
+        self.state_sub = self.create_subscription(
+            JointState, names.JOINT_STATES, self._on_state, LATEST_QOS
+        )
+
     def _watch(self) -> None:
+        if self.state_sub is None and self.count_publishers(names.SETPOINT) > 0:
+            self.get_logger().info("setpoint publisher found: listening to states")
+            self._listen_to_states()
         if self.pending is not None:
             self._process()
         if (

@@ -28,21 +28,9 @@ from arm_control.errors import ConfigError
 from arm_control.metrics import compute_metrics, format_table
 from arm_control.setpoints import SetpointGenerator, start_values
 from arm_sim.params import SIMULATOR_NODE_PARAMS, ParamError, check_params, physics_from_params
-from arm_sim.scenario import load_scenario
+from arm_sim.scenario import load_scenario, scenario_duration
 
 __all__ = ["RunData", "check_scenario", "run_scenario", "scenario_duration"]
-
-
-def scenario_duration(scenario: Mapping[str, Mapping[str, Any]]) -> float:
-    """The run length a scenario gives in ``bringup.ros__parameters.duration`` [s]."""
-    value = scenario.get("bringup", {}).get("duration", 5.0)
-    try:
-        d = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"bringup.duration: expected a number of seconds, got {value!r}") from exc
-    if not (np.isfinite(d) and d > 0.0):
-        raise ConfigError(f"bringup.duration: must be finite and > 0 [s], got {value!r}")
-    return d
 
 
 @dataclass

@@ -106,12 +106,16 @@ def joint_state_msg(t: float, names: Sequence[str], q, qd, effort) -> JointState
     return msg
 
 
+def _joint_order(topic: str, msg: JointState, names: Sequence[str]) -> np.ndarray | slice:
+    if len(msg.name) != len(names):
+        raise MessageError(f"{topic}: {len(msg.name)} names, expected {len(names)} ({list(names)})")
+    return _order(topic, msg.name, names)
+
+
 def parse_joint_state(msg: JointState, names: Sequence[str], topic: str = JOINT_STATES):
     """``(t, q, qd, effort or None)`` in the order of ``names``; MessageError if unusable."""
     n = len(names)
-    if len(msg.name) != n:
-        raise MessageError(f"{topic}: {len(msg.name)} names, expected {n} ({list(names)})")
-    idx = _order(topic, msg.name, names)
+    idx = _joint_order(topic, msg, names)
     q = _array(topic, "position", msg.position, n)
     qd = _array(topic, "velocity", msg.velocity, n)
     effort = _array(topic, "effort", msg.effort, n, required=False)
@@ -124,20 +128,14 @@ def parse_joint_state(msg: JointState, names: Sequence[str], topic: str = JOINT_
 
 
 def command_msg(t: float, names: Sequence[str], tau) -> JointState:
-    msg = JointState()
-    msg.header.stamp = seconds_to_time(t)
-    msg.name = list(names)
-    msg.effort = [float(v) for v in tau]
-    return msg
+    """A torque command: effort only."""
+    return joint_state_msg(t, names, (), (), tau)
 
 
 def parse_command(msg: JointState, names: Sequence[str], topic: str = COMMANDS):
     """``(stamp_ns, tau)`` in the order of ``names``; MessageError if unusable."""
-    n = len(names)
-    if len(msg.name) != n:
-        raise MessageError(f"{topic}: {len(msg.name)} names, expected {n} ({list(names)})")
-    idx = _order(topic, msg.name, names)
-    tau = _array(topic, "effort", msg.effort, n)
+    idx = _joint_order(topic, msg, names)
+    tau = _array(topic, "effort", msg.effort, len(names))
     return time_to_ns(msg.header.stamp), tau[idx]
 
 

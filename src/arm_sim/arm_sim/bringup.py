@@ -29,7 +29,7 @@ from pathlib import Path
 
 import yaml
 
-from arm_sim.scenario import ScenarioError, load_scenario, merge_scenarios
+from arm_sim.scenario import ScenarioError, load_scenario, merge_scenarios, scenario_duration
 
 __all__ = ["main"]
 
@@ -53,14 +53,6 @@ def find_executable(package: str, executable: str) -> list[str]:
             return [str(path)]
     module = next(m for p, e, m, _ in NODES.values() if (p, e) == (package, executable))
     return [sys.executable, "-m", module]
-
-
-def scenario_duration(scen: dict) -> float:
-    value = scen.get("bringup", {}).get("duration", 5.0)
-    d = float(value)
-    if not d > 0.0:
-        raise ScenarioError(f"bringup.duration: must be > 0 [s], got {value!r}")
-    return d
 
 
 def parse_args(argv):

@@ -15,13 +15,21 @@ Pure Python (PyYAML).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-__all__ = ["NODES", "ScenarioError", "flatten", "load_scenario", "merge_scenarios"]
+__all__ = [
+    "NODES",
+    "ScenarioError",
+    "flatten",
+    "load_scenario",
+    "merge_scenarios",
+    "scenario_duration",
+]
 
 NODES = ("simulator", "trajectory", "controller", "recorder", "bringup")
 
@@ -74,3 +82,17 @@ def merge_scenarios(
 ) -> dict[str, dict[str, Any]]:
     """``extra`` overrides ``base`` parameter by parameter (as a later --params-file does)."""
     return {node: {**base.get(node, {}), **extra.get(node, {})} for node in {*base, *extra}}
+
+
+def scenario_duration(scenario: Mapping[str, Mapping[str, Any]]) -> float:
+    """The run length a scenario gives in ``bringup.ros__parameters.duration`` [s] (default 5)."""
+    value = scenario.get("bringup", {}).get("duration", 5.0)
+    try:
+        d = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(
+            f"bringup.duration: expected a number of seconds, got {value!r}"
+        ) from exc
+    if not (math.isfinite(d) and d > 0.0):
+        raise ScenarioError(f"bringup.duration: must be finite and > 0 [s], got {value!r}")
+    return d

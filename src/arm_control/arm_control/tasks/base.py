@@ -63,6 +63,8 @@ class Task(ABC):
 
     name: str = ""
     coordinates: tuple[str, ...] = ()
+    # a task with its own fixed reference (posture target, obstacle distance) ignores setpoints
+    fixed_reference: Reference | None = None
 
     def __init__(self, kp: float, kd: float) -> None:
         self.kp = check_gain(f"tasks.{self.name}.kp", kp)
@@ -90,6 +92,8 @@ class Task(ABC):
 
     def hold_reference(self, state: ControlState) -> Reference:
         """The reference that holds the current value (used when none is given)."""
+        if self.fixed_reference is not None:
+            return self.fixed_reference
         z = np.zeros(self.dim)
         return Reference(self.value(state).copy(), z, z.copy())
 
@@ -98,6 +102,8 @@ class Task(ABC):
     ) -> Reference | None:
         """This task's reference from a setpoint (name -> (pos, vel, acc)); None if the
         setpoint does not name all of the task's coordinates."""
+        if self.fixed_reference is not None:
+            return self.fixed_reference
         try:
             rows = [setpoint[c] for c in self.coordinates]
         except KeyError:

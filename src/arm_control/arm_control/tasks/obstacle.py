@@ -29,7 +29,7 @@ makes the torque jump, and it holds strict priority well before ``beta``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -113,7 +113,7 @@ class ObstacleAvoidanceTask(Task):
         self.activation_distance = beta + margin  # d*
         self.infinite_lines = bool(infinite_lines)
         self.coordinates = tuple(f"obstacle{i + 1}" for i in range(len(segs)))
-        self._ref = Reference(
+        self.fixed_reference = Reference(
             np.full(len(segs), self.activation_distance), np.zeros(len(segs)), np.zeros(len(segs))
         )
 
@@ -158,21 +158,13 @@ class ObstacleAvoidanceTask(Task):
         return np.array([g[0] for g in self.geometry(state.terms.X[1:])])
 
     def jacobian(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self._ref).J
+        return self.evaluate(state, self.fixed_reference).J
 
     def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self._ref).Jdot_qd
+        return self.evaluate(state, self.fixed_reference).Jdot_qd
 
     def activation(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self._ref).activation
-
-    def reference(
-        self, state: ControlState, setpoint: Mapping[str, tuple[float, float, float]]
-    ) -> Reference:
-        return self._ref
-
-    def hold_reference(self, state: ControlState) -> Reference:
-        return self._ref
+        return self.evaluate(state, self.fixed_reference).activation
 
     def acceleration_reference(
         self, state: ControlState, ref: Reference, J: np.ndarray

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
 from arm_control.errors import ConfigError
-from arm_control.state import ControlState
 from arm_control.tasks.base import Reference
 from arm_control.tasks.joint import JointTask
 
@@ -28,12 +25,4 @@ class JointPostureTask(JointTask):
                 f"tasks.posture.target: expected {n} finite angles [rad] (or []), got {target!r}"
             )
         self.target = t
-        self._ref = Reference(t, np.zeros(n), np.zeros(n))
-
-    def reference(
-        self, state: ControlState, setpoint: Mapping[str, tuple[float, float, float]]
-    ) -> Reference:
-        return self._ref
-
-    def hold_reference(self, state: ControlState) -> Reference:
-        return self._ref
+        self.fixed_reference = Reference(t, np.zeros(n), np.zeros(n))
