@@ -27,6 +27,15 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def no_leftover_processes():
+    """Whatever a failing test left running is stopped at the end of the session."""
+    yield
+    from rosgraph import STARTED, stop_all
+
+    stop_all(*[p for p in STARTED if p.p.poll() is None])
+
+
 @pytest.fixture(scope="session")
 def q5_bag(tmp_path_factory):
     """Q5 run through the graph (separate processes, lockstep) and recorded, once per session."""

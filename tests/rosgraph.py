@@ -54,6 +54,9 @@ def bringup(scenario: str, *args: str, timeout: float = 240.0) -> subprocess.Com
     )
 
 
+STARTED: list[Proc] = []  # every process the tests started, for the session's last clean-up
+
+
 class Proc:
     """A node process started by a test; stopped by its own pid only."""
 
@@ -65,6 +68,7 @@ class Proc:
         self.p = subprocess.Popen(
             list(cmd), env=env or ros_env(), stdout=self._fh, stderr=subprocess.STDOUT, cwd=cwd
         )
+        STARTED.append(self)
 
     def text(self) -> str:
         if not self._fh.closed:
@@ -102,3 +106,17 @@ def node(package: str, executable: str, log: Path, *ros_args: str) -> Proc:
         *(["--ros-args", *ros_args] if ros_args else []),
         log=log,
     )
+
+
+def stop_all(*procs: Proc | None) -> list[int | None]:
+    """Stop every process given (SIGINT, bounded), whatever happens to the others; their codes."""
+    codes = []
+    for p in procs:
+        if p is None:
+            codes.append(None)
+            continue
+        try:
+            codes.append(p.stop())
+        except Exception:  # keep stopping the rest
+            codes.append(None)
+    return codes

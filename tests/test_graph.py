@@ -12,7 +12,7 @@ import pytest
 from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 
-from rosgraph import SCENARIOS, bringup, node, ros2
+from rosgraph import SCENARIOS, bringup, node, ros2, stop_all
 
 pytestmark = pytest.mark.ros
 
@@ -103,8 +103,8 @@ def test_switching_the_stack_at_runtime_from_another_process(tmp_path):
         time.sleep(0.5)
         assert "no command" not in sim.text()  # the controller kept answering throughout
     finally:
-        assert ctrl.stop() == 0
-        assert sim.stop() == 0
+        codes = stop_all(ctrl, sim)
+    assert codes == [0, 0]
 
 
 def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
@@ -135,9 +135,7 @@ def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
         time.sleep(2.0)
         wall = time.monotonic() - t0
     finally:
-        rec.stop()
-        ctrl.stop()
-        sim.stop()
+        stop_all(rec, ctrl, sim)
     data = read_bag(rec_bag)
     span = data.t[-1] - data.t[0]
     # sim time never runs ahead of the wall clock, and keeps up with most of it

@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 from arm_msgs_py.names import TOPIC_TYPES
 from arm_sim.bagtools import recover
 
-from rosgraph import ROOT, SCENARIOS, node
+from rosgraph import ROOT, SCENARIOS, node, stop_all
 
 pytestmark = pytest.mark.ros
 FOXGLOVE = ROOT / "tools" / "foxglove-check"
@@ -93,8 +93,9 @@ def _realtime_graph(tmp_path, bag):
         "marker_every:=1",
     )
     rec = node("arm_sim", "recorder", tmp_path / "recorder.log", "-p", f"output:={bag}")
-    assert rec.wait_for("recording"), rec.text()
-    assert sim.wait_for("starting"), sim.text()
+    if not (rec.wait_for("recording") and sim.wait_for("starting")):
+        stop_all(ctrl, sim, rec)
+        raise AssertionError(rec.text() + sim.text())
     return ctrl, sim, rec
 
 
@@ -105,9 +106,9 @@ def test_recorder_stopped_by_a_signal_leaves_a_complete_bag(tmp_path, sig):
     try:
         time.sleep(1.5)
     finally:
-        assert rec.stop(sig) == 0, rec.text()
-        ctrl.stop()
-        sim.stop()
+        code = rec.stop(sig)
+        stop_all(ctrl, sim)
+    assert code == 0, rec.text()
     assert (bag / "metadata.yaml").is_file()
     counts = read_all(bag)
     assert counts["/joint_states"] > 200
@@ -127,8 +128,7 @@ def test_recorder_killed_leaves_finished_chunks_that_recover(tmp_path):
         assert mcap.stat().st_size >= 3 * 2**20, "the recorder did not flush finished chunks"
     finally:
         rec.stop(signal.SIGKILL)
-        ctrl.stop()
-        sim.stop()
+        stop_all(ctrl, sim)
     assert not (bag / "metadata.yaml").exists()  # what SIGKILL costs: no summary, no metadata
     res = recover(bag, tmp_path / "recovered")
     assert res.truncated or res.messages > 0

@@ -15,7 +15,7 @@ import pytest
 
 from arm_control.bagdata import read_bag
 
-from rosgraph import SCENARIOS, domain_id, node
+from rosgraph import SCENARIOS, domain_id, node, stop_all
 
 pytestmark = pytest.mark.ros
 Q4 = str(SCENARIOS / "q4_task_hierarchy.yaml")
@@ -61,6 +61,8 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         tmp_path / "probe.log",
         "--params-file",
         Q4,
+        "-p",
+        "state_queue_depth:=1000",
         "-r",
         "__node:=controller_probe",
         "-r",
@@ -107,21 +109,53 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             "command": [*malformed.commands(now), *malformed.commands_bad_stamps(now)],
             "setpoint": list(malformed.setpoints(now)),
         }
-        spin_for(ros_node, 0.5)  # discovery of the new publishers
-        # one good state first, so that "in the past" means something to the probe
+        deadline = time.monotonic() + 20  # discovery of the new publishers, both ways
+        while time.monotonic() < deadline and not (
+            pub_state.get_subscription_count() >= 1
+            and pub_cmd.get_subscription_count() >= 1  # the simulator
+            and pub_sp.get_subscription_count() >= 1
+        ):
+            spin_for(ros_node, 0.05)
+        spin_for(ros_node, 0.5)
+        # one good state first, so that "in the past" means something to the probe (stamped
+        # 0.05 s: accepted even before the probe has seen a /clock); resent until it answered
         from arm_msgs_py.convert import joint_state_msg
 
-        pub_state.publish(
-            joint_state_msg(now, malformed.JOINTS, [0.1, 0.2, 0.3], [0.0, 0.0, 0.0], [])
-        )
-        spin_for(ros_node, 0.1)
+        good = joint_state_msg(0.05, malformed.JOINTS, [0.1, 0.2, 0.3], [0.0, 0.0, 0.0], [])
+        deadline = time.monotonic() + 20
+        while (
+            time.monotonic() < deadline
+            and int(diag.get("arm/controller_probe", {}).get("ticks", 0)) < 1
+        ):
+            pub_state.publish(good)
+            spin_for(ros_node, 0.5)
+        assert int(diag["arm/controller_probe"]["ticks"]) == 1, diag
+        before = int(
+            diag["arm/controller_probe"]["rejected_states"]
+        )  # resent copies: not after the last
         for kind, pub in (("state", pub_state), ("command", pub_cmd), ("setpoint", pub_sp)):
             for _, msg in cases[kind]:
                 pub.publish(msg)
                 spin_for(ros_node, 0.003)
         spin_for(ros_node, 0.5)
         states.clear()  # from here on only the simulator publishes states
-        spin_for(ros_node, 2.5)  # the nodes publish diagnostics once a second
+
+        def counted() -> bool:
+            try:
+                return (
+                    int(diag["arm/simulator"]["rejected_commands"]) >= len(cases["command"])
+                    and int(diag["arm/controller_probe"]["rejected_states"]) - before
+                    >= len(cases["state"])
+                    and int(diag["arm/controller"]["rejected_setpoints"]) >= len(cases["setpoint"])
+                )
+            except KeyError:
+                return False
+
+        # the nodes publish diagnostics once a second; a busy node may still be working off the burst
+        deadline = time.monotonic() + 15
+        spin_for(ros_node, 2.5)
+        while not counted() and time.monotonic() < deadline:
+            spin_for(ros_node, 0.5)
         tried = sum(len(v) for v in cases.values())
         print(f"{tried} malformed messages tried")
         assert tried >= 90
@@ -131,7 +165,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             diag["arm/controller_probe"],
         )
         assert int(sim_d["rejected_commands"]) >= len(cases["command"]), sim_d
-        assert int(probe_d["rejected_states"]) >= len(cases["state"]), probe_d
+        assert int(probe_d["rejected_states"]) - before >= len(cases["state"]), probe_d
         assert int(ctrl_d["rejected_setpoints"]) >= len(cases["setpoint"]), ctrl_d
         assert (
             sim.p.poll() is None and ctrl.p.poll() is None and probe.p.poll() is None
@@ -152,9 +186,8 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         ):
             assert reason in logs, reason
     finally:
-        assert ctrl.stop() == 0
-        assert sim.stop() == 0
-        assert probe.stop() == 0
+        codes = stop_all(ctrl, sim, probe)
+    assert codes == [0, 0, 0]
 
 
 def _held(bag) -> float:
@@ -196,10 +229,8 @@ def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
         assert sim.wait_for("controller is back", timeout=20), sim.text()
         time.sleep(0.3)
     finally:
-        if ctrl2 is not None:
-            assert ctrl2.stop() == 0
-        assert sim.stop() == 0
-        assert rec.stop() == 0
+        codes = stop_all(ctrl2, sim, rec, ctrl)
+    assert codes[:3] == [0, 0, 0]
     # without a controller, gravity compensation plus damping held the arm where it was
     assert _held(bag) < 0.05
 
@@ -222,7 +253,8 @@ def test_simulator_killed_is_reported_by_the_controller(tmp_path):
         assert ctrl.wait_for("simulator lost", timeout=10), ctrl.text()
         assert ctrl.p.poll() is None
     finally:
-        assert ctrl.stop() == 0
+        codes = stop_all(ctrl, sim)
+    assert codes[0] == 0
 
 
 def test_missing_trajectory_node_from_the_start_holds_the_pose(tmp_path):
@@ -251,9 +283,7 @@ def test_missing_trajectory_node_from_the_start_holds_the_pose(tmp_path):
     try:
         assert sim.wait_for("stop_time 1 s reached", timeout=60), sim.text()
     finally:
-        ctrl.stop()
-        sim.stop()
-        rec.stop()
+        stop_all(ctrl, sim, rec)
     assert "applying the safe torque" not in sim.text()
     assert _held(bag) < 0.01  # it held the measured pose instead of jumping
 
@@ -313,9 +343,7 @@ def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
         assert ctrl.wait_for("no setpoint", timeout=30), ctrl.text()
         assert sim.wait_for("stop_time 3 s reached", timeout=120), sim.text()
     finally:
-        ctrl.stop()
-        sim.stop()
-        rec.stop()
+        stop_all(ctrl, sim, rec)
     assert "applying the safe torque" not in sim.text()
     data = read_bag(bag)
     theta = data.q.sum(axis=1)

@@ -118,6 +118,16 @@ CONTROLLER_PARAMS = (
 # the controller node's own options (not part of the control law)
 CONTROLLER_NODE_OPTIONS = (
     ParamSpec(
+        "state_queue_depth",
+        "integer",
+        1,
+        "states queued for the controller: 1 = answer the newest (a controller that falls behind in "
+        "real-time mode skips to it), more = answer every state in order",
+        low=1,
+        high=10000,
+        read_only=True,
+    ),
+    ParamSpec(
         "require_setpoint",
         "bool",
         False,

@@ -56,7 +56,9 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
         self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
-        self.create_subscription(JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS)
+        self.setpoint_sub = self.create_subscription(
+            JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS
+        )
         # the newest state only: in lockstep one is in flight anyway, and in real-time mode a
         # controller that falls behind answers the newest state instead of a backlog.  With
         # require_setpoint it listens to states only once a setpoint publisher is there, so a
@@ -149,7 +151,7 @@ class ControllerNode(Node):
         now = time.monotonic()
         if now - self._publishers_checked > 0.1:  # a graph query: not on every tick
             self._publishers_checked = now
-            self._has_setpoint_publisher = self.count_publishers(names.SETPOINT) > 0
+            self._has_setpoint_publisher = self.setpoint_sub.get_publisher_count() > 0
         return self._has_setpoint_publisher
 
     def _process(self, use_latest: bool = False) -> None:
@@ -192,7 +194,7 @@ class ControllerNode(Node):
         )
 
     def _watch(self) -> None:
-        if self.state_sub is None and self.count_publishers(names.SETPOINT) > 0:
+        if self.state_sub is None and self.setpoint_sub.get_publisher_count() > 0:
             self.get_logger().info("setpoint publisher found: listening to states")
             self._listen_to_states()
         if self.pending is not None:

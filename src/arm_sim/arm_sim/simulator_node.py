@@ -204,9 +204,9 @@ class SimulatorNode(Node):
             self.pub_clock.publish(clock_msg(self.state.t))
             return
         if not self.started:
-            subs = self.count_subscribers(names.JOINT_STATES)
+            subs = self.pub_state.get_subscription_count()
             ready = subs >= self.p["wait_for_subscribers"] and (
-                not self.lockstep or self.count_publishers(names.COMMANDS) > 0
+                not self.lockstep or self.sub_cmd.get_publisher_count() > 0
             )
             if not ready:
                 self.ready_since = None
