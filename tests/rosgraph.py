@@ -120,3 +120,25 @@ def stop_all(*procs: Proc | None) -> list[int | None]:
         except Exception:  # keep stopping the rest
             codes.append(None)
     return codes
+
+
+def scenario_node(
+    package: str,
+    executable: str,
+    tmp_path: Path,
+    scenario: str | Path,
+    *params: str,
+    log: str | None = None,
+) -> Proc:
+    """``ros2 run package executable --ros-args --params-file scenario -p k:=v ...``
+    (``params`` are ``k:=v`` strings, or ``-r`` remaps as ``-r:from:=to``), logged to tmp_path."""
+    args: list[str] = ["--params-file", str(scenario)]
+    for p in params:
+        args += ["-r", p[3:]] if p.startswith("-r:") else ["-p", p]
+    return node(package, executable, tmp_path / (log or f"{executable}.log"), *args)
+
+
+def recorder(tmp_path: Path, bag: Path, topics: str | None = "[/joint_states]") -> Proc:
+    """A recorder writing ``bag`` (only ``topics``; None: every arm topic)."""
+    args = ["-p", f"output:={bag}"] + (["-p", f"topics:={topics}"] if topics else [])
+    return node("arm_sim", "recorder", tmp_path / "recorder.log", *args)

@@ -12,7 +12,7 @@ import pytest
 from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 
-from rosgraph import SCENARIOS, bringup, node, ros2, stop_all
+from rosgraph import SCENARIOS, bringup, recorder, ros2, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 
@@ -56,16 +56,8 @@ def test_in_process_graph_gives_the_same_result(tmp_path):
 
 def test_switching_the_stack_at_runtime_from_another_process(tmp_path):
     scen = str(SCENARIOS / "q4_task_hierarchy.yaml")
-    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", scen)
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        scen,
-        "-p",
-        "mode:=realtime",
-    )
+    ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
+    sim = scenario_node("arm_sim", "simulator", tmp_path, scen, "mode:=realtime")
     try:
         assert ctrl.wait_for("task stack"), ctrl.text()
         assert sim.wait_for("starting"), sim.text()
@@ -109,26 +101,10 @@ def test_switching_the_stack_at_runtime_from_another_process(tmp_path):
 
 def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
     scen = str(SCENARIOS / "q4_task_hierarchy.yaml")
-    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", scen)
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        scen,
-        "-p",
-        "mode:=realtime",
-    )
+    ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
+    sim = scenario_node("arm_sim", "simulator", tmp_path, scen, "mode:=realtime")
     rec_bag = tmp_path / "rt_bag"
-    rec = node(
-        "arm_sim",
-        "recorder",
-        tmp_path / "recorder.log",
-        "-p",
-        f"output:={rec_bag}",
-        "-p",
-        "topics:=[/joint_states]",
-    )
+    rec = recorder(tmp_path, rec_bag)
     try:
         assert sim.wait_for("starting"), sim.text()
         t0 = time.monotonic()

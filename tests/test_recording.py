@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 from arm_msgs_py.names import TOPIC_TYPES
 from arm_sim.bagtools import recover
 
-from rosgraph import ROOT, SCENARIOS, node, stop_all
+from rosgraph import ROOT, SCENARIOS, recorder, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 FOXGLOVE = ROOT / "tools" / "foxglove-check"
@@ -80,19 +80,9 @@ def test_foxglove_parsers_decode_every_message(q5_bag):
 
 def _realtime_graph(tmp_path, bag):
     scen = str(SCENARIOS / "q5_obstacle_avoidance.yaml")
-    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", scen)
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        scen,
-        "-p",
-        "mode:=realtime",
-        "-p",
-        "marker_every:=1",
-    )
-    rec = node("arm_sim", "recorder", tmp_path / "recorder.log", "-p", f"output:={bag}")
+    ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
+    sim = scenario_node("arm_sim", "simulator", tmp_path, scen, "mode:=realtime", "marker_every:=1")
+    rec = recorder(tmp_path, bag, topics=None)
     if not (rec.wait_for("recording") and sim.wait_for("starting")):
         stop_all(ctrl, sim, rec)
         raise AssertionError(rec.text() + sim.text())

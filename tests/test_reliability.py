@@ -15,7 +15,7 @@ import pytest
 
 from arm_control.bagdata import read_bag
 
-from rosgraph import SCENARIOS, domain_id, node, stop_all
+from rosgraph import SCENARIOS, domain_id, recorder, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 Q4 = str(SCENARIOS / "q4_task_hierarchy.yaml")
@@ -52,37 +52,23 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
 
     from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
 
-    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
+    ctrl = scenario_node("arm_control", "controller", tmp_path, Q4)
     # a second controller whose state input only this test feeds (the first one reads states at
     # depth 1, newest first, so a bad state there could be replaced by a good one unread)
-    probe = node(
+    probe = scenario_node(
         "arm_control",
         "controller",
-        tmp_path / "probe.log",
-        "--params-file",
+        tmp_path,
         Q4,
-        "-p",
         "state_queue_depth:=1000",
-        "-r",
-        "__node:=controller_probe",
-        "-r",
-        "/joint_states:=/probe/joint_states",
-        "-r",
-        "/arm/joint_commands:=/probe/joint_commands",
-        "-r",
-        "/arm/setpoint:=/probe/setpoint",
-        "-r",
-        "/arm/task_errors:=/probe/task_errors",
+        "-r:__node:=controller_probe",
+        "-r:/joint_states:=/probe/joint_states",
+        "-r:/arm/joint_commands:=/probe/joint_commands",
+        "-r:/arm/setpoint:=/probe/setpoint",
+        "-r:/arm/task_errors:=/probe/task_errors",
+        log="probe.log",
     )
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        Q4,
-        "-p",
-        "mode:=realtime",
-    )
+    sim = scenario_node("arm_sim", "simulator", tmp_path, Q4, "mode:=realtime")
     diag: dict[str, dict[str, str]] = {}
     states = []
 
@@ -197,26 +183,10 @@ def _held(bag) -> float:
 
 def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
     bag = tmp_path / "bag"
-    rec = node(
-        "arm_sim",
-        "recorder",
-        tmp_path / "recorder.log",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=[/joint_states]",
-    )
-    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        Q4,
-        "-p",
-        "command_timeout:=0.3",
-        "-p",
-        "wait_for_subscribers:=2",
+    rec = recorder(tmp_path, bag)
+    ctrl = scenario_node("arm_control", "controller", tmp_path, Q4)
+    sim = scenario_node(
+        "arm_sim", "simulator", tmp_path, Q4, "command_timeout:=0.3", "wait_for_subscribers:=2"
     )
     ctrl2 = None
     try:
@@ -225,7 +195,7 @@ def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
         assert ctrl.stop(signal.SIGKILL) != 0
         assert sim.wait_for("applying the safe torque", timeout=10), sim.text()
         time.sleep(1.0)  # the arm under the safe torque for a while
-        ctrl2 = node("arm_control", "controller", tmp_path / "controller2.log", "--params-file", Q4)
+        ctrl2 = scenario_node("arm_control", "controller", tmp_path, Q4, log="controller2.log")
         assert sim.wait_for("controller is back", timeout=20), sim.text()
         time.sleep(0.3)
     finally:
@@ -236,16 +206,8 @@ def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
 
 
 def test_simulator_killed_is_reported_by_the_controller(tmp_path):
-    ctrl = node(
-        "arm_control",
-        "controller",
-        tmp_path / "controller.log",
-        "--params-file",
-        Q4,
-        "-p",
-        "state_timeout:=0.5",
-    )
-    sim = node("arm_sim", "simulator", tmp_path / "simulator.log", "--params-file", Q4)
+    ctrl = scenario_node("arm_control", "controller", tmp_path, Q4, "state_timeout:=0.5")
+    sim = scenario_node("arm_sim", "simulator", tmp_path, Q4)
     try:
         assert sim.wait_for("starting"), sim.text()
         time.sleep(0.5)
@@ -259,26 +221,10 @@ def test_simulator_killed_is_reported_by_the_controller(tmp_path):
 
 def test_missing_trajectory_node_from_the_start_holds_the_pose(tmp_path):
     bag = tmp_path / "bag"
-    rec = node(
-        "arm_sim",
-        "recorder",
-        tmp_path / "recorder.log",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=[/joint_states]",
-    )
-    ctrl = node("arm_control", "controller", tmp_path / "controller.log", "--params-file", Q4)
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        Q4,
-        "-p",
-        "wait_for_subscribers:=2",
-        "-p",
-        "stop_time:=1.0",
+    rec = recorder(tmp_path, bag)
+    ctrl = scenario_node("arm_control", "controller", tmp_path, Q4)
+    sim = scenario_node(
+        "arm_sim", "simulator", tmp_path, Q4, "wait_for_subscribers:=2", "stop_time:=1.0"
     )
     try:
         assert sim.wait_for("stop_time 1 s reached", timeout=60), sim.text()
@@ -301,37 +247,13 @@ def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
         lambda m: clock.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
         QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
     )
-    rec = node(
-        "arm_sim",
-        "recorder",
-        tmp_path / "recorder.log",
-        "-p",
-        f"output:={bag}",
-        "-p",
-        "topics:=[/joint_states]",
+    rec = recorder(tmp_path, bag)
+    ctrl = scenario_node(
+        "arm_control", "controller", tmp_path, Q4, "require_setpoint:=true", "setpoint_timeout:=0.2"
     )
-    ctrl = node(
-        "arm_control",
-        "controller",
-        tmp_path / "controller.log",
-        "--params-file",
-        Q4,
-        "-p",
-        "require_setpoint:=true",
-        "-p",
-        "setpoint_timeout:=0.2",
-    )
-    traj = node("arm_control", "trajectory", tmp_path / "trajectory.log", "--params-file", Q4)
-    sim = node(
-        "arm_sim",
-        "simulator",
-        tmp_path / "simulator.log",
-        "--params-file",
-        Q4,
-        "-p",
-        "wait_for_subscribers:=4",
-        "-p",
-        "stop_time:=3.0",
+    traj = scenario_node("arm_control", "trajectory", tmp_path, Q4)
+    sim = scenario_node(
+        "arm_sim", "simulator", tmp_path, Q4, "wait_for_subscribers:=4", "stop_time:=3.0"
     )
     try:
         deadline = time.monotonic() + 60
