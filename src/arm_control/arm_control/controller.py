@@ -88,6 +88,3 @@ class Controller:
             refs[task.name] = ref
         result = self.stack.compute(state, refs)
         return ControlOutput(result.tau, result, state, tuple(held))
-
-    def reset_holds(self) -> None:
-        self._holds.clear()

@@ -30,6 +30,7 @@ from arm_msgs_py.convert import (
     parse_setpoint,
     seconds_to_time,
     task_errors_msg,
+    time_to_ns,
 )
 from arm_msgs_py.params import declare_specs
 from arm_msgs_py.qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS
@@ -103,7 +104,7 @@ class ControllerNode(Node):
         except MessageError as exc:
             self._reject("rejected_states", str(exc))
             return
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp_ns = time_to_ns(msg.header.stamp)
         if stamp_ns <= self.last_state_ns:
             self._reject(
                 "rejected_states",

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -89,8 +91,6 @@ class RejectLog:
     The kind is the reason with its numbers taken out."""
 
     def __init__(self, logger, period: float = 1.0) -> None:
-        import re
-
         self._logger = logger
         self._period = period
         self._last: dict[str, float] = {}
@@ -98,8 +98,6 @@ class RejectLog:
         self._digits = re.compile(r"[-+]?\d[\d.e+-]*")
 
     def __call__(self, reason: str) -> None:
-        import time
-
         kind = self._digits.sub("#", reason)
         now = time.monotonic()
         last = self._last.get(kind)

@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         res = recover(args.bag, args.out)
-    except (OSError, FileExistsError) as exc:
+    except OSError as exc:
         print(f"recover: {exc}", file=sys.stderr)
         return 2
     print(

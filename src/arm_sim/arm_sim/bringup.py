@@ -93,7 +93,6 @@ class Run:
         scen: dict = {}
         for f in files:
             scen = merge_scenarios(scen, load_scenario(f))
-        self.scenario = scen
         try:  # the whole scenario, as the nodes will read it (arm_control is optional here)
             check = importlib.import_module("arm_control.offline").check_scenario
         except ImportError:
