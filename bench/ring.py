@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
-from arm_msgs_py.qos import CONTROL_QOS
+from arm_msgs_py.ros_qos import CONTROL_QOS
 from arm_msgs_py.spin import StopFlag, make_executor
 
 

@@ -70,6 +70,7 @@ def bench_model() -> None:
 def bench_control() -> None:
     from arm_control.controller import Controller
     from arm_control.offline import run_scenario
+    from arm_msgs_py.reference import Reference
     from arm_sim.scenario import load_scenario
 
     for name in (
@@ -80,11 +81,13 @@ def bench_control() -> None:
     ):
         scen = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
         data = run_scenario(scen, duration=0.5)
-        ctrl = Controller.from_params(scen["controller"])
+        ctrl = Controller.from_params(scen.params("controller"))
         # a state and setpoint from the run, where every level of the stack is evaluated
         k = len(data.t) // 2
         q, qd = data.q[k], data.qd[k]
-        setpoint = {c: tuple(v[k]) for c, v in data.setpoint.items()}
+        coords = tuple(data.setpoint)
+        rows = np.array([data.setpoint[c][k] for c in coords])  # (m, 3)
+        setpoint = Reference(coords, rows[:, 0], rows[:, 1], rows[:, 2])
         us = per_call_us(
             lambda ctrl=ctrl, q=q, qd=qd, sp=setpoint: ctrl.update(0.0, q, qd, sp), 2000
         )

@@ -32,16 +32,17 @@ def test_analyze_a_recorded_q5_run(q5_bag, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("scenario", "plots"),
     [
-        ("q2_joint_space", {"joints", "torques", "task_errors"}),
+        ("q2_joint_space", {"joint", "torques", "task_errors"}),
         ("q3_operational_space", {"operational", "torques", "task_errors"}),
-        ("q4_task_hierarchy", {"hierarchy", "torques", "task_errors"}),
+        ("q4_task_hierarchy", {"orientation", "hierarchy", "torques", "task_errors"}),
+        (
+            "q5_obstacle_avoidance",
+            {"operational", "hierarchy", "path", "repulsion", "torques", "task_errors"},
+        ),
     ],
 )
 def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots):
     data = run_scenario(SCENARIOS / f"{scenario}.yaml", duration=1.0)
-    from arm_sim.scenario import load_scenario
-
-    data.params = load_scenario(SCENARIOS / f"{scenario}.yaml")
     paths = plot_run(data, tmp_path)
     assert {p.stem for p in paths} == plots
     assert all(p.stat().st_size > 1000 for p in paths)

@@ -14,19 +14,27 @@ import pytest
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from arm_msgs_py.convert import (
-    MessageError,
     command_msg,
     joint_state_msg,
     markers_msg,
-    parse_command,
-    parse_joint_state,
-    parse_setpoint,
     pose_msg,
     seconds_to_time,
     setpoint_msg,
-    time_to_seconds,
+    task_errors_msg,
 )
 from arm_msgs_py.names import coordinate_names, joint_names
+from arm_msgs_py.parse import (
+    MessageError,
+    parse_command,
+    parse_joint_state,
+    parse_markers,
+    parse_pose,
+    parse_setpoint,
+    parse_task_errors,
+    time_to_seconds,
+)
+from arm_msgs_py.reference import Reference
+from arm_sim.world import Obstacles, closest_point
 
 JOINTS = joint_names(3)
 COORDS = coordinate_names(3)
@@ -47,6 +55,7 @@ def test_joint_state_round_trip_and_reordering():
 
 
 def _joint_state_cases():
+    """(field changes, the text the rejection must contain)."""
     good = {
         "name": list(JOINTS),
         "position": [0.1, 0.2, 0.3],
@@ -58,25 +67,24 @@ def _joint_state_cases():
         for i, v in itertools.product(range(3), BAD_VALUES):
             vals = list(good[field])
             vals[i] = v
-            cases.append(({field: vals}, field))
+            cases.append(({field: vals}, f"{field}[{i}]"))
         for length in (1, 2, 4):
-            cases.append(({field: [0.0] * length}, field))
+            cases.append(({field: [0.0] * length}, f"{field} has {length} values, expected 3"))
     for field in ("position", "velocity"):
-        cases.append(({field: []}, field))
-    names_cases = [
-        ["joint1", "joint2"],
-        ["joint1", "joint2", "joint3", "joint4"],
-        ["joint1", "joint2", "jointX"],
-        ["joint1", "joint1", "joint2"],
-        [],
+        cases.append(({field: []}, f"{field} has 0 values"))
+    cases += [
+        ({"name": ["joint1", "joint2"]}, "2 names, expected 3"),
+        ({"name": ["joint1", "joint2", "joint3", "joint4"]}, "4 names, expected 3"),
+        ({"name": ["joint1", "joint2", "jointX"]}, "unknown name(s) ['jointX']"),
+        ({"name": ["joint1", "joint1", "joint2"]}, "duplicate names"),
+        ({"name": []}, "0 names, expected 3"),
     ]
-    cases += [({"name": n}, "names" if len(n) != 3 else "name") for n in names_cases]
     return good, cases
 
 
 def test_every_malformed_joint_state_is_rejected_with_its_field():
     good, cases = _joint_state_cases()
-    for change, field in cases:
+    for change, expected in cases:
         fields = {**good, **change}
         msg = joint_state_msg(
             0.0, fields["name"], fields["position"], fields["velocity"], fields["effort"]
@@ -84,39 +92,37 @@ def test_every_malformed_joint_state_is_rejected_with_its_field():
         with pytest.raises(MessageError) as err:
             parse_joint_state(msg, JOINTS)
         text = str(err.value)
-        assert "/joint_states" in text
-        assert field.rstrip("s") in text or "name" in text, (change, text)
-    assert len(cases) >= 50  # cases tried
+        assert text.startswith("/joint_states: "), text
+        assert expected in text, (change, text)
 
 
 def test_command_round_trip_and_rejections():
     stamp, tau = parse_command(command_msg(0.5, JOINTS, [1.0, -2.0, 3.0]), JOINTS)
     assert stamp == 500_000_000
     np.testing.assert_array_equal(tau, [1.0, -2.0, 3.0])
-    tried = 0
     for i, v in itertools.product(range(3), BAD_VALUES):
         e = [1.0, 2.0, 3.0]
         e[i] = v
-        with pytest.raises(MessageError, match="effort"):
+        with pytest.raises(MessageError, match=rf"^/arm/joint_commands: effort\[{i}\]"):
             parse_command(command_msg(0.0, JOINTS, e), JOINTS)
-        tried += 1
     for e in ([], [1.0], [1.0, 2.0, 3.0, 4.0]):
-        with pytest.raises(MessageError, match="effort"):
+        with pytest.raises(MessageError, match=f"effort has {len(e)} values, expected 3"):
             parse_command(command_msg(0.0, JOINTS, e), JOINTS)
-        tried += 1
     with pytest.raises(MessageError, match="unknown"):
         parse_command(command_msg(0.0, ["a", "b", "c"], [1, 2, 3]), JOINTS)
-    assert tried == 15
 
 
 def test_setpoint_round_trip_and_rejections():
-    sp = {"x": (1.0, 0.1, 0.01), "y": (2.0, 0.2, 0.02)}
+    sp = Reference(("x", "y"), np.array([1.0, 2.0]), np.array([0.1, 0.2]), np.array([0.01, 0.02]))
     stamp, back = parse_setpoint(setpoint_msg(2.0, sp), COORDS)
-    assert stamp == 2_000_000_000 and back == sp
+    assert stamp == 2_000_000_000 and back.coordinates == ("x", "y")
+    for a, b in zip(back[1:], sp[1:]):
+        np.testing.assert_array_equal(a, b)
     msg = setpoint_msg(0.0, sp)
     msg.points[0].velocities = []
     msg.points[0].accelerations = []
-    assert parse_setpoint(msg, COORDS)[1]["x"] == (1.0, 0.0, 0.0)  # empty: zero
+    x = parse_setpoint(msg, COORDS)[1].select(["x"])
+    assert (x.position[0], x.velocity[0], x.acceleration[0]) == (1.0, 0.0, 0.0)  # empty: zero
 
     def make(names, positions, velocities=None, points=1):
         m = JointTrajectory()
@@ -150,20 +156,49 @@ def test_time_is_exact_integer_nanoseconds():
     assert seconds_to_time(0.003).nanosec == 3_000_000
 
 
-def test_pose_and_markers():
+def test_pose_round_trip():
     pose = pose_msg(1.0, math.pi / 2, 1.0, 2.0)
     assert pose.header.frame_id == "world"
     assert pose.pose.orientation.z == pytest.approx(math.sqrt(0.5))
-    joints = np.array([[0, 0], [1, 0], [1, 1], [2, 1]], dtype=float)
-    arr = markers_msg(0.0, joints, [(0, 0), (1, 1)], np.array([[0.0, 1.0, 2.0, 1.0]]), 0.1)
-    by_ns = {m.ns: m for m in arr.markers}
-    assert set(by_ns) == {"links", "joints", "end_effector", "path", "obstacles", "safety_band"}
-    assert len(by_ns["links"].points) == 4
-    assert all(m.header.frame_id == "world" for m in arr.markers)
-    band = np.array([[p.x, p.y] for p in by_ns["safety_band"].points])
-    # every point of the drawn band is at the safety distance from the segment
-    from arm_control.tasks.obstacle import closest_point
+    stamp, theta, x, y = parse_pose(pose)
+    assert stamp == 1_000_000_000 and (x, y) == (1.0, 2.0)
+    assert theta == pytest.approx(math.pi / 2)
+    pose.pose.position.x = math.nan
+    with pytest.raises(MessageError, match="/arm/ee_pose: pose"):
+        parse_pose(pose)
 
-    seg = np.array([0.0, 1.0, 2.0, 1.0])
-    d = [np.linalg.norm(p - closest_point(p, seg)[0]) for p in band]
+
+def test_task_errors_labels_round_trip():
+    class Level:
+        name = "operational"
+        coordinates = ("x", "y")
+        error = np.array([0.1, -0.2])
+        activation = np.array([1.0, 0.5])
+        acceleration = np.array([3.0, 4.0])
+
+    te = parse_task_errors(task_errors_msg(0.5, [Level()]))
+    assert te.stamp_ns == 500_000_000
+    assert te.labels == (("operational", "x"), ("operational", "y"))
+    np.testing.assert_array_equal(te.error, Level.error)
+    np.testing.assert_array_equal(te.activation, Level.activation)
+    msg = task_errors_msg(0.5, [Level()])
+    msg.name[1] = "no-slash"
+    with pytest.raises(MessageError, match="'no-slash' is not <task>/<coordinate>"):
+        parse_task_errors(msg)
+
+
+def test_markers_draw_the_world_given_to_them():
+    joints = np.array([[0, 0], [1, 0], [1, 1], [2, 1]], dtype=float)
+    world = Obstacles(np.array([[0.0, 1.0, 2.0, 1.0]]), 0.1)
+    arr = markers_msg(0.0, joints, [(0, 0), (1, 1)], world.drawn_lines(), world.band_lines())
+    assert all(m.header.frame_id == "world" for m in arr.markers)
+    pts = parse_markers(arr)
+    assert set(pts) == {"links", "joints", "end_effector", "path", "obstacles", "safety_band"}
+    np.testing.assert_array_equal(pts["links"], joints)
+    np.testing.assert_array_equal(pts["obstacles"], [[0.0, 1.0], [2.0, 1.0]])
+    # every point of the drawn band is at the safety distance from the segment
+    seg = world.segments[0]
+    d = [np.linalg.norm(p - closest_point(p, seg)[0]) for p in pts["safety_band"]]
     np.testing.assert_allclose(d, 0.1, atol=1e-9)
+    no_world = parse_markers(markers_msg(0.0, joints))
+    assert "obstacles" not in no_world and "safety_band" not in no_world

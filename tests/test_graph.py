@@ -11,6 +11,7 @@ import pytest
 
 from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
+from arm_sim.scenario import load_scenario
 
 from rosgraph import SCENARIOS, bringup, recorder, ros2, scenario_node, stop_all
 
@@ -32,12 +33,34 @@ def test_graph_reaches_the_offline_result_to_numerical_precision(tmp_path, scena
     """In lockstep the graph computes exactly what the offline loop computes."""
     graph, out = recorded(tmp_path, scenario)
     offline = run_scenario(SCENARIOS / f"{scenario}.yaml")
-    assert "reached" in out
+    assert "s (reached)" in out, out
     assert graph.t.shape == offline.t.shape
     np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
     np.testing.assert_allclose(graph.qd, offline.qd, atol=1e-9)
     np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
+
+
+def test_graph_equals_offline_when_the_trajectory_stops_mid_run(tmp_path):
+    """The controller node and the offline loop share the setpoint buffer: after the
+    trajectory's last setpoint both wait, give up and hold it at rest, alike."""
+    stop = tmp_path / "stop.yaml"
+    stop.write_text("trajectory:\n  ros__parameters:\n    stop_time: 1.0\n")
+    graph, out = recorded(
+        tmp_path, "q3_operational_space", "--duration", "2.0", "--params", str(stop)
+    )
+    assert "s (reached)" in out, out
+    path = SCENARIOS / "q3_operational_space.yaml"
+    offline = run_scenario(load_scenario(path, stop), duration=2.0)
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
+    # the bag has no setpoint after the stop, and the stop changed the motion
+    after = graph.t > 1.0 + 1e-9
+    assert np.all(np.isnan(graph.setpoint["x"][after, 0]))
+    assert np.all(np.isfinite(graph.setpoint["x"][~after, 0]))
+    unstopped = run_scenario(path, duration=2.0)
+    assert np.abs(unstopped.q - offline.q).max() > 1e-3
 
 
 def test_two_runs_give_identical_joint_states(tmp_path):

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 import yaml
 from rosbags.highlevel import AnyReader
@@ -49,6 +50,30 @@ def test_bag_layout_schemas_and_qos(q5_bag):
     mcaps = list(q5_bag.glob("*.mcap"))
     assert len(mcaps) == 1
     assert mcaps[0].read_bytes()[:8] == b"\x89MCAP0\r\n"
+
+
+def test_the_q5_recording_draws_the_wall_and_its_safety_band(q5_bag):
+    """Obstacles are world state: declared once under /** and drawn by the simulator."""
+    from arm_msgs_py.parse import parse_markers
+    from arm_sim.scenario import load_scenario
+    from arm_sim.world import Obstacles
+
+    world = Obstacles.from_params(
+        load_scenario(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml").common
+    )
+    with AnyReader([q5_bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == "/arm/markers"]
+        drawn = [
+            parse_markers(reader.deserialize(raw, c.msgtype))
+            for c, _, raw in reader.messages(connections=conns)
+        ]
+    assert len(drawn) > 100
+    for markers in (drawn[0], drawn[-1]):
+        walls = markers["obstacles"].reshape(-1, 2, 2)
+        for seg in world.segments:  # every segment's end points, as a line piece
+            assert any(np.allclose(w.ravel(), seg) for w in walls), (seg, walls)
+        band = markers["safety_band"]
+        np.testing.assert_allclose(world.distances(band).min(axis=1), world.safety_distance)
 
 
 def test_every_message_reads_back_with_rosbags_and_log_times_are_sim_time(q5_bag):

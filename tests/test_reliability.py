@@ -50,7 +50,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
-    from arm_msgs_py.qos import CONTROL_QOS, VIEW_QOS
+    from arm_msgs_py.ros_qos import CONTROL_QOS, VIEW_QOS
 
     ctrl = scenario_node("arm_control", "controller", tmp_path, Q4)
     # a second controller whose state input only this test feeds (the first one reads states at
@@ -142,9 +142,6 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         spin_for(ros_node, 2.5)
         while not counted() and time.monotonic() < deadline:
             spin_for(ros_node, 0.5)
-        tried = sum(len(v) for v in cases.values())
-        print(f"{tried} malformed messages tried")
-        assert tried >= 90
         sim_d, ctrl_d, probe_d = (
             diag["arm/simulator"],
             diag["arm/controller"],

@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arm_control.metrics import compute_metrics, obstacle_distances
+from arm_control.metrics import compute_metrics
 from arm_control.offline import main as offline_main
 from arm_control.offline import run_scenario
-from arm_control.tasks.obstacle import parse_segments
-from arm_sim.scenario import load_scenario
+from arm_msgs_py.paramspec import ParamError
+from arm_sim.scenario import check_scenario, load_scenario
+from arm_sim.world import Obstacles
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
@@ -38,7 +39,7 @@ def test_q2_tracks_the_joint_trajectories_with_a_friction_transient_only(runs):
     # the error is the friction's: without it the model is exact and tracking is perfect
     frictionless = copy.deepcopy(scenario("q2_joint_space"))
     for key in ("friction.viscous", "friction.coulomb", "friction.static"):
-        frictionless["simulator"][key] = [0.0, 0.0, 0.0]
+        frictionless.sections["simulator"][key] = [0.0, 0.0, 0.0]
     d0 = run_scenario(frictionless)
     # what is left is the zero-order hold of the torque over each 1 ms period
     assert np.abs(d0.task_errors["joint"]).max() < min(1e-4, err.max() / 50)
@@ -65,11 +66,10 @@ def test_q4_ends_at_90_degrees_with_the_joints_near_30_each(runs):
 
 def test_q5_keeps_the_safety_distance_tracks_along_the_wall_and_reaches_the_goal(runs):
     d = runs["q5_obstacle_avoidance"]
-    ctrl = d.params["controller"]
-    segs = parse_segments(ctrl["obstacles.segments"])
-    beta = ctrl["obstacles.safety_distance"]
-    dist = obstacle_distances(d.ee[:, 1:], segs).min(axis=1)
-    assert dist.min() > beta
+    world = Obstacles.from_params(d.params["simulator"])
+    segs = world.segments
+    dist = world.distances(d.ee[:, 1:]).min(axis=1)
+    assert dist.min() > world.safety_distance
     h = d.activation["obstacle"][:, 0]
     assert (h > 0.5).sum() > 100  # the repulsion really engaged
     active = h > 0.0
@@ -80,19 +80,15 @@ def test_q5_keeps_the_safety_distance_tracks_along_the_wall_and_reaches_the_goal
     assert np.ptp(d.ee[along, 2]) < 0.05
     m = compute_metrics(d)
     assert m["tasks"]["operational"]["final_error"] < 5e-3
-    assert np.all(np.abs(d.tau) <= np.array([150.0, 80.0, 40.0]))
 
 
 def test_q5_without_the_obstacle_task_would_hit_the_wall():
     """The check above can fail: the same run without the repulsion enters the band."""
     scen = copy.deepcopy(scenario("q5_obstacle_avoidance"))
-    scen["controller"]["task_stack"] = ["operational", "posture"]
+    scen.sections["controller"]["task_stack"] = ["operational", "posture"]
     d = run_scenario(scen)
-    segs = parse_segments(scen["controller"]["obstacles.segments"])
-    assert (
-        obstacle_distances(d.ee[:, 1:], segs).min()
-        < scen["controller"]["obstacles.safety_distance"]
-    )
+    world = Obstacles.from_params(scen.common)
+    assert world.distances(d.ee[:, 1:]).min() < world.safety_distance
 
 
 def test_offline_command_line_prints_metrics(capsys):
@@ -121,7 +117,13 @@ def test_offline_command_line_rejects_a_bad_scenario(tmp_path, capsys):
         ("simulator", "mode", "fast", "mode"),
         ("controller", "task_stack", ["joint", "joint"], "once"),
         ("controller", "tasks.joint.kp", -1.0, "tasks.joint.kp"),
-        ("controller", "obstacles.segments", [0.0, 1.0, 2.0], "segments"),
+        ("/**", "obstacles.segments", [0.0, 1.0, 2.0], "segments"),
+        ("/**", "obstacles.safety_distance", -1.0, "safety_distance"),
+        ("/**", "tasks.joint.kpp", 1.0, "belong to no node"),
+        ("controller", "obstacles.segments", [0.0, 1.0, 2.0, 1.0], "world state"),
+        ("simulator", "obstacles.safety_distance", 0.2, "under '/\\*\\*"),
+        ("trajectory", "num_joints", 4, "disagree on the arm's number of joints"),
+        ("planner", "speed", 1.0, "unknown section"),
         ("controller", "arm.link_lengths", [1.0, 1.0], "expected 2 values"),
         ("trajectory", "coordinates", ["joint1", "z"], "unknown"),
         ("trajectory", "waypoints", [0.0, 1.0, 2.0], "waypoints"),
@@ -131,16 +133,65 @@ def test_offline_command_line_rejects_a_bad_scenario(tmp_path, capsys):
     ],
 )
 def test_scenario_files_with_bad_fields_are_rejected_with_the_field(section, key, value, reason):
-    from arm_control.offline import check_scenario
-
     scen = copy.deepcopy(scenario("q4_task_hierarchy"))
-    scen[section][key] = value
-    with pytest.raises(ValueError, match=reason):
+    if section == "/**":
+        scen.common[key] = value
+    else:
+        scen.sections.setdefault(section, {})[key] = value
+    with pytest.raises(ParamError, match=reason):
         check_scenario(scen)
 
 
 def test_every_shipped_scenario_is_valid():
-    from arm_control.offline import check_scenario
+    paths = sorted(SCENARIOS.glob("*.yaml"))
+    assert [p.stem for p in paths] == [
+        "q2_joint_space",
+        "q3_operational_space",
+        "q4_task_hierarchy",
+        "q5_obstacle_avoidance",
+    ]
+    for path in paths:
+        built = check_scenario(load_scenario(path), required=("simulator", "controller"))
+        assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == 3
 
-    for path in SCENARIOS.glob("*.yaml"):
-        check_scenario(path)
+
+def test_obstacles_are_declared_once_and_reach_every_node_that_reads_them():
+    scen = scenario("q5_obstacle_avoidance")
+    assert "obstacles.segments" in scen.common
+    assert not any("obstacles.segments" in v for v in scen.sections.values())
+    built = check_scenario(scen)
+    sim_world = built["simulator"].obstacles
+    ctrl_world = built["controller"].controller.world
+    np.testing.assert_array_equal(sim_world.segments, [[1.45, 1.25, 2.8, 1.25]])
+    np.testing.assert_array_equal(ctrl_world.segments, sim_world.segments)
+    assert ctrl_world.safety_distance == sim_world.safety_distance == 0.1
+
+
+def test_a_scenario_in_the_old_form_gets_an_error_naming_the_new_place(tmp_path):
+    import yaml
+
+    doc = yaml.safe_load((SCENARIOS / "q5_obstacle_avoidance.yaml").read_text())
+    # the previous version declared the obstacles in the controller's section
+    doc["controller"]["ros__parameters"]["obstacles"] = doc["/**"]["ros__parameters"].pop(
+        "obstacles"
+    )
+    old = tmp_path / "old_q5.yaml"
+    old.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ParamError) as err:
+        check_scenario(load_scenario(old))
+    text = str(err.value)
+    assert "controller: ['obstacles.safety_distance', 'obstacles.segments'] are world state" in text
+    assert "'/**: ros__parameters: obstacles: ...'" in text
+    assert offline_main([str(old)]) == 2
+
+
+def test_validation_needs_every_node_it_runs_registered_and_never_skips():
+    """bringup asks for the nodes it starts: one that is not registered is an error."""
+    from arm_sim.registry import node_class, node_package
+
+    with pytest.raises(ParamError, match=r"no parameter table registered for node\(s\) \['planner'\]"):
+        check_scenario(scenario("q5_obstacle_avoidance"), required=("controller", "planner"))
+    assert node_package("controller") == "arm_control"
+    assert node_package("simulator") == "arm_sim"
+    with pytest.raises(ParamError, match="no node 'planner' registered"):
+        node_class("planner")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from arm_control.controller import Controller
-from arm_control.errors import ConfigError, UnknownTask
+from arm_control.errors import ParamError, UnknownTask
 from arm_control.stack import TaskStack, damped_pinv_psd
 from arm_control.state import ControlState
 from arm_control.tasks import (
@@ -17,6 +17,7 @@ from arm_control.tasks import (
     OrientationTask,
     Reference,
 )
+from arm_sim.world import Obstacles
 
 from conftest import random_arm, seed_arm
 
@@ -26,6 +27,7 @@ def random_refs(stack, state, rng):
     for task in stack.tasks:
         m = task.dim
         refs[task.name] = Reference(
+            task.coordinates,
             task.value(state) + rng.normal(scale=0.3, size=m),
             rng.normal(size=m),
             rng.normal(size=m),
@@ -114,7 +116,7 @@ def test_torques_stay_bounded_at_and_near_the_stretched_singularity():
     """The arm straight along x with the full [theta, x, y] task asked to reach beyond it."""
     arm = seed_arm()
     stack = TaskStack([OperationalTask(100, 20)])
-    unreachable = Reference(np.array([0.0, 3.5, 0.2]), np.zeros(3), np.zeros(3))
+    unreachable = Reference.at_rest(("theta", "x", "y"), [0.0, 3.5, 0.2])
     peaks = []
     for eps in (1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 0.0):
         state = ControlState.compute(arm, 0.0, [0.0, eps, -eps], [0.0, 0.0, 0.0])
@@ -129,18 +131,18 @@ def test_obstacle_activation_blends_in_without_a_torque_jump():
     torque is continuous (its largest change halves when the step halves)."""
     arm = seed_arm()
     tasks = [
-        ObstacleAvoidanceTask(200, 30, [0.5, 1.9, 3.0, 1.9], 0.1, 0.1),
+        ObstacleAvoidanceTask(200, 30, Obstacles(np.array([[0.5, 1.9, 3.0, 1.9]]), 0.1), 0.1),
         OperationalTask(100, 20, ["x", "y"]),
         JointPostureTask(3, 10, 6),
     ]
     stack = TaskStack(tasks)
-    goal = Reference(np.array([1.6, 2.0]), np.zeros(2), np.zeros(2))
+    goal = Reference.at_rest(("x", "y"), [1.6, 2.0])
     q = np.array([-0.2, 1.0, 0.3])
     qd = np.array([0.3, -0.2, 0.4])
     J_dir = np.linalg.pinv(arm.jacobian(q)[1:]) @ np.array([0.0, 1.0])  # move the end effector up
 
     def walk(samples):
-        taus, hs, ds = [], [], []
+        taus, hs, strict = [], [], []
         for s in np.linspace(0.0, 0.36, samples):
             state = ControlState.compute(arm, 0.0, q + s * J_dir, qd)
             refs = {
@@ -151,12 +153,16 @@ def test_obstacle_activation_blends_in_without_a_torque_jump():
             res = stack.compute(state, refs)
             taus.append(res.tau)
             hs.append(res.levels[0].activation[0])
-            ds.append(tasks[0].value(state)[0])
-        return np.array(taus), np.array(hs), np.array(ds)
+            if hs[-1] == 1.0:  # fully on: the repulsion gets exactly the acceleration it asks
+                terms = tasks[0].evaluate(state, refs["obstacle"])
+                qdd = state.A_inv @ (res.tau - state.terms.b)
+                strict.append(terms.J @ qdd + terms.Jdot_qd - res.levels[0].acceleration)
+        return np.array(taus), np.array(hs), np.array(strict)
 
-    taus, hs, ds = walk(1201)
+    taus, hs, strict = walk(1201)
     assert hs[0] == 0.0 and hs.max() == 1.0  # the walk crosses the whole band
-    assert ds.min() > 0.1  # and stays outside the safety distance
+    assert len(strict) > 10
+    np.testing.assert_allclose(strict, 0.0, atol=1e-8)
     coarse = np.abs(np.diff(taus, axis=0)).max()
     fine = np.abs(np.diff(walk(2401)[0], axis=0)).max()
     assert coarse < 2.0, f"largest torque change between neighbouring poses {coarse:.3f} N m"
@@ -179,9 +185,9 @@ def test_damped_pinv_is_exact_away_from_singularity_and_bounded_near_it(rng):
 
 
 def test_stack_rejects_empty_and_duplicate_levels():
-    with pytest.raises(ConfigError, match="at least one"):
+    with pytest.raises(ParamError, match="at least one"):
         TaskStack([])
-    with pytest.raises(ConfigError, match="once"):
+    with pytest.raises(ParamError, match="once"):
         TaskStack([JointTask(3, 1, 1), JointTask(3, 1, 1)])
 
 
@@ -198,7 +204,7 @@ def test_controller_reconfigure_is_atomic_and_rejects_with_reasons():
         ({"task_stack": ["posture"], "tasks.orientation.kp": float("inf")}, "orientation.kp"),
         ({"tasks.operational.coordinates": ["x", "q"]}, "coordinates"),
     ):
-        with pytest.raises(ConfigError, match=match):
+        with pytest.raises(ParamError, match=match):
             ctrl.reconfigure(change)
         assert ctrl.stack is before
     with pytest.raises(UnknownTask):
@@ -213,9 +219,9 @@ def test_controller_holds_the_pose_when_the_setpoint_lacks_the_tasks_coordinates
         {"task_stack": ["operational"], "tasks.operational.coordinates": ["x", "y"]}
     )
     q = np.array([0.3, 0.8, -0.4])
-    out = ctrl.update(0.0, q, np.zeros(3), {"joint1": (1.0, 0.0, 0.0)})
+    out = ctrl.update(0.0, q, np.zeros(3), Reference.at_rest(("joint1",), [1.0]))
     assert out.held == ("operational",)
     # holding where it is, at rest: the torque only compensates gravity
     np.testing.assert_allclose(out.tau, out.state.terms.b, atol=1e-9)
-    out = ctrl.update(0.001, q, np.zeros(3), {"x": (1.0, 0.0, 0.0), "y": (1.0, 0.0, 0.0)})
+    out = ctrl.update(0.001, q, np.zeros(3), Reference.at_rest(("x", "y"), [1.0, 1.0]))
     assert out.held == ()

@@ -1,20 +1,25 @@
-"""Each task's Jacobian and J-dot qd against finite differences of its own coordinates."""
+"""Each task's Jacobian and J-dot qd against finite differences of its own coordinates,
+through what the stack calls (``evaluate``), and the registry that builds the tasks."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from arm_control.errors import ConfigError, InvalidGain
+from arm_control.controller import CONTROL_LAW_PARAMS, Controller
+from arm_control.errors import InvalidGain, ParamError, UnknownTask
 from arm_control.state import ControlState
 from arm_control.tasks import (
+    TASKS,
     JointPostureTask,
     JointTask,
     ObstacleAvoidanceTask,
     OperationalTask,
     OrientationTask,
+    task_class,
 )
-from arm_control.tasks.obstacle import closest_point
+from arm_sim.model import PlanarArm
+from arm_sim.world import Obstacles, closest_point
 
 from conftest import random_arm
 
@@ -25,8 +30,11 @@ def check_task_derivatives(task, arm, q, qd):
     def state(x, v=qd):
         return ControlState.compute(arm, 0.0, x, v)
 
+    def evaluated_J(x):
+        st = state(x)
+        return task.evaluate(st, task.hold_reference(st)).J
+
     s = state(q)
-    J = task.jacobian(s)
     fd = np.stack(
         [
             (task.value(state(q + EPS * e)) - task.value(state(q - EPS * e))) / (2 * EPS)
@@ -34,14 +42,12 @@ def check_task_derivatives(task, arm, q, qd):
         ],
         axis=1,
     )
-    np.testing.assert_allclose(J, fd, atol=1e-6)
-    jdot = (
-        (task.jacobian(state(q + EPS * qd)) - task.jacobian(state(q - EPS * qd))) @ qd / (2 * EPS)
-    )
+    terms = task.evaluate(s, task.hold_reference(s))  # what the stack uses
+    np.testing.assert_allclose(terms.J, fd, atol=1e-6)
+    np.testing.assert_allclose(task.jacobian(s), fd, atol=1e-6)
+    jdot = (evaluated_J(q + EPS * qd) - evaluated_J(q - EPS * qd)) @ qd / (2 * EPS)
+    np.testing.assert_allclose(terms.Jdot_qd, jdot, atol=1e-5)
     np.testing.assert_allclose(task.jacobian_dot_qdot(s), jdot, atol=1e-5)
-    terms = task.evaluate(s, task.hold_reference(s))
-    np.testing.assert_allclose(terms.J, J)
-    np.testing.assert_allclose(terms.Jdot_qd, task.jacobian_dot_qdot(s))
 
 
 @pytest.mark.parametrize("n", [2, 3, 5])
@@ -75,40 +81,44 @@ def test_obstacle_derivatives_inside_the_segment_and_at_its_ends(rng):
         if np.linalg.norm(p - closest_point(p, seg)[0]) < 0.02:
             continue
         for infinite in (False, True):
-            task = ObstacleAvoidanceTask(1, 1, seg, 0.05 * reach, 0.1, infinite)
+            task = ObstacleAvoidanceTask(1, 1, Obstacles(seg[None], 0.05 * reach, infinite), 0.1)
             check_task_derivatives(task, arm, q, qd)
         at_end = closest_point(p, seg)[1]
         checked["end" if at_end else "interior"] += 1
     assert checked["interior"] > 5 and checked["end"] > 5, checked
 
 
+def _one_link_below_wall(gap: float, margin: float = 0.2):
+    """A one-link arm along +x (end effector at (1, 0)) and a wall ``gap`` above it."""
+    arm = PlanarArm([1.0], [1.0], [0.5], [0.1], gravity=0.0)
+    world = Obstacles(np.array([[0.0, gap, 2.0, gap]]), safety_distance=0.1)
+    task = ObstacleAvoidanceTask(100.0, 10.0, world, activation_margin=margin)
+    return task, ControlState.compute(arm, 0.0, [0.0], [0.0])
+
+
 def test_obstacle_distance_normal_and_activation():
-    seg = [0.0, 1.0, 2.0, 1.0]  # wall y = 1 from x = 0 to 2
-    task = ObstacleAvoidanceTask(100.0, 10.0, seg, safety_distance=0.1, activation_margin=0.2)
-    arm = random_arm(np.random.default_rng(1), 2)
-    # find a pose whose end effector is below the wall, 0.25 m away: partly active
-    for d, expected in ((0.35, 0.0), (0.3, 0.0), (0.25, 0.5), (0.2, 1.0), (0.15, 1.0)):
-        dist, n, at_end = task.geometry(np.array([1.0, 1.0 - d]))[0]
-        assert dist == pytest.approx(d)
+    """Off beyond beta + margin, smoothly on, fully on at beta + margin / 2 (the task's own
+    evaluation, the one the stack uses)."""
+    for gap, expected in ((0.35, 0.0), (0.3, 0.0), (0.275, 0.15625), (0.25, 0.5), (0.2, 1.0)):
+        task, state = _one_link_below_wall(gap)
+        dist, n, at_end = task.geometry(np.array([1.0, 0.0]))[0]
+        assert dist == pytest.approx(gap)
         np.testing.assert_allclose(n, [0.0, -1.0])
         assert not at_end
-        from arm_control.tasks.obstacle import smoothstep
-
-        h = smoothstep((task.activation_distance - dist) / (0.5 * task.activation_margin))
-        assert h == pytest.approx(expected)
+        terms = task.evaluate(state, task.hold_reference(state))
+        assert terms.activation[0] == pytest.approx(expected), gap
+        np.testing.assert_allclose(task.activation(state), terms.activation)
+    task, state = _one_link_below_wall(0.15)
     assert task.activation_distance == pytest.approx(0.3)
-    del arm
+    assert task.evaluate(state, task.fixed_reference).activation[0] == 1.0
 
 
 def test_obstacle_pushes_out_along_the_normal_and_damps():
     """dd_ref = 2 kp (d* - d) - kd d-dot: positive (away) when inside d*, damping opposes approach."""
-    from arm_sim.model import PlanarArm
-
     arm = PlanarArm([1.0], [1.0], [0.5], [0.1], gravity=0.0)
     # one link along +x, end effector at (1, 0); wall y = 0.2 above it
-    task = ObstacleAvoidanceTask(
-        50.0, 5.0, [0.0, 0.2, 2.0, 0.2], safety_distance=0.1, activation_margin=0.2
-    )
+    world = Obstacles(np.array([[0.0, 0.2, 2.0, 0.2]]), safety_distance=0.1)
+    task = ObstacleAvoidanceTask(50.0, 5.0, world, activation_margin=0.2)
     s = ControlState.compute(arm, 0.0, [0.0], [0.5])  # moving up, towards the wall at 0.5 m/s
     t = task.evaluate(s, task.hold_reference(s))
     assert t.error[0] == pytest.approx(0.3 - 0.2)
@@ -131,13 +141,77 @@ def test_bad_gains_are_rejected(bad):
         (lambda: OperationalTask(1, 1, ["x", "z"]), "coordinates"),
         (lambda: OperationalTask(1, 1, []), "coordinates"),
         (lambda: JointPostureTask(3, 1, 1, [0.0, 0.0]), "target"),
-        (lambda: ObstacleAvoidanceTask(1, 1, [0, 0, 1], 0.1, 0.1), "segments"),
-        (lambda: ObstacleAvoidanceTask(1, 1, [0, 0, 0, 0], 0.1, 0.1), "equal end points"),
-        (lambda: ObstacleAvoidanceTask(1, 1, [0, 0, 1, 1], -0.1, 0.1), "safety_distance"),
-        (lambda: ObstacleAvoidanceTask(1, 1, [0, 0, 1, 1], 0.1, 0.0), "activation_margin"),
-        (lambda: ObstacleAvoidanceTask(1, 1, [], 0.1, 0.1), "segment"),
+        (lambda: Obstacles.from_params({"obstacles.segments": [0, 0, 1]}), "segments"),
+        (lambda: Obstacles.from_params({"obstacles.segments": [0, 0, 0, 0]}), "equal end points"),
+        (
+            lambda: Obstacles.from_params(
+                {"obstacles.segments": [0, 0, 1, 1], "obstacles.safety_distance": -0.1}
+            ),
+            "safety_distance",
+        ),
+        (
+            lambda: ObstacleAvoidanceTask(1, 1, Obstacles(np.array([[0, 0, 1, 1.0]])), 0.0),
+            "activation_margin",
+        ),
+        (lambda: ObstacleAvoidanceTask(1, 1, Obstacles(np.zeros((0, 4)))), "obstacles.segments"),
     ],
 )
 def test_bad_task_configuration_is_rejected(factory, match):
-    with pytest.raises(ConfigError, match=match):
+    with pytest.raises(ParamError, match=match):
         factory()
+
+
+def test_the_registry_is_the_controllers_parameter_table():
+    """Every registered task's parameters, and nothing task-specific beyond them."""
+    law = {s.name for s in CONTROL_LAW_PARAMS}
+    from_tasks = {s.name for cls in TASKS.values() for s in cls.parameters()}
+    assert from_tasks <= law
+    assert {n for n in law if n.startswith("tasks.")} == from_tasks
+    for name, cls in TASKS.items():
+        assert cls.name == name
+        assert {f"tasks.{name}.kp", f"tasks.{name}.kd"} <= {s.name for s in cls.parameters()}
+    with pytest.raises(UnknownTask, match="known tasks"):
+        task_class("flying")
+
+
+def test_a_new_task_is_one_class_and_one_registry_line(monkeypatch):
+    """Register a task and it is configurable and stackable through the controller."""
+
+    class ElbowTask(JointTask):
+        name = "elbow"
+        summary = "elbow angle"
+        default_kp, default_kd = 7.0, 3.0
+
+        @classmethod
+        def from_params(cls, p, n, world):
+            task = cls(n, cls.param(p, "kp"), cls.param(p, "kd"))
+            task.coordinates = ("joint2",)
+            return task
+
+    monkeypatch.setitem(TASKS, "elbow", ElbowTask)
+    ctrl = Controller.from_params(
+        {"task_stack": ["elbow"], "tasks.elbow.kp": 9.0},
+        strict=False,
+    )
+    assert ctrl.stack.names == ("elbow",) and ctrl.stack.tasks[0].kp == 9.0
+
+
+def test_each_registered_task_is_built_from_its_parameters():
+    """from_params reads the task's own parameters (a changed value reaches the task)."""
+    world = Obstacles(np.array([[0.0, 1.0, 1.0, 1.0]]), 0.2)
+    for name, cls in TASKS.items():
+        p = {s.name: s.default for s in cls.parameters()}
+        p[f"tasks.{name}.kp"] = 12.5
+        p[f"tasks.{name}.kd"] = 3.5
+        task = cls.from_params(p, 3, world)
+        assert (task.kp, task.kd) == (12.5, 3.5), name
+    obstacle = ObstacleAvoidanceTask.from_params(
+        {
+            "tasks.obstacle.kp": 1.0,
+            "tasks.obstacle.kd": 1.0,
+            "tasks.obstacle.activation_margin": 0.3,
+        },
+        3,
+        world,
+    )
+    assert obstacle.activation_distance == pytest.approx(0.5)

@@ -12,6 +12,10 @@
 /**:
   ros__parameters:
     use_sim_time: true
+    # world state, declared once: the simulator draws it, the controller avoids it
+    obstacles:
+      segments: [1.45, 1.25, 2.8, 1.25]   # x1 y1 x2 y2 [m]: a wall at y = 1.25 m
+      safety_distance: 0.1                # beta [m]
 
 bringup:
   ros__parameters:
@@ -58,9 +62,6 @@ controller:
       obstacle: {kp: 200.0, kd: 30.0, activation_margin: 0.1}   # 2 kp: wn = 20 rad/s
       operational: {kp: 100.0, kd: 20.0, coordinates: [x, "y"]}     # wn = 10 rad/s: gentle when it rounds the wall
       posture: {kp: 10.0, kd: 6.0, target: [0.0, 0.0, 0.0]}
-    obstacles:
-      segments: [1.45, 1.25, 2.8, 1.25]   # x1 y1 x2 y2 [m]: a wall at y = 1.25 m
-      safety_distance: 0.1                # beta [m]
 
 recorder:
   ros__parameters:

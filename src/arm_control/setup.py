@@ -23,5 +23,14 @@ setup(
             "analyze = arm_control.analyze:main",
             "offline = arm_control.offline:main",
         ],
+        # the declared registry of the graph's nodes (arm_sim.registry)
+        "arm.parameters": [
+            "controller = arm_control.node_params:CONTROLLER",
+            "trajectory = arm_control.node_params:TRAJECTORY",
+        ],
+        "arm.nodes": [
+            "controller = arm_control.controller_node:ControllerNode",
+            "trajectory = arm_control.trajectory_node:TrajectoryNode",
+        ],
     },
 )

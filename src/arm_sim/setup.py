@@ -22,5 +22,15 @@ setup(
             "recorder = arm_sim.recorder_node:main",
             "bringup = arm_sim.bringup:main",
         ],
+        # the declared registry of the graph's nodes (arm_sim.registry)
+        "arm.parameters": [
+            "simulator = arm_sim.node_params:SIMULATOR",
+            "recorder = arm_sim.node_params:RECORDER",
+            "bringup = arm_sim.node_params:BRINGUP",
+        ],
+        "arm.nodes": [
+            "simulator = arm_sim.simulator_node:SimulatorNode",
+            "recorder = arm_sim.recorder_node:RecorderNode",
+        ],
     },
 )

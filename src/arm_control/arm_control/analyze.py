@@ -5,14 +5,21 @@
 Reads the bag with rosbags, prints a metrics table, writes ``metrics.json``
 and PNG plots into ``DIR`` (default: ``<bag>/analysis``):
 
-* every run: ``torques.png`` (applied joint torques) and ``task_errors.png``;
-* a joint stack (Q2): ``joints.png``, each joint's desired and actual angle;
-* an operational stack (Q3): ``operational.png``, theta, x, y desired and actual;
-* orientation > posture (Q4): ``hierarchy.png``, the end-effector angle
-  reaching 90 degrees and the three joints converging;
-* with obstacles (Q5): ``path.png``, the end-effector path in the plane with
-  the obstacle and its safety band, and ``repulsion.png``, the distance to the
-  obstacle and the repulsion's activation over time.
+* every run: ``torques.png`` (applied joint torques) and ``task_errors.png``
+  (the tracking errors of the tasks that report one);
+* each task of the stack that follows the trajectory: ``<task>.png``, its
+  coordinates desired and actual (Q2: ``joint.png``; Q3 and Q5:
+  ``operational.png``; Q4: ``orientation.png``);
+* a stack of more than one level (Q4, Q5): ``hierarchy.png``, one panel per
+  level from the highest, its coordinates and their reference (Q4: the
+  end-effector angle reaching 90 degrees above the joints settling);
+* with obstacles in the world (Q5): ``path.png``, the end-effector path in the
+  plane with the obstacle and its safety band, and ``repulsion.png``, the
+  distance to the obstacle and the repulsion's activation over time.
+
+The tasks are rebuilt from the run's controller parameters through the task
+registry, and each task's coordinates are evaluated by the task itself, so a
+new task gets its plots without a change here.
 """
 
 from __future__ import annotations
@@ -26,9 +33,13 @@ from pathlib import Path
 import numpy as np
 
 from arm_control.bagdata import BagError, read_bag
-from arm_control.metrics import compute_metrics, format_table, obstacle_distances
-from arm_control.offline import RunData
-from arm_control.tasks.obstacle import parse_segments
+from arm_control.controller import Controller
+from arm_control.metrics import compute_metrics, format_table, run_obstacles
+from arm_control.rundata import RunData
+from arm_control.state import ControlState
+from arm_control.tasks import TASKS, Task
+from arm_msgs_py.paramspec import ParamError
+from arm_sim.world import safety_band_outline
 
 __all__ = ["main", "plot_run"]
 
@@ -61,7 +72,7 @@ def _torques(data: RunData, out: Path) -> Path:
 
 
 def _task_errors(data: RunData, out: Path) -> Path | None:
-    tasks = [k for k in data.task_errors if k != "obstacle"]
+    tasks = [k for k in data.task_errors if k not in TASKS or TASKS[k].tracking_error]
     if not tasks:
         return None
     plt = _plt()
@@ -85,7 +96,7 @@ def _desired_vs_actual(
         len(coords), 1, figsize=(7, 2.2 * len(coords)), sharex=True, squeeze=False
     )
     for i, (ax, c) in enumerate(zip(axes[:, 0], coords)):
-        angle = c.startswith("joint") or c == "theta"
+        angle = _is_angle(c)
         scale = 180.0 / math.pi if angle else 1.0
         if c in data.setpoint:
             ax.plot(
@@ -100,43 +111,56 @@ def _desired_vs_actual(
     return _save(fig, out / name)
 
 
-def _hierarchy(data: RunData, out: Path) -> Path:
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    if "theta" in data.setpoint:
-        a1.plot(
-            data.t,
-            np.degrees(data.setpoint["theta"][:, 0]),
-            "--",
-            color="k",
-            lw=1.2,
-            label="desired",
-        )
-    a1.plot(data.t, np.degrees(data.ee[:, 0]), label="theta = q1 + q2 + q3")
-    a1.axhline(90.0, color="gray", lw=0.8)
-    a1.set(ylabel="end-effector angle [deg]", title="task 1: end-effector angle to 90 deg")
-    a1.legend(loc="best", fontsize=8)
-    for j in range(data.q.shape[1]):
-        a2.plot(data.t, np.degrees(data.q[:, j]), label=f"joint{j + 1}")
-    a2.axhline(90.0 / data.q.shape[1], color="gray", lw=0.8, ls=":")
-    a2.set(
-        xlabel="time [s]",
-        ylabel="joint angle [deg]",
-        title="task 2: zero posture in the null space of task 1",
+def _is_angle(coordinate: str) -> bool:
+    return coordinate.startswith("joint") or coordinate == "theta"
+
+
+def _task_values(data: RunData, tasks: tuple[Task, ...], controller: Controller) -> dict:
+    """(K, m) values X(q) of each task's coordinates over the run, from the task itself."""
+    values: dict[str, list] = {task.name: [] for task in tasks}
+    for k in range(data.t.size):
+        state = ControlState.compute(controller.arm, data.t[k], data.q[k], data.qd[k])
+        for task in tasks:
+            values[task.name].append(np.array(task.value(state), dtype=float))
+    return {name: np.array(v) for name, v in values.items()}
+
+
+def _references(data: RunData, task: Task) -> np.ndarray:
+    """(K, m) reference positions of a task: its fixed one, or the recorded setpoints."""
+    if task.fixed_reference is not None:
+        return np.tile(task.fixed_reference.position, (data.t.size, 1))
+    nan = np.full(data.t.size, np.nan)
+    return np.column_stack(
+        [data.setpoint[c][:, 0] if c in data.setpoint else nan for c in task.coordinates]
     )
-    a2.legend(loc="best", fontsize=8)
-    for ax in (a1, a2):
+
+
+def _hierarchy(
+    data: RunData, tasks: tuple[Task, ...], values: dict[str, np.ndarray], out: Path
+) -> Path:
+    plt = _plt()
+    fig, axes = plt.subplots(
+        len(tasks), 1, figsize=(7, 2.5 * len(tasks)), sharex=True, squeeze=False
+    )
+    for level, (ax, task) in enumerate(zip(axes[:, 0], tasks), start=1):
+        ref = _references(data, task)
+        for i, c in enumerate(task.coordinates):
+            scale = 180.0 / math.pi if _is_angle(c) else 1.0
+            (line,) = ax.plot(data.t, values[task.name][:, i] * scale, label=c)
+            ax.plot(data.t, ref[:, i] * scale, "--", color=line.get_color(), lw=1)
+        unit = "deg" if all(_is_angle(c) for c in task.coordinates) else "m or deg"
+        if task.name in TASKS and TASKS[task.name].needs_obstacles:
+            unit = "m"
+        ax.set(ylabel=f"[{unit}]", title=f"level {level}: {task.name} (dashed: reference)")
         ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=7, ncol=min(4, len(task.coordinates)))
+    axes[-1, 0].set_xlabel("time [s]")
     return _save(fig, out / "hierarchy.png")
 
 
 def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
-    from arm_msgs_py.convert import safety_band_outline
-
-    ctrl = data.params.get("controller", {})
-    segs = parse_segments(ctrl["obstacles.segments"])
-    beta = float(ctrl.get("obstacles.safety_distance", 0.1))
-    infinite = bool(ctrl.get("obstacles.infinite_lines", False))
+    world = run_obstacles(data)
+    segs, beta, infinite = world.segments, world.safety_distance, world.infinite_lines
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 6))
     for seg in segs:
@@ -174,13 +198,14 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     ax.legend(uniq.values(), uniq.keys(), loc="best", fontsize=8)
     paths = [_save(fig, out / "path.png")]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    d = obstacle_distances(data.ee[:, 1:], segs, infinite)
+    d = world.distances(data.ee[:, 1:])
     a1.plot(data.t, d.min(axis=1), label="distance to the obstacle")
     a1.axhline(beta, color="firebrick", ls="--", label="safety distance beta")
     a1.set(ylabel="distance [m]", title="obstacle clearance")
     a1.legend(loc="best", fontsize=8)
-    if "obstacle" in data.activation:
-        a2.plot(data.t, np.nanmax(data.activation["obstacle"], axis=1), color="firebrick")
+    for name in data.activation:
+        if name in TASKS and TASKS[name].needs_obstacles:
+            a2.plot(data.t, np.nanmax(data.activation[name], axis=1), color="firebrick")
     a2.set(
         xlabel="time [s]",
         ylabel="activation h",
@@ -194,41 +219,34 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
 
 
 def plot_run(data: RunData, out: Path) -> list[Path]:
-    """Every plot that fits the run's task stack, written into ``out``."""
+    """Every plot that fits the run's task stack and world, written into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    stack = list(data.task_stack)
     paths = [_torques(data, out)]
     err = _task_errors(data, out)
     if err is not None:
         paths.append(err)
-    n = data.q.shape[1]
-    if "joint" in stack:
-        coords = [f"joint{i + 1}" for i in range(n)]
-        paths.append(
-            _desired_vs_actual(
-                data, coords, data.q, out, "joints.png", "joint space: desired and actual"
-            )
-        )
-    if "operational" in stack:
-        coords = list(
-            data.params.get("controller", {}).get(
-                "tasks.operational.coordinates", ["theta", "x", "y"]
-            )
-        )
-        rows = [("theta", "x", "y").index(c) for c in coords]
-        paths.append(
-            _desired_vs_actual(
-                data,
-                coords,
-                data.ee[:, rows],
-                out,
-                "operational.png",
-                "operational space: desired and actual",
-            )
-        )
-    if "orientation" in stack:
-        paths.append(_hierarchy(data, out))
-    if data.params.get("controller", {}).get("obstacles.segments"):
+    try:
+        controller = Controller.from_params(data.params.get("controller", {}), strict=False)
+    except ParamError:
+        controller = None  # a bag without its scenario: no task plots
+    if controller is not None:
+        tasks = controller.stack.tasks
+        values = _task_values(data, tasks, controller)
+        for task in tasks:
+            if task.fixed_reference is None:  # it follows the trajectory
+                paths.append(
+                    _desired_vs_actual(
+                        data,
+                        list(task.coordinates),
+                        values[task.name],
+                        out,
+                        f"{task.name}.png",
+                        f"{task.name}: desired and actual",
+                    )
+                )
+        if len(tasks) > 1:
+            paths.append(_hierarchy(data, tasks, values, out))
+    if len(run_obstacles(data)):
         paths += _obstacle_plots(data, out)
     return paths
 

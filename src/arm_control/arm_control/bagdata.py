@@ -15,10 +15,19 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from arm_control.offline import RunData
+from arm_control.rundata import RunData
 from arm_msgs_py import names
+from arm_msgs_py.parse import (
+    MessageError,
+    parse_joint_state,
+    parse_pose,
+    parse_setpoint,
+    parse_task_errors,
+    time_to_ns,
+)
+from arm_sim.scenario import Scenario
 
-__all__ = ["BagError", "read_bag"]
+__all__ = ["BagError", "read_bag", "read_scenario"]
 
 NEEDED = (names.JOINT_STATES,)
 
@@ -27,21 +36,25 @@ class BagError(ValueError):
     """A path that is not a readable bag, or a bag without the needed topics."""
 
 
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def _scenario(path: Path) -> dict:
+def read_scenario(path: Path) -> Scenario:
+    """The scenario the recorder stored in the bag's metadata (empty if none)."""
     meta = path / "metadata.yaml" if path.is_dir() else path.with_name("metadata.yaml")
     if not meta.is_file():
-        return {}
+        return Scenario()
     info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
     text = (info.get("custom_data") or {}).get("arm.scenario")
-    return yaml.safe_load(text) if text else {}
+    return (
+        Scenario.from_document(yaml.safe_load(text), f"{meta}: arm.scenario")
+        if text
+        else Scenario()
+    )
 
 
 def read_bag(path: str | Path) -> RunData:
-    """The run in a bag: states, torques, setpoints, task errors, end-effector path."""
+    """The run in a bag: states, torques, setpoints, task errors, end-effector path.
+
+    Every message is read with the validated parsers of :mod:`arm_msgs_py.parse`;
+    an unusable message is a BagError naming it."""
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such bag directory or file")
@@ -68,28 +81,25 @@ def read_bag(path: str | Path) -> RunData:
         ]
         for conn, _, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
-            t = _ns(msg.header.stamp)
-            if conn.topic == names.JOINT_STATES:
-                states[t] = (
-                    list(msg.name),
-                    np.array(msg.position),
-                    np.array(msg.velocity),
-                    np.array(msg.effort),
-                )
-            elif conn.topic == names.SETPOINT:
-                pt = msg.points[0]
-                setpoints[t] = {
-                    n: (
-                        pt.positions[i],
-                        pt.velocities[i] if len(pt.velocities) else 0.0,
-                        pt.accelerations[i] if len(pt.accelerations) else 0.0,
-                    )
-                    for i, n in enumerate(msg.joint_names)
-                }
-            elif conn.topic == names.TASK_ERRORS:
-                errors[t] = (list(msg.name), np.array(msg.position), np.array(msg.velocity))
-            else:
-                poses[t] = (msg.pose.position.x, msg.pose.position.y)
+            try:
+                if conn.topic == names.JOINT_STATES:
+                    joint_names = [str(n) for n in msg.name]
+                    _, q, qd, effort = parse_joint_state(msg, joint_names)
+                    states[time_to_ns(msg.header.stamp)] = (joint_names, q, qd, effort)
+                elif conn.topic == names.SETPOINT:
+                    t, ref = parse_setpoint(msg, tuple(str(c) for c in msg.joint_names))
+                    setpoints[t] = {
+                        c: (ref.position[i], ref.velocity[i], ref.acceleration[i])
+                        for i, c in enumerate(ref.coordinates)
+                    }
+                elif conn.topic == names.TASK_ERRORS:
+                    te = parse_task_errors(msg)
+                    errors[te.stamp_ns] = (te.labels, te.error, te.activation)
+                else:
+                    t, _, x, y = parse_pose(msg)
+                    poses[t] = (x, y)
+            except MessageError as exc:
+                raise BagError(f"{path}: {exc}") from exc
     finally:
         reader.close()
     if not states:
@@ -98,7 +108,7 @@ def read_bag(path: str | Path) -> RunData:
     t = np.array(stamps) / 1e9
     q = np.array([states[s][1] for s in stamps])
     qd = np.array([states[s][2] for s in stamps])
-    eff = np.array([states[s][3] if len(states[s][3]) else np.zeros(q.shape[1]) for s in stamps])
+    eff = np.array([np.zeros(q.shape[1]) if states[s][3] is None else states[s][3] for s in stamps])
     tau = np.vstack([eff[1:], eff[-1:]])  # effort at t_k+1 = torque applied over [t_k, t_k+1)
     xy = np.array([poses.get(s, (np.nan, np.nan)) for s in stamps])
     ee = np.column_stack([q.sum(axis=1), xy])
@@ -108,9 +118,9 @@ def read_bag(path: str | Path) -> RunData:
     activation: dict[str, np.ndarray] = {}
     if errors:
         labels = next(iter(errors.values()))[0]
-        tasks = list(dict.fromkeys(lbl.split("/")[0] for lbl in labels))
+        tasks = list(dict.fromkeys(task for task, _ in labels))
         for task in tasks:
-            idx = [i for i, lbl in enumerate(labels) if lbl.split("/")[0] == task]
+            idx = [i for i, (name, _) in enumerate(labels) if name == task]
             rows_e, rows_h = [], []
             for s in stamps:
                 e = errors.get(s)
@@ -122,6 +132,7 @@ def read_bag(path: str | Path) -> RunData:
                     rows_h.append(e[2][idx])
             task_errors[task] = np.array(rows_e)
             activation[task] = np.array(rows_h)
-    scen = _scenario(path)
-    stack = tuple(scen.get("controller", {}).get("task_stack", task_errors.keys()))
-    return RunData(t, q, qd, tau, ee, sp, task_errors, activation, stack, scen)
+    scen = read_scenario(path)
+    params = {node: scen.params(node) for node in {*scen.sections, "simulator", "controller"}}
+    stack = tuple(params["controller"].get("task_stack", task_errors.keys()))
+    return RunData(t, q, qd, tau, ee, sp, task_errors, activation, stack, params)

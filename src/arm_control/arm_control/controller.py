@@ -1,14 +1,19 @@
-"""The controller core: a task stack, its references and their hold logic.
+"""The controller core: the control-law parameters, the task stack built from them,
+and the references each task tracks.
 
 Shared by the controller node and the offline runner, so both compute the same
 torque from the same state and setpoint.
 
-References: each tick a task takes its reference from the latest setpoint
-(``{coordinate: (position, velocity, acceleration)}``).  When the setpoint does
-not name the task's coordinates (the trajectory node is missing, or the stack
-was just switched to a task the trajectory does not drive), the task holds the
-value it had when it first lacked one, at zero velocity: a switch or a lost
-setpoint never makes the arm jump towards a stale reference.
+The parameter table :data:`CONTROL_LAW_PARAMS` is derived from the task
+registry (:data:`arm_control.tasks.TASKS`): the arm model, ``task_stack``, each
+task's own parameters, the singularity threshold and the world's obstacles.
+
+References: each tick a task takes its reference from the setpoint (a
+:class:`~arm_msgs_py.reference.Reference`).  When the setpoint does not name the
+task's coordinates (the trajectory node is missing, or the stack was just
+switched to a task the trajectory does not drive), the task holds the value it
+had when it first lacked one, at zero velocity: a switch or a lost setpoint
+never makes the arm jump towards a stale reference.
 """
 
 from __future__ import annotations
@@ -18,16 +23,69 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from arm_control.config import build_stack, check_controller_params
 from arm_control.stack import StackResult, TaskStack
 from arm_control.state import ControlState
-from arm_control.tasks import Reference
+from arm_control.tasks import TASKS, Task, task_class
+from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
+from arm_msgs_py.reference import Reference
 from arm_sim.model import PlanarArm
-from arm_sim.params import arm_from_params
+from arm_sim.node_params import ARM_PARAMS, arm_from_params
+from arm_sim.world import WORLD_NAMES, WORLD_PARAMS, Obstacles
 
-__all__ = ["ControlOutput", "Controller", "SetpointDict"]
+__all__ = [
+    "CONTROL_LAW_PARAMS",
+    "ControlOutput",
+    "Controller",
+    "build_stack",
+    "build_task",
+    "control_law_params",
+]
 
-SetpointDict = Mapping[str, tuple[float, float, float]]
+
+def control_law_params() -> tuple[ParamSpec, ...]:
+    """The control law's parameter table, derived from the task registry."""
+    return (
+        *ARM_PARAMS,
+        ParamSpec(
+            "task_stack",
+            "string_array",
+            ["joint"],
+            f"tasks in priority order, highest first; known: {sorted(TASKS)}",
+        ),
+        *(spec for cls in TASKS.values() for spec in cls.parameters()),
+        ParamSpec(
+            "singularity_threshold",
+            "double",
+            1e-3,
+            "eigenvalue of J A^-1 J^T [1/kg] below which Lambda is damped",
+            low=1e-12,
+            high=1e3,
+        ),
+        *WORLD_PARAMS,
+    )
+
+
+CONTROL_LAW_PARAMS = control_law_params()
+
+
+def build_task(name: str, p: Mapping[str, Any], n: int, world: Obstacles) -> Task:
+    """The registered task ``name`` configured from validated parameters."""
+    return task_class(name).from_params(p, n, world)
+
+
+def build_stack(p: Mapping[str, Any], arm: PlanarArm, world: Obstacles) -> TaskStack:
+    """The task stack of validated control-law parameters.  Every registered task is
+    built, so every configured value is checked, not only those of the tasks in the
+    stack (a task that needs obstacles is skipped when the world has none)."""
+    names = list(p["task_stack"])
+    if not names:
+        raise ParamError("task_stack: the stack needs at least one task")
+    for name in names:
+        task_class(name)  # UnknownTask with the known names
+    for name, cls in TASKS.items():
+        if name not in names and not (cls.needs_obstacles and len(world) == 0):
+            build_task(name, p, arm.n, world)
+    return TaskStack([build_task(t, p, arm.n, world) for t in names], p["singularity_threshold"])
 
 
 class ControlOutput(NamedTuple):
@@ -46,24 +104,42 @@ class Controller:
     """
 
     def __init__(
-        self, arm: PlanarArm, stack: TaskStack, params: Mapping[str, Any] | None = None
+        self,
+        arm: PlanarArm,
+        stack: TaskStack,
+        params: Mapping[str, Any] | None = None,
+        world: Obstacles | None = None,
     ) -> None:
         self.arm = arm
         self.stack = stack
         self.params = dict(params or {})
+        self.world = world if world is not None else Obstacles.from_params({})
         self._holds: dict[str, Reference] = {}
+
+    @staticmethod
+    def check(values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
+        """The control-law parameters of ``values`` (other names are left to the caller
+        unless ``strict``), defaults filled in, each validated."""
+        specs = control_law_params()
+        if not strict:
+            names = {s.name for s in specs}
+            values = {k: v for k, v in values.items() if k in names}
+        return check_params(specs, values, strict)
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any], strict: bool = True) -> Controller:
-        p = check_controller_params(values, strict)
+        p = cls.check(values, strict)
         arm = arm_from_params(p)
-        return cls(arm, build_stack(p, arm), p)
+        world = Obstacles.from_params(p)
+        return cls(arm, build_stack(p, arm, world), p, world)
 
     def reconfigure(self, changes: Mapping[str, Any]) -> None:
-        """Apply parameter changes atomically (ConfigError leaves everything as it was)."""
-        merged = {**self.params, **changes}
-        p = check_controller_params(merged)
-        stack = build_stack(p, self.arm)
+        """Apply parameter changes atomically (ParamError leaves everything as it was)."""
+        world = sorted(k for k in changes if k in WORLD_NAMES)
+        if world:
+            raise ParamError(f"{world}: the world's obstacles are fixed for a run (read-only)")
+        p = self.check({**self.params, **changes})
+        stack = build_stack(p, self.arm, self.world)
         self.params = p
         if stack.names != self.stack.names:
             self._holds.clear()
@@ -71,13 +147,13 @@ class Controller:
             self._holds = {k: v for k, v in self._holds.items() if k in stack.names}
         self.stack = stack
 
-    def update(self, t: float, q, qd, setpoint: SetpointDict | None = None) -> ControlOutput:
+    def update(self, t: float, q, qd, setpoint: Reference | None = None) -> ControlOutput:
         """Torque for state (q, qd) at time t, tracking ``setpoint`` where it applies."""
         state = ControlState.compute(self.arm, t, q, qd)
         refs: dict[str, Reference] = {}
         held = []
         for task in self.stack.tasks:
-            ref = task.reference(state, setpoint) if setpoint else None
+            ref = task.reference(setpoint)
             if ref is None:
                 ref = self._holds.get(task.name)
                 if ref is None:

@@ -13,27 +13,21 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from arm_control.config import CONTROLLER_NODE_OPTIONS, CONTROLLER_PARAMS
-from arm_control.controller import Controller
+from arm_control.node_params import CONTROLLER, OPTION_NAMES
+from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
-from arm_msgs_py.convert import (
-    MessageError,
-    command_msg,
-    parse_joint_state,
-    parse_setpoint,
-    seconds_to_time,
-    task_errors_msg,
-    time_to_ns,
-)
-from arm_msgs_py.params import declare_specs
-from arm_msgs_py.qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS
+from arm_msgs_py.convert import command_msg, diagnostics_msg, task_errors_msg
+from arm_msgs_py.parse import MessageError, parse_joint_state, parse_setpoint, time_to_ns
+from arm_msgs_py.qos import QosSpec
+from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS, profile
 from arm_msgs_py.spin import RejectLog, run_nodes
 
 __all__ = ["ControllerNode", "main"]
@@ -46,12 +40,8 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
-        values = declare_specs(
-            self, (*CONTROLLER_PARAMS, *CONTROLLER_NODE_OPTIONS), self._on_params
-        )
-        self.opts = {s.name: values[s.name] for s in CONTROLLER_NODE_OPTIONS}
-        core = {k: v for k, v in values.items() if k not in self.opts}
-        self.controller = Controller.from_params(core)
+        values = declare_specs(self, CONTROLLER.specs, self._on_params)
+        self.controller, self.opts, self.setpoints = CONTROLLER.validate(values)
         self.joint_names = names.joint_names(self.controller.arm.n)
         self.known = names.coordinate_names(self.controller.arm.n)
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
@@ -67,8 +57,6 @@ class ControllerNode(Node):
         self.state_sub = None
         if not self.opts["require_setpoint"]:
             self._listen_to_states()
-        self.setpoints: dict[int, dict] = {}  # stamp [ns] -> setpoint
-        self.setpoints_absent = False  # a wait timed out: do not wait again until one comes
         self.pending = None  # (stamp_ns, t, q, qd, wall time it arrived)
         self.last_state_ns = -1
         self.last_state_wall: float | None = None
@@ -76,10 +64,10 @@ class ControllerNode(Node):
         self._publishers_checked = -1.0
         self._has_setpoint_publisher = False
         self.counts = {
-            "ticks": 0,
-            "rejected_states": 0,
-            "rejected_setpoints": 0,
-            "setpoint_waits_timed_out": 0,
+            diag.TICKS: 0,
+            diag.REJECTED_STATES: 0,
+            diag.REJECTED_SETPOINTS: 0,
+            diag.SETPOINT_WAITS_TIMED_OUT: 0,
         }
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.002, self._watch, clock=wall)
@@ -88,12 +76,14 @@ class ControllerNode(Node):
 
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
-        node_opts = {k: v for k, v in changes.items() if k in self.opts}
-        core = {k: v for k, v in changes.items() if k not in self.opts}
+        node_opts = {k: v for k, v in changes.items() if k in OPTION_NAMES}
+        core = {k: v for k, v in changes.items() if k not in OPTION_NAMES}
         before = self.controller.stack.names
         if core:
             self.controller.reconfigure(core)  # ConfigError (a ValueError) rejects it all
         self.opts.update(node_opts)
+        if "setpoint_timeout" in node_opts:
+            self.setpoints.timeout = node_opts["setpoint_timeout"]
         if self.controller.stack.names != before:
             self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
 
@@ -102,19 +92,19 @@ class ControllerNode(Node):
         try:
             t, q, qd, _ = parse_joint_state(msg, self.joint_names)
         except MessageError as exc:
-            self._reject("rejected_states", str(exc))
+            self._reject(diag.REJECTED_STATES, str(exc))
             return
         stamp_ns = time_to_ns(msg.header.stamp)
         if stamp_ns <= self.last_state_ns:
             self._reject(
-                "rejected_states",
+                diag.REJECTED_STATES,
                 f"{names.JOINT_STATES}: stamp {t:.9f} s is not after the last state",
             )
             return
         now_ns = self.get_clock().now().nanoseconds  # sim time (/clock) with use_sim_time
         if stamp_ns > now_ns + FUTURE_TOLERANCE_NS:
             self._reject(
-                "rejected_states",
+                diag.REJECTED_STATES,
                 f"{names.JOINT_STATES}: stamp {t:.9f} s is from the future (clock at {now_ns / 1e9:.9f} s)",
             )
             return
@@ -132,11 +122,9 @@ class ControllerNode(Node):
         try:
             stamp_ns, sp = parse_setpoint(msg, self.known)
         except MessageError as exc:
-            self._reject("rejected_setpoints", str(exc))
+            self._reject(diag.REJECTED_SETPOINTS, str(exc))
             return
-        self.setpoints[stamp_ns] = sp
-        if self.setpoints_absent:
-            self.setpoints_absent = False
+        if self.setpoints.add(stamp_ns, sp):
             self.get_logger().info("setpoints are back")
         if self.pending is not None and self.pending[0] == stamp_ns:
             self._process()
@@ -157,25 +145,22 @@ class ControllerNode(Node):
 
     def _process(self, use_latest: bool = False) -> None:
         stamp_ns, t, q, qd, arrived = self.pending
-        used = stamp_ns if stamp_ns in self.setpoints else None
-        if used is None:
-            if not use_latest and not self.setpoints_absent and self._waiting_for_setpoint():
-                if time.monotonic() - arrived < self.opts["setpoint_timeout"]:
-                    return  # the watch timer or the setpoint itself resumes
-                self.counts["setpoint_waits_timed_out"] += 1
-                self.setpoints_absent = True  # stop waiting until setpoints come again
-                self.get_logger().warning(
-                    f"no setpoint for t = {t:.6f} s within {self.opts['setpoint_timeout']:g} s: "
-                    "holding the last one (or the measured pose) until setpoints come again"
-                )
-            # hold the latest setpoint at or before this state (none: the tasks hold the pose)
-            older = [k for k in self.setpoints if k <= stamp_ns]
-            used = max(older) if older else None
-        sp = self.setpoints.get(used) if used is not None else None
-        if sp is not None and used != stamp_ns:  # a stale setpoint: hold its position, at rest
-            sp = {c: (p, 0.0, 0.0) for c, (p, _, _) in sp.items()}
+        found = self.setpoints.lookup(
+            stamp_ns,
+            time.monotonic() - arrived,
+            expected=self._waiting_for_setpoint(),
+            give_up=use_latest,
+        )
+        if found.wait:
+            return  # the watch timer or the setpoint itself resumes
+        if found.timed_out:
+            self.counts[diag.SETPOINT_WAITS_TIMED_OUT] += 1
+            self.get_logger().warning(
+                f"no setpoint for t = {t:.6f} s within {self.setpoints.timeout:g} s: "
+                "holding the last one at rest (or the measured pose) until setpoints come again"
+            )
         self.pending = None
-        out = self.controller.update(t, q, qd, sp)
+        out = self.controller.update(t, q, qd, found.reference)
         if not np.all(np.isfinite(out.tau)):
             self.get_logger().error(
                 f"non-finite torque {out.tau.tolist()} at t = {t:.6f} s: not sent"
@@ -184,14 +169,13 @@ class ControllerNode(Node):
         self.pub_cmd.publish(command_msg(t, self.joint_names, out.tau))
         if self.pub_err.get_subscription_count():
             self.pub_err.publish(task_errors_msg(t, out.result.levels))
-        self.counts["ticks"] += 1
-        if used is not None:  # forget what is older than the setpoint used (keep it for holding)
-            for k in [k for k in self.setpoints if k < used]:
-                del self.setpoints[k]
+        self.counts[diag.TICKS] += 1
 
     def _listen_to_states(self) -> None:
+        depth = int(self.opts["state_queue_depth"])
+        qos = LATEST_QOS if depth == 1 else profile(QosSpec("keep_last", depth))
         self.state_sub = self.create_subscription(
-            JointState, names.JOINT_STATES, self._on_state, LATEST_QOS
+            JointState, names.JOINT_STATES, self._on_state, qos
         )
 
     def _watch(self) -> None:
@@ -211,20 +195,16 @@ class ControllerNode(Node):
             )
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.ERROR if self.simulator_lost else DiagnosticStatus.OK,
-            name=f"arm/{self.get_name()}",
-            message="simulator lost"
-            if self.simulator_lost
-            else " > ".join(self.controller.stack.names),
-            hardware_id="controller",
-            values=[KeyValue(key=k, value=str(v)) for k, v in self.counts.items()],
+        lost = self.simulator_lost
+        self.pub_diag.publish(
+            diagnostics_msg(
+                self.last_state_ns / 1e9 if self.last_state_ns >= 0 else 0.0,
+                self.get_name(),
+                diag.ERROR if lost else diag.OK,
+                diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names),
+                self.counts,
+            )
         )
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = seconds_to_time(
-            self.last_state_ns / 1e9 if self.last_state_ns >= 0 else 0.0
-        )
-        self.pub_diag.publish(arr)
 
 
 def main(args=None) -> int:

@@ -1,21 +1,20 @@
-"""Typed errors of the control core; all are ValueErrors with a reason a user can act on."""
+"""Typed errors of the control core.  Each is a :class:`~arm_msgs_py.paramspec.ParamError`
+(the one error type for a bad value) with a reason a user can act on."""
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "InvalidGain", "UnknownCoordinate", "UnknownTask"]
+from arm_msgs_py.paramspec import ParamError
+
+__all__ = ["InvalidGain", "ParamError", "UnknownCoordinate", "UnknownTask"]
 
 
-class ConfigError(ValueError):
-    """A configuration value (parameter, scenario field) is invalid; the message names it."""
-
-
-class InvalidGain(ConfigError):
+class InvalidGain(ParamError):
     """A gain is negative, non-finite or out of its range."""
 
 
-class UnknownTask(ConfigError):
+class UnknownTask(ParamError):
     """A task name that the registry does not know."""
 
 
-class UnknownCoordinate(ConfigError):
+class UnknownCoordinate(ParamError):
     """A coordinate name that is not joint1..N, theta, x or y."""

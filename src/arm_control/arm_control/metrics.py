@@ -7,12 +7,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from arm_control.tasks.obstacle import closest_point, parse_segments
+from arm_control.tasks import TASKS
+from arm_sim.world import Obstacles
 
 if TYPE_CHECKING:
-    from arm_control.offline import RunData
+    from arm_control.rundata import RunData
 
-__all__ = ["compute_metrics", "format_table", "obstacle_distances", "settle_time"]
+__all__ = ["compute_metrics", "format_table", "run_obstacles", "settle_time"]
 
 SETTLE_TOLERANCE = 1e-2  # [rad or m] error norm that counts as settled
 
@@ -27,16 +28,9 @@ def settle_time(t: np.ndarray, err_norm: np.ndarray, tol: float = SETTLE_TOLERAN
     return float(t[above[-1] + 1])
 
 
-def obstacle_distances(
-    ee_xy: np.ndarray, segments: np.ndarray, infinite: bool = False
-) -> np.ndarray:
-    """(K, k) distance of the end effector to each obstacle segment [m]."""
-    return np.array(
-        [
-            [float(np.linalg.norm(p - closest_point(p, seg, infinite)[0])) for seg in segments]
-            for p in ee_xy
-        ]
-    )
+def run_obstacles(data: RunData) -> Obstacles:
+    """The world's obstacles of a run (from its scenario; none if it has none)."""
+    return Obstacles.from_params(data.params.get("simulator", {}))
 
 
 def compute_metrics(data: RunData) -> dict[str, Any]:
@@ -56,7 +50,8 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         "tasks": {},
     }
     for name, err in data.task_errors.items():
-        if name == "obstacle":
+        cls = TASKS.get(name)
+        if cls is not None and not cls.tracking_error:
             continue
         norm = np.linalg.norm(err, axis=1)
         ok = np.isfinite(norm)  # a bag may lack the errors of some ticks (a stack switch)
@@ -69,20 +64,18 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             "final_error": float(norm[-1]),
             "settle_time_s": settle_time(t, norm),
         }
-    ctrl = data.params.get("controller", {})
-    if ctrl.get("obstacles.segments"):
-        segs = parse_segments(ctrl["obstacles.segments"])
-        d = obstacle_distances(
-            data.ee[:, 1:], segs, bool(ctrl.get("obstacles.infinite_lines", False))
-        )
-        beta = float(ctrl.get("obstacles.safety_distance", 0.1))
+    world = run_obstacles(data)
+    if len(world):
+        d = world.distances(data.ee[:, 1:])
+        beta = world.safety_distance
         entry = {
             "min_distance_m": float(d.min()),
             "safety_distance_m": beta,
             "inside_safety_distance": bool(d.min() < beta),
         }
-        if "obstacle" in data.activation:
-            h = np.nan_to_num(data.activation["obstacle"], nan=0.0).max(axis=1)
+        repulsion = [n for n in data.activation if n in TASKS and TASKS[n].needs_obstacles]
+        if repulsion:
+            h = np.nan_to_num(data.activation[repulsion[0]], nan=0.0).max(axis=1)
             on = np.flatnonzero(h > 0.0)
             entry["active_fraction"] = float(on.size / h.size)
             entry["first_active_s"] = float(data.t[on[0]]) if on.size else None

@@ -14,89 +14,41 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
-from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from arm_control.config import TRAJECTORY_PARAMS, trajectory_from_params
-from arm_control.controller import Controller
-from arm_control.errors import ConfigError
 from arm_control.metrics import compute_metrics, format_table
-from arm_control.setpoints import SetpointGenerator, start_values
-from arm_sim.params import SIMULATOR_NODE_PARAMS, ParamError, check_params, physics_from_params
-from arm_sim.scenario import load_scenario, scenario_duration
+from arm_control.rundata import RunData
+from arm_control.setpoints import SetpointGenerator, measured_start
+from arm_sim.scenario import Scenario, check_scenario, load_scenario
 
-__all__ = ["RunData", "check_scenario", "run_scenario", "scenario_duration"]
+__all__ = ["RunData", "run_scenario"]
 
-
-@dataclass
-class RunData:
-    """Time series of one run (offline or read back from a bag), K samples."""
-
-    t: np.ndarray  # (K,) [s]
-    q: np.ndarray  # (K, N) [rad]
-    qd: np.ndarray  # (K, N) [rad/s]
-    tau: np.ndarray  # (K, N) torque applied over [t_k, t_k+1) [N m]
-    ee: np.ndarray  # (K, 3) theta, x, y of the end effector
-    setpoint: dict[str, np.ndarray] = field(
-        default_factory=dict
-    )  # coord -> (K, 3) pos, vel, acc (NaN: none)
-    task_errors: dict[str, np.ndarray] = field(default_factory=dict)  # task -> (K, m) X_des - X
-    activation: dict[str, np.ndarray] = field(default_factory=dict)  # task -> (K, m)
-    task_stack: tuple[str, ...] = ()
-    params: dict[str, dict[str, Any]] = field(default_factory=dict)  # per node
+# the nodes the closed loop runs
+NODES = ("simulator", "controller", "trajectory")
 
 
-def _build(scen: Mapping[str, Mapping[str, Any]]):
-    try:
-        sim_p = check_params(SIMULATOR_NODE_PARAMS, scen.get("simulator", {}))
-        traj_p = check_params(TRAJECTORY_PARAMS, scen.get("trajectory", {}))
-        rec = scen.get("recorder", {})
-        unknown_rec = sorted(
-            k for k in rec if k not in ("topics", "output", "scenario_files", "use_sim_time")
-        )
-        if unknown_rec:
-            raise ParamError(f"recorder: unknown parameter(s) {unknown_rec}")
-    except ParamError as exc:
-        raise ConfigError(str(exc)) from exc
-    physics, q0, qd0 = physics_from_params(sim_p)
-    controller = Controller.from_params(scen.get("controller", {}))
-    trajectory = trajectory_from_params(traj_p)
-    n = physics.arm.n
-    if controller.arm.n != n:
-        raise ConfigError(f"controller.arm has {controller.arm.n} links, simulator.arm has {n}")
-    if int(traj_p["num_joints"]) != n:
-        raise ConfigError(
-            f"trajectory.num_joints is {traj_p['num_joints']}, the arm has {n} joints"
-        )
-    return physics, q0, qd0, controller, trajectory, traj_p
+def run_scenario(scenario: Scenario | str | Path, duration: float | None = None) -> RunData:
+    """Run a scenario (a file path or a loaded :class:`Scenario`) closed loop, offline.
 
-
-def check_scenario(scenario: Mapping[str, Mapping[str, Any]] | str | Path) -> None:
-    """Validate a whole scenario (every section, strictly: a mistyped name is an error)
-    without running it; ConfigError/ScenarioError name the field and say why."""
+    The scenario is validated as a whole, as bringup does.  The controller's
+    :class:`~arm_control.setpoint_buffer.SetpointBuffer` decides which setpoint
+    each state gets, as in the node: after the trajectory's ``stop_time`` it
+    holds the last setpoint at rest.
+    """
     scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
-    _build(scen)
-    scenario_duration(scen)
-
-
-def run_scenario(
-    scenario: Mapping[str, Mapping[str, Any]] | str | Path,
-    duration: float | None = None,
-) -> RunData:
-    """Run a scenario (a file path or ``load_scenario`` output) closed loop, offline."""
-    scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
-    physics, q0, qd0, controller, trajectory, traj_p = _build(scen)
-    generator = SetpointGenerator(trajectory, traj_p["start_from_measured"])
-    T = scenario_duration(scen) if duration is None else float(duration)
+    built = check_scenario(scen, required=NODES)
+    sim, ctl, traj = (built[n] for n in NODES)
+    physics, controller, buffer = sim.physics, ctl.controller, ctl.buffer
+    generator = SetpointGenerator(traj.trajectory, traj.start_from_measured)
+    T = scen.duration() if duration is None else float(duration)
     dt = physics.dt
     steps = int(round(T / dt))
     n = physics.arm.n
-    state = physics.reset(q0, qd0)
+    state = physics.reset(sim.q0, sim.qd0)
     truth = physics.arm
 
     K = steps + 1
@@ -111,14 +63,19 @@ def run_scenario(
     act: dict[str, list] = {name: [] for name in controller.stack.names}
     for k in range(K):
         t[k], q[k], qd[k] = state.t, state.q, state.qd
+        stamp_ns = int(round(state.t * 1e9))
         X = truth.forward_kinematics(state.q)
         ee[k] = X
         if not generator.started:
-            generator.start(start_values(state.q, X[1:]))
-        setpoint = generator.sample(state.t)
-        for c in coords:
-            sp[c][k] = setpoint[c]
-        out = controller.update(state.t, state.q, state.qd, setpoint)
+            generator.start(measured_start(state.q, X[1:]))
+        if traj.publishes_at(state.t):
+            ref = generator.sample(state.t)
+            buffer.add(stamp_ns, ref)
+            for i, c in enumerate(coords):
+                sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
+        # every setpoint that will come has come: waiting longer changes nothing
+        found = buffer.lookup(stamp_ns, waited=math.inf)
+        out = controller.update(state.t, state.q, state.qd, found.reference)
         for level in out.result.levels:
             errors[level.name].append(level.error)
             act[level.name].append(level.activation)
@@ -137,7 +94,7 @@ def run_scenario(
         task_errors={k: np.array(v) for k, v in errors.items()},
         activation={k: np.array(v) for k, v in act.items()},
         task_stack=controller.stack.names,
-        params={k: dict(v) for k, v in scen.items()},
+        params={node: scen.params(node) for node in built},
     )
 
 

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
 from arm_control.trajectories import Trajectory
+from arm_msgs_py.names import OPERATIONAL, joint_names
+from arm_msgs_py.reference import Reference
 
-__all__ = ["SetpointGenerator", "start_values"]
+__all__ = ["SetpointGenerator", "measured_start"]
 
 
 class SetpointGenerator:
-    """Samples a :class:`Trajectory` as ``{coordinate: (position, velocity, acceleration)}``.
+    """Samples a :class:`Trajectory` as :class:`Reference` objects.
 
     With ``start_from_measured`` the first waypoint (and its velocity) is
     replaced by the measured value of each coordinate when :meth:`start` is
@@ -29,36 +29,27 @@ class SetpointGenerator:
     def started(self) -> bool:
         return self.trajectory is not None
 
-    def start(self, measured: Mapping[str, tuple[float, float]]) -> None:
-        """Begin from the measured ``{coordinate: (value, rate)}`` (all coordinates needed)."""
+    def start(self, measured: Reference) -> None:
+        """Begin from the measured values and rates of the coordinates (all needed)."""
         if not self.start_from_measured:
             self.trajectory = self.planned
             return
         coords = self.planned.coordinates
-        missing = [c for c in coords if c not in measured]
-        if missing:
+        mine = measured.select(coords)
+        if mine is None:
+            missing = [c for c in coords if c not in measured.coordinates]
             raise ValueError(f"measured state lacks coordinates {missing}")
-        self.trajectory = self.planned.with_start(
-            [measured[c][0] for c in coords], [measured[c][1] for c in coords]
-        )
+        self.trajectory = self.planned.with_start(mine.position, mine.velocity)
 
-    def sample(self, t: float) -> dict[str, tuple[float, float, float]] | None:
-        if self.trajectory is None:
-            return None
-        s = self.trajectory.sample(t)
-        return {
-            c: (float(s.position[i]), float(s.velocity[i]), float(s.acceleration[i]))
-            for i, c in enumerate(self.trajectory.coordinates)
-        }
+    def sample(self, t: float) -> Reference | None:
+        return None if self.trajectory is None else self.trajectory.sample(t)
 
 
-def start_values(q, ee_xy) -> dict[str, tuple[float, float]]:
+def measured_start(q, ee_xy) -> Reference:
     """The measured start of every coordinate as the trajectory node sees it: joint
-    angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose; rates zero
+    angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose; at rest
     (the trajectory starts at rest, as every scenario does)."""
-    q = [float(v) for v in q]
-    values = {f"joint{i + 1}": (v, 0.0) for i, v in enumerate(q)}
-    values["theta"] = (float(np.sum(q)), 0.0)
-    values["x"] = (float(ee_xy[0]), 0.0)
-    values["y"] = (float(ee_xy[1]), 0.0)
-    return values
+    q = np.asarray(q, dtype=float)
+    coords = (*joint_names(q.size), *OPERATIONAL)
+    values = [*q.tolist(), float(np.sum(q)), float(ee_xy[0]), float(ee_xy[1])]
+    return Reference.at_rest(coords, values)

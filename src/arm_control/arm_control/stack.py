@@ -33,9 +33,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from arm_control.errors import ConfigError
 from arm_control.state import ControlState
 from arm_control.tasks import Reference, Task
+from arm_msgs_py.paramspec import ParamError
 
 __all__ = ["LevelResult", "StackResult", "TaskStack", "damped_pinv_psd"]
 
@@ -99,13 +99,13 @@ class TaskStack:
 
     def __init__(self, tasks: Sequence[Task], singularity_threshold: float = 1e-3) -> None:
         if not tasks:
-            raise ConfigError("task_stack: the stack needs at least one task")
+            raise ParamError("task_stack: the stack needs at least one task")
         names = [t.name for t in tasks]
         if len(set(names)) != len(names):
-            raise ConfigError(f"task_stack: each task may appear once, got {names}")
+            raise ParamError(f"task_stack: each task may appear once, got {names}")
         eps = float(singularity_threshold)
         if not (math.isfinite(eps) and eps > 0.0):
-            raise ConfigError(
+            raise ParamError(
                 f"singularity_threshold: must be finite and > 0, got {singularity_threshold!r}"
             )
         self.tasks = tuple(tasks)

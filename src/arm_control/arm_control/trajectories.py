@@ -1,4 +1,4 @@
-"""Polynomial trajectories for any named coordinate (joint1..N, theta, x, y).
+r"""Polynomial trajectories for any named coordinate (joint1..N, theta, x, y).
 
 The seed's Q2 cubic: given ``q0, qd0`` at ``t0`` and ``qf, qdf`` at ``tf``,
 
@@ -16,28 +16,22 @@ time ``s = t - t0``, which solves the same system better conditioned.
 A :class:`Trajectory` strings segments through waypoints at given times for
 several coordinates at once and holds the end values before the first and
 after the last time.  The generator is agnostic to what a coordinate means,
-as the seed notes.  Only numpy is imported.
+as the seed notes.  Samples are :class:`~arm_msgs_py.reference.Reference`\ s, the
+type the tasks read.  Only numpy is imported.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["KINDS", "Sample", "Trajectory", "cubic_coefficients", "quintic_coefficients"]
+from arm_msgs_py.reference import Reference
+
+__all__ = ["KINDS", "Trajectory", "cubic_coefficients", "quintic_coefficients"]
 
 KINDS = ("cubic", "quintic")
-
-
-class Sample(NamedTuple):
-    """Desired position, velocity and acceleration of each coordinate at one time."""
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
 
 
 def _finite(name: str, value: float) -> float:
@@ -176,15 +170,15 @@ class Trajectory:
     def tf(self) -> float:
         return float(self.times[-1])
 
-    def sample(self, t: float) -> Sample:
-        """Position, velocity and acceleration (each (m,)) at time ``t`` [s]."""
+    def sample(self, t: float) -> Reference:
+        """Position, velocity and acceleration (each (m,)) of the coordinates at time ``t`` [s]."""
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"t: must be finite, got {t}")
         if t <= self.times[0]:
-            return Sample(self.waypoints[0].copy(), self._zeros.copy(), self._zeros.copy())
+            return Reference.at_rest(self.coordinates, self.waypoints[0])
         if t >= self.times[-1]:
-            return Sample(self.waypoints[-1].copy(), self._zeros.copy(), self._zeros.copy())
+            return Reference.at_rest(self.coordinates, self.waypoints[-1])
         i = int(np.searchsorted(self.times, t, side="right")) - 1
         s = t - self.times[i]
         c = self._coeffs[i]  # (deg+1, m)
@@ -196,7 +190,7 @@ class Trajectory:
             sp2 = np.where(p >= 2, s ** np.maximum(p - 2, 0), 0.0)
         vel = (self._dcoef * sp1) @ c
         acc = (self._ddcoef * sp2) @ c
-        return Sample(pos, vel, acc)
+        return Reference(self.coordinates, pos, vel, acc)
 
     def with_start(self, position, velocity=None) -> Trajectory:
         """The same trajectory with its first waypoint (and velocity) replaced, for

@@ -16,12 +16,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from arm_control.config import TRAJECTORY_PARAMS, trajectory_from_params
-from arm_control.setpoints import SetpointGenerator, start_values
+from arm_control.node_params import TRAJECTORY
+from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_msgs_py import names
-from arm_msgs_py.convert import MessageError, parse_joint_state, setpoint_msg, time_to_ns
-from arm_msgs_py.params import declare_specs
-from arm_msgs_py.qos import CONTROL_QOS
+from arm_msgs_py.convert import setpoint_msg
+from arm_msgs_py.parse import MessageError, parse_joint_state, parse_pose, time_to_ns
+from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_qos import CONTROL_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
 
 __all__ = ["TrajectoryNode", "main"]
@@ -31,10 +32,10 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
-        self.p = declare_specs(self, TRAJECTORY_PARAMS, self._on_params)
-        self.generator = SetpointGenerator(
-            trajectory_from_params(self.p), self.p["start_from_measured"]
-        )
+        self.p = declare_specs(self, TRAJECTORY.specs, self._on_params)
+        self.setup = TRAJECTORY.validate(self.p)
+        self.generator = SetpointGenerator(self.setup.trajectory, self.setup.start_from_measured)
+        self.stopped = False
         self.joint_names = names.joint_names(int(self.p["num_joints"]))
         coords = self.generator.planned.coordinates
         self.needs_pose = self.p["start_from_measured"] and any(c in ("x", "y") for c in coords)
@@ -60,21 +61,33 @@ class TrajectoryNode(Node):
                 "the trajectory is running; its parameters can change before it starts only"
             )
         merged = {**self.p, **changes}
-        traj = trajectory_from_params(merged)  # raises with the reason
-        self.p = merged
-        self.generator = SetpointGenerator(traj, merged["start_from_measured"])
+        setup = TRAJECTORY.validate(merged)  # raises with the reason
+        self.p, self.setup = merged, setup
+        self.generator = SetpointGenerator(setup.trajectory, setup.start_from_measured)
 
     def _publish(self, stamp_ns: int) -> None:
-        if stamp_ns <= self.published_ns:
+        if stamp_ns <= self.published_ns or self.stopped:
             return
-        sp = self.generator.sample(stamp_ns / 1e9)
-        self.pub.publish(setpoint_msg(stamp_ns / 1e9, sp))
+        t = stamp_ns / 1e9
+        if not self.setup.publishes_at(t):
+            self.stopped = True
+            self.get_logger().warning(
+                f"stop_time {self.setup.stop_time:g} s: publishing no more setpoints"
+            )
+            return
+        self.pub.publish(setpoint_msg(t, self.generator.sample(t)))
         self.published_ns = stamp_ns
 
     def _on_pose(self, msg: PoseStamped) -> None:
         if self.generator.started:
             return
-        self.poses[time_to_ns(msg.header.stamp)] = (msg.pose.position.x, msg.pose.position.y)
+        try:
+            stamp_ns, _, x, y = parse_pose(msg)
+        except MessageError as exc:
+            self.rejected += 1
+            self.reject_log(str(exc))
+            return
+        self.poses[stamp_ns] = (x, y)
         self._try_start()
 
     def _try_start(self) -> None:
@@ -86,7 +99,7 @@ class TrajectoryNode(Node):
             if stamp_ns not in self.poses:
                 return
             xy = self.poses[stamp_ns]
-        self.generator.start(start_values(q, xy))
+        self.generator.start(measured_start(q, xy))
         self.poses.clear()
         if self.pose_sub is not None:  # needed for the start only
             self.destroy_subscription(self.pose_sub)

@@ -16,6 +16,8 @@ __all__ = [
     "WORLD_FRAME",
     "coordinate_names",
     "joint_names",
+    "split_task_error_label",
+    "task_error_label",
 ]
 
 CLOCK = "/clock"
@@ -51,3 +53,16 @@ def joint_names(n: int) -> tuple[str, ...]:
 def coordinate_names(n: int) -> tuple[str, ...]:
     """Every coordinate a setpoint may name: joint1..N, theta, x, y."""
     return (*joint_names(n), *OPERATIONAL)
+
+
+def task_error_label(task: str, coordinate: str) -> str:
+    """The name of one entry of /arm/task_errors: ``<task>/<coordinate>``."""
+    return f"{task}/{coordinate}"
+
+
+def split_task_error_label(label: str) -> tuple[str, str]:
+    """``(task, coordinate)`` of a /arm/task_errors entry name; ValueError if it has no ``/``."""
+    task, sep, coordinate = label.partition("/")
+    if not sep or not task or not coordinate:
+        raise ValueError(f"{TASK_ERRORS}: entry {label!r} is not <task>/<coordinate>")
+    return task, coordinate

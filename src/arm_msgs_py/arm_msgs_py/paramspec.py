@@ -1,23 +1,29 @@
-"""Parameter specifications: one declaration per parameter, shared by core and nodes.
+"""Parameter specifications and validation: the one parameter mechanism.
 
 Pure Python (numpy for type checks).  Every parameter is declared once with its
 type, default, description (with its unit), range and whether it is read-only.
 Nodes turn a :class:`ParamSpec` into a ROS ``ParameterDescriptor``
-(:mod:`arm_msgs_py.params`); the core validates a flat mapping of dotted names
-(as a ROS parameter file or ``ros2 param set`` gives them) against the same
-specs, so a value is accepted or rejected with the same reason everywhere.
+(:mod:`arm_msgs_py.ros_params`, the only ROS adapter); the core validates a flat
+mapping of dotted names (as a ROS parameter file or ``ros2 param set`` gives
+them) against the same specs, so a value is accepted or rejected with the same
+reason everywhere.
+
+A node's whole table is a :class:`NodeParameters`: its specs and the function
+that builds the node's core objects from validated values (which is where
+values that must fit together are checked).  Every bad value, anywhere, is a
+:class:`ParamError`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-__all__ = ["TYPES", "ParamError", "ParamSpec", "check_params", "defaults"]
+__all__ = ["TYPES", "NodeParameters", "ParamError", "ParamSpec", "check_params", "defaults"]
 
 TYPES = (
     "bool",
@@ -30,9 +36,16 @@ TYPES = (
     "string_array",
 )
 
+# the parameters rclpy itself declares on every node
+ROS_PARAMETERS = frozenset({"use_sim_time"})
+
 
 class ParamError(ValueError):
-    """A parameter value is invalid; the message names the parameter and says why."""
+    """A parameter value is invalid; the message names the parameter and says why.
+
+    The one error type for a bad value: the control core's typed errors
+    (``InvalidGain``, ``UnknownTask``, ...) and scenario file errors subclass it.
+    """
 
 
 @dataclass(frozen=True)
@@ -94,6 +107,7 @@ class ParamSpec:
 
 
 def defaults(specs: tuple[ParamSpec, ...]) -> dict[str, Any]:
+    """``{name: default}`` of the specs."""
     return {s.name: s.default for s in specs}
 
 
@@ -107,7 +121,7 @@ def check_params(
     """
     by_name = {s.name: s for s in specs}
     if strict:
-        unknown = sorted(k for k in values if k not in by_name and k != "use_sim_time")
+        unknown = sorted(k for k in values if k not in by_name and k not in ROS_PARAMETERS)
         if unknown:
             raise ParamError(f"unknown parameter(s) {unknown}; known: {sorted(by_name)}")
     out = defaults(specs)
@@ -115,3 +129,45 @@ def check_params(
         if k in by_name:
             out[k] = by_name[k].check(v)
     return out
+
+
+@dataclass(frozen=True)
+class NodeParameters:
+    """The parameter table of one node: ``specs`` and ``build``.
+
+    ``build(values)`` makes the node's core objects from validated values and
+    raises ParamError where values do not fit together (an arm whose arrays
+    differ in length, a task that needs an obstacle, ...); ``joints(values)``
+    says how many arm joints the node is configured for (None: it does not
+    care), so a scenario can check that its nodes agree.
+    """
+
+    node: str
+    specs: tuple[ParamSpec, ...]
+    build: Callable[[Mapping[str, Any]], Any] | None = None
+    joints: Callable[[Mapping[str, Any]], int] | None = None
+    names: frozenset[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        names = [s.name for s in self.specs]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"{self.node}: parameter(s) {twice} declared twice")
+        object.__setattr__(self, "names", frozenset(names))
+
+    def check(self, values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
+        """Defaults overridden by ``values``, each checked (see :func:`check_params`)."""
+        try:
+            return check_params(self.specs, values, strict)
+        except ParamError as exc:
+            raise ParamError(f"{self.node}: {exc}") from exc
+
+    def validate(self, values: Mapping[str, Any], strict: bool = True) -> Any:
+        """Check every value, then build the core objects (ParamError with the reason)."""
+        checked = self.check(values, strict)
+        if self.build is None:
+            return checked
+        try:
+            return self.build(checked)
+        except ParamError as exc:
+            raise ParamError(f"{self.node}: {exc}") from exc

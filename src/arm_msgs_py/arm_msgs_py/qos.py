@@ -1,47 +1,48 @@
-"""QoS of each topic.
+"""The QoS of each topic, as plain data (no ROS import).
 
 State, setpoints and commands are the lockstep loop: reliable, and deep enough
 that no message of a tick is dropped.  /clock is published reliable with depth
 1 (rclpy's time source subscribes best effort, which matches).  Markers and
 diagnostics are for people: reliable, shallow.
+
+:mod:`arm_msgs_py.ros_qos` turns these into rclpy profiles; the bag writer
+stores them as each channel's offered QoS.
 """
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from typing import NamedTuple
 
-__all__ = ["CLOCK_QOS", "CONTROL_QOS", "LATEST_QOS", "TOPIC_QOS", "VIEW_QOS"]
+from arm_msgs_py import names
 
-CONTROL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-# for a subscriber that acts on the newest message only (the controller's states): in
-# lockstep only one is in flight anyway, and in real-time mode a controller that falls
-# behind must skip to the newest state instead of working off a backlog
-LATEST_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
-)
-VIEW_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
-)
+__all__ = ["CLOCK", "CONTROL", "LATEST", "TOPIC_QOS", "VIEW", "QosSpec"]
 
-# the QoS each topic is published with (the recorder stores it as offered_qos_profiles)
-TOPIC_QOS = {
-    "/clock": CLOCK_QOS,
-    "/joint_states": CONTROL_QOS,
-    "/arm/setpoint": CONTROL_QOS,
-    "/arm/joint_commands": CONTROL_QOS,
-    "/arm/task_errors": CONTROL_QOS,
-    "/arm/ee_pose": CONTROL_QOS,
-    "/arm/markers": VIEW_QOS,
-    "/diagnostics": VIEW_QOS,
+
+class QosSpec(NamedTuple):
+    """History (``keep_last`` | ``keep_all``), depth, reliability (``reliable`` |
+    ``best_effort``) and durability (``volatile`` | ``transient_local``)."""
+
+    history: str
+    depth: int
+    reliability: str = "reliable"
+    durability: str = "volatile"
+
+
+CONTROL = QosSpec("keep_last", 100)
+# for a subscriber that acts on the newest message only: in lockstep only one is in flight,
+# and in real-time mode a controller that falls behind skips to the newest state
+LATEST = QosSpec("keep_last", 1)
+CLOCK = QosSpec("keep_last", 1)
+VIEW = QosSpec("keep_last", 10)
+
+# the QoS each topic is published with
+TOPIC_QOS: dict[str, QosSpec] = {
+    names.CLOCK: CLOCK,
+    names.JOINT_STATES: CONTROL,
+    names.SETPOINT: CONTROL,
+    names.COMMANDS: CONTROL,
+    names.TASK_ERRORS: CONTROL,
+    names.EE_POSE: CONTROL,
+    names.MARKERS: VIEW,
+    names.DIAGNOSTICS: VIEW,
 }

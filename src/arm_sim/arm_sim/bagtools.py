@@ -1,4 +1,4 @@
-"""Bag utilities: recover what a killed recorder left behind.
+"""Recovering what a killed recorder left behind (no ROS import: rosbags and mcap only).
 
 A recorder stopped by SIGKILL leaves a ``.mcap`` without summary or footer and
 no metadata.yaml.  Every chunk it finished was flushed to disk; :func:`recover`
@@ -19,6 +19,8 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from arm_sim.bagwriter import offered_qos, open_writer
 
 __all__ = ["RecoveryResult", "main", "recover"]
 
@@ -45,9 +47,6 @@ def _mcap_file(path: Path) -> Path:
 
 def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
     """Copy every complete message of ``src`` (a bag directory or .mcap) into a new bag ``out``."""
-    from arm_msgs_py.qos import TOPIC_QOS
-    from arm_sim.recorder_node import _rosbags_qos, open_writer
-
     typestore = get_typestore(Stores.ROS2_JAZZY)
     src = Path(src)
     mcap_path = _mcap_file(src)
@@ -75,7 +74,6 @@ def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
                         ch = channels[record.channel_id]
                         if ch.id not in conns:
                             schema = schemas[ch.schema_id]
-                            qos = TOPIC_QOS.get(ch.topic)
                             if schema.name not in typestore.types:  # a type Jazzy lacks: its schema
                                 typestore.register(
                                     get_types_from_msg(schema.data.decode(), schema.name)
@@ -84,7 +82,7 @@ def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
                                 ch.topic,
                                 schema.name,
                                 typestore=typestore,
-                                offered_qos_profiles=[_rosbags_qos(qos)] if qos is not None else [],
+                                offered_qos_profiles=offered_qos(ch.topic),
                             )
                         writer.write(conns[ch.id], record.log_time, record.data)
                         counts[ch.topic] = counts.get(ch.topic, 0) + 1

@@ -11,14 +11,15 @@ time reaches the duration (default: the scenario's ``bringup.duration``) it
 stops every node it started: SIGINT, then SIGTERM, then SIGKILL, each after a
 grace period.  It exits non-zero if a node failed, and prints a summary.
 
-The in-process mode imports the arm_control nodes by module name (arm_control
-depends on arm_sim, so arm_sim cannot declare the reverse dependency).
+Before anything starts, the whole scenario is validated against the parameter
+tables of the nodes it runs (:func:`arm_sim.scenario.check_scenario`); the nodes
+are found through the declared registry (:mod:`arm_sim.registry`, entry points),
+and a node that is not registered is an error, never skipped.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import signal
 import subprocess
@@ -29,30 +30,28 @@ from pathlib import Path
 
 import yaml
 
-from arm_sim.scenario import ScenarioError, load_scenario, merge_scenarios, scenario_duration
+from arm_msgs_py import diagnostics as diag
+from arm_msgs_py.paramspec import ParamError
+from arm_sim.registry import node_class, node_package
+from arm_sim.scenario import check_scenario, load_scenario
 
 __all__ = ["main"]
 
-NODES = {  # name -> (package, executable, module, class)
-    "controller": ("arm_control", "controller", "arm_control.controller_node", "ControllerNode"),
-    "trajectory": ("arm_control", "trajectory", "arm_control.trajectory_node", "TrajectoryNode"),
-    "recorder": ("arm_sim", "recorder", "arm_sim.recorder_node", "RecorderNode"),
-    "simulator": ("arm_sim", "simulator", "arm_sim.simulator_node", "SimulatorNode"),
-}
 GRACE_S = 5.0
 
 
 def find_executable(package: str, executable: str) -> list[str]:
     """The command for ``ros2 run package executable``: the ament index lookup of
-    ros2run (``<prefix>/lib/<package>/<executable>``), or the module when running
-    from a source tree without an install."""
+    ros2run (``<prefix>/lib/<package>/<executable>``)."""
     for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
         marker = Path(prefix, "share", "ament_index", "resource_index", "packages", package)
         path = Path(prefix, "lib", package, executable)
         if marker.is_file() and path.is_file() and os.access(path, os.X_OK):
             return [str(path)]
-    module = next(m for p, e, m, _ in NODES.values() if (p, e) == (package, executable))
-    return [sys.executable, "-m", module]
+    raise ParamError(
+        f"ros2 run {package} {executable}: not found in the ament index (AMENT_PREFIX_PATH); "
+        "is the workspace built and its environment active (source .venv/bin/activate)?"
+    )
 
 
 def parse_args(argv):
@@ -90,21 +89,18 @@ class Run:
     def __init__(self, args) -> None:
         self.args = args
         files = [Path(args.scenario), *map(Path, args.params)]
-        scen: dict = {}
-        for f in files:
-            scen = merge_scenarios(scen, load_scenario(f))
-        try:  # the whole scenario, as the nodes will read it (arm_control is optional here)
-            check = importlib.import_module("arm_control.offline").check_scenario
-        except ImportError:
-            check = None
-        if check is not None:
-            check(scen)
-        self.duration = args.duration if args.duration is not None else scenario_duration(scen)
-        self.dt = float(scen.get("simulator", {}).get("control_period", 0.001))
-        if not self.duration > 0.0:
-            raise ScenarioError(f"--duration: must be > 0 [s], got {self.duration}")
+        scen = load_scenario(*files)
         self.nodes = (
             ["controller", "trajectory"] + (["recorder"] if args.record else []) + ["simulator"]
+        )
+        # the whole scenario, as the nodes will read it: never skipped
+        built = check_scenario(scen, required=(*self.nodes, "bringup"))
+        self.duration = args.duration if args.duration is not None else scen.duration()
+        self.dt = built["simulator"].physics.dt
+        if not self.duration > 0.0:
+            raise ParamError(f"--duration: must be > 0 [s], got {self.duration}")
+        self.commands = (
+            {} if args.in_process else {n: find_executable(node_package(n), n) for n in self.nodes}
         )
         self.tmp = tempfile.TemporaryDirectory(prefix="arm_bringup_")
         overrides = {
@@ -152,7 +148,7 @@ def main(argv=None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     try:
         run = Run(args)
-    except (ScenarioError, ValueError, OSError) as exc:
+    except (ValueError, OSError) as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
     try:
@@ -170,7 +166,7 @@ class _Watcher:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from arm_msgs_py import names
-        from arm_msgs_py.qos import VIEW_QOS
+        from arm_msgs_py.ros_qos import VIEW_QOS
         from arm_msgs_py.spin import make_executor
 
         self.node = node
@@ -184,13 +180,12 @@ class _Watcher:
         self.executor.add_node(node)
 
     def _on_diagnostics(self, msg) -> None:
-        for status in msg.status:
-            if status.name != "arm/simulator":
-                continue
-            values = {kv.key: kv.value for kv in status.values}
-            self.sim_time = max(self.sim_time, float(values.get("sim_time", 0.0)))
-            self.rate = float(values.get("ticks_per_s", self.rate))
-            self.stopped = self.stopped or status.message == "stopped"
+        status = diag.parse_diagnostics(msg).get(diag.status_name(diag.SIMULATOR))
+        if status is None:
+            return
+        self.sim_time = max(self.sim_time, status.number(diag.SIM_TIME, 0.0))
+        self.rate = status.number(diag.TICKS_PER_S, self.rate)
+        self.stopped = self.stopped or status.message == diag.STOPPED
 
     def spin_once(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -239,8 +234,7 @@ def _run_processes(run: Run) -> int:
     reached = False
     try:
         for name in run.nodes:
-            package, executable, _, _ = NODES[name]
-            cmd = [*find_executable(package, executable), *run.ros_args]
+            cmd = [*run.commands[name], *run.ros_args]
             procs[name] = subprocess.Popen(
                 cmd, env=env, stdout=out, stderr=None, start_new_session=True
             )
@@ -292,8 +286,7 @@ def _run_in_process(run: Run) -> int:
     try:
         try:
             for name in run.nodes:
-                _, _, module, cls = NODES[name]
-                nodes.append(getattr(importlib.import_module(module), cls)())
+                nodes.append(node_class(name)())
         except ValueError as exc:
             print(f"bringup: {exc}", file=sys.stderr)
             return 2

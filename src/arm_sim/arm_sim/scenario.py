@@ -1,41 +1,53 @@
-"""Scenario files: standard ROS 2 parameter files with a section per node.
+"""Scenario files: standard ROS 2 parameter files with a section per node, loaded and
+validated as a whole in one place (bringup and the offline runner both use it).
 
+    /**:                                           # applies to every node
+      ros__parameters:
+        use_sim_time: true
+        obstacles: {segments: [...], safety_distance: 0.1}   # world state, declared once
     simulator:
       ros__parameters:
         arm: {link_lengths: [1.0, 1.0, 1.0], ...}   # nested or dotted names
     controller:
       ros__parameters: ...
-    /**:                                           # applies to every node
-      ros__parameters: {use_sim_time: true}
 
-:func:`load_scenario` returns ``{node name: {dotted parameter name: value}}``
-as the nodes would see them (``/**`` merged under each node's own section).
+A :class:`Scenario` keeps the ``/**`` section apart from the nodes' own, as
+ROS does: ``params(node)`` is what that node reads (``/**`` under its own
+section).  :func:`check_scenario` validates every section against the node
+parameter tables registered in :mod:`arm_sim.registry`, strictly (a mistyped
+name is an error), and returns the core objects each node would build.
 Pure Python (PyYAML).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError
+from arm_sim.node_params import BRINGUP
+from arm_sim.registry import node_parameters
+from arm_sim.world import WORLD_NAMES
+
 __all__ = [
-    "NODES",
+    "COMMON",
+    "Scenario",
     "ScenarioError",
+    "check_scenario",
     "flatten",
     "load_scenario",
-    "merge_scenarios",
-    "scenario_duration",
 ]
 
-NODES = ("simulator", "trajectory", "controller", "recorder", "bringup")
+COMMON = "/**"
 
 
-class ScenarioError(ValueError):
-    """A scenario file that cannot be read as a ROS 2 parameter file; says where."""
+class ScenarioError(ParamError):
+    """A scenario file that cannot be read as a ROS 2 parameter file, or whose
+    sections do not fit together; says where."""
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -50,49 +62,119 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def load_scenario(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Read a scenario file into per-node flat parameter dicts (see module doc)."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror})") from exc
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{p}: not valid YAML: {exc}") from exc
-    if not isinstance(doc, Mapping):
-        raise ScenarioError(f"{p}: expected a mapping of node names to 'ros__parameters' sections")
-    sections: dict[str, dict[str, Any]] = {}
-    for node, body in doc.items():
-        if not isinstance(body, Mapping) or "ros__parameters" not in body:
-            raise ScenarioError(f"{p}: section {node!r} has no 'ros__parameters' mapping")
-        params = body["ros__parameters"]
-        if not isinstance(params, Mapping):
-            raise ScenarioError(f"{p}: {node}.ros__parameters must be a mapping")
-        sections[str(node).lstrip("/")] = flatten(params)
-    common = {}
-    for key in ("**", "*"):
-        common.update(sections.pop(key, {}))
-    return {node: {**common, **sections.get(node, {})} for node in {*sections, *NODES}}
+@dataclass
+class Scenario:
+    """The parameters of a scenario: ``common`` (the ``/**`` section) and each node's own
+    ``sections`` (flat dotted names)."""
+
+    common: dict[str, Any] = field(default_factory=dict)
+    sections: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @classmethod
+    def from_document(cls, doc: Any, where: str = "scenario") -> Scenario:
+        """From a parsed parameter file (``{node: {ros__parameters: {...}}}``)."""
+        if not isinstance(doc, Mapping):
+            raise ScenarioError(
+                f"{where}: expected a mapping of node names to 'ros__parameters' sections"
+            )
+        scen = cls()
+        for node, body in doc.items():
+            if not isinstance(body, Mapping) or "ros__parameters" not in body:
+                raise ScenarioError(f"{where}: section {node!r} has no 'ros__parameters' mapping")
+            params = body["ros__parameters"]
+            if not isinstance(params, Mapping):
+                raise ScenarioError(f"{where}: {node}.ros__parameters must be a mapping")
+            name = str(node)
+            if name in ("/**", "**", "/*", "*"):
+                scen.common.update(flatten(params))
+            else:
+                scen.sections.setdefault(name.lstrip("/"), {}).update(flatten(params))
+        return scen
+
+    def merged(self, extra: Scenario) -> Scenario:
+        """``extra`` overrides this one parameter by parameter (as a later --params-file does)."""
+        sections = {n: dict(v) for n, v in self.sections.items()}
+        for node, values in extra.sections.items():
+            sections.setdefault(node, {}).update(values)
+        return Scenario({**self.common, **extra.common}, sections)
+
+    def params(self, node: str) -> dict[str, Any]:
+        """What ``node`` reads: the ``/**`` parameters under its own section's."""
+        return {**self.common, **self.sections.get(node, {})}
+
+    def document(self) -> dict[str, Any]:
+        """As a ROS 2 parameter file (for the bag's metadata)."""
+        doc: dict[str, Any] = {}
+        if self.common:
+            doc[COMMON] = {"ros__parameters": dict(self.common)}
+        for node, values in self.sections.items():
+            doc[node] = {"ros__parameters": dict(values)}
+        return doc
+
+    def duration(self) -> float:
+        """The run length ``bringup.ros__parameters.duration`` [s] (default 5), validated."""
+        return float(BRINGUP.validate(self.sections.get("bringup", {}))["duration"])
 
 
-def merge_scenarios(
-    base: dict[str, dict[str, Any]], extra: dict[str, dict[str, Any]]
-) -> dict[str, dict[str, Any]]:
-    """``extra`` overrides ``base`` parameter by parameter (as a later --params-file does)."""
-    return {node: {**base.get(node, {}), **extra.get(node, {})} for node in {*base, *extra}}
+def load_scenario(*paths: str | Path) -> Scenario:
+    """Read one or more scenario files (later ones override earlier ones)."""
+    scen = Scenario()
+    for path in paths:
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            raise ScenarioError(f"{p}: cannot read scenario file ({exc.strerror})") from exc
+        try:
+            doc = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ScenarioError(f"{p}: not valid YAML: {exc}") from exc
+        scen = scen.merged(Scenario.from_document(doc, str(p)))
+    return scen
 
 
-def scenario_duration(scenario: Mapping[str, Mapping[str, Any]]) -> float:
-    """The run length a scenario gives in ``bringup.ros__parameters.duration`` [s] (default 5)."""
-    value = scenario.get("bringup", {}).get("duration", 5.0)
-    try:
-        d = float(value)
-    except (TypeError, ValueError) as exc:
+def check_scenario(scen: Scenario, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Validate a whole scenario and return ``{node: what the node builds}`` for every
+    registered node (ScenarioError or ParamError name the field and say why).
+
+    * every section names a registered node, and every name in it is that node's;
+    * world state (``obstacles.*``) is declared under ``/**`` only, and every other
+      ``/**`` name is a parameter of some node;
+    * every node's values pass its table and build (a node without a section is
+      checked with its defaults);
+    * the nodes that know the arm agree on its number of joints.
+    """
+    tables = node_parameters(required)
+    unknown_sections = sorted(n for n in scen.sections if n not in tables)
+    if unknown_sections:
         raise ScenarioError(
-            f"bringup.duration: expected a number of seconds, got {value!r}"
-        ) from exc
-    if not (math.isfinite(d) and d > 0.0):
-        raise ScenarioError(f"bringup.duration: must be finite and > 0 [s], got {value!r}")
-    return d
+            f"unknown section(s) {unknown_sections}; the nodes are {sorted(tables)} and {COMMON}"
+        )
+    for node, values in scen.sections.items():
+        world = sorted(k for k in values if k in WORLD_NAMES)
+        if world:
+            raise ScenarioError(
+                f"{node}: {world} are world state, read by the simulator and the controller: "
+                f"declare them once for every node, under '{COMMON}: ros__parameters: "
+                "obstacles: ...', not in a node's section"
+            )
+    known = set(ROS_PARAMETERS).union(*(t.names for t in tables.values()))
+    stray = sorted(k for k in scen.common if k not in known)
+    if stray:
+        raise ScenarioError(f"{COMMON}: parameter(s) {stray} belong to no node")
+    built: dict[str, Any] = {}
+    joints: dict[str, int] = {}
+    for node, table in tables.items():
+        values = {
+            **{k: v for k, v in scen.common.items() if k in table.names},
+            **scen.sections.get(node, {}),
+        }
+        built[node] = table.validate(values)
+        if table.joints is not None:
+            joints[node] = table.joints(table.check(values))
+    if len(set(joints.values())) > 1:
+        raise ScenarioError(
+            "the nodes disagree on the arm's number of joints: "
+            + ", ".join(f"{n} {j}" for n, j in sorted(joints.items()))
+        )
+    return built

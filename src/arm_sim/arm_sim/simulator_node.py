@@ -23,7 +23,7 @@ import time
 from collections import deque
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
@@ -33,20 +33,20 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
 from arm_msgs_py.convert import (
-    MessageError,
     clock_msg,
+    diagnostics_msg,
     joint_state_msg,
     markers_msg,
-    parse_command,
     pose_msg,
-    seconds_to_time,
 )
-from arm_msgs_py.params import declare_specs
-from arm_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
+from arm_msgs_py.parse import MessageError, parse_command
+from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
-from arm_sim.params import SIMULATOR_NODE_PARAMS, physics_from_params
+from arm_sim.node_params import SIMULATOR
 
 __all__ = ["SimulatorNode", "main"]
 
@@ -59,8 +59,8 @@ class SimulatorNode(Node):
             # the simulator is the clock: it stamps everything with its own time and
             # must not also follow (and wake up for) the /clock it publishes
             self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.p = declare_specs(self, SIMULATOR_NODE_PARAMS, self._on_params)
-        self.physics, q0, qd0 = physics_from_params(self.p)
+        self.p = declare_specs(self, SIMULATOR.specs, self._on_params)
+        self.physics, q0, qd0, obstacles = SIMULATOR.validate(self.p)
         self.arm = self.physics.arm
         self.joint_names = names.joint_names(self.arm.n)
         self.state = self.physics.reset(q0, qd0)
@@ -91,7 +91,9 @@ class SimulatorNode(Node):
         self.late_ticks = 0  # real-time steps that came more than one period late
         self.rt_next: float | None = None
         self.last_command_wall = time.monotonic()
-        self._segments = np.asarray(self.p["obstacles.segments"], dtype=float).reshape(-1, 4)
+        # the world is static: its marker geometry is computed once
+        self._obstacle_lines = obstacles.drawn_lines()
+        self._band_lines = obstacles.band_lines()
         # wall timers: start-up / fault watch, and the real-time or fault stepping
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)  # not /clock: we publish it
         self.watch = self.create_timer(0.01, self._watch, clock=wall)
@@ -132,9 +134,8 @@ class SimulatorNode(Node):
                     t,
                     self.arm.joint_positions(s.q),
                     self.path,
-                    self._segments,
-                    self.p["obstacles.safety_distance"],
-                    self.p["obstacles.infinite_lines"],
+                    self._obstacle_lines,
+                    self._band_lines,
                 )
             )
 
@@ -278,35 +279,29 @@ class SimulatorNode(Node):
         return self.ticks / max(end - self.start_wall, 1e-9)
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.ERROR if self.fault else DiagnosticStatus.OK,
-            name="arm/simulator",
-            message=(
-                "stopped"
-                if self.stopped
-                else "no command: safe torque applied"
-                if self.fault
-                else "running"
-                if self.started
-                else "waiting"
-            ),
-            hardware_id="sim",
-            values=[
-                KeyValue(key="sim_time", value=f"{self.state.t:.6f}"),
-                KeyValue(key="ticks", value=str(self.ticks)),
-                KeyValue(key="ticks_per_s", value=f"{self._rate():.1f}"),
-                KeyValue(key="late_ticks", value=str(self.late_ticks)),
-                KeyValue(key="latency_p50_us", value=f"{self._latency(50):.0f}"),
-                KeyValue(key="latency_p99_us", value=f"{self._latency(99):.0f}"),
-                KeyValue(key="rejected_commands", value=str(self.rejected)),
-                KeyValue(key="stale_commands", value=str(self.stale)),
-                KeyValue(key="command_faults", value=str(self.faults)),
-                KeyValue(key="saturated", value=str(list(self.state.saturated))),
-            ],
+        message = (
+            diag.STOPPED
+            if self.stopped
+            else "no command: safe torque applied"
+            if self.fault
+            else "running"
+            if self.started
+            else "waiting"
         )
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = seconds_to_time(self.state.t)
-        self.pub_diag.publish(arr)
+        values = {
+            diag.SIM_TIME: f"{self.state.t:.6f}",
+            diag.TICKS: self.ticks,
+            diag.TICKS_PER_S: f"{self._rate():.1f}",
+            diag.LATE_TICKS: self.late_ticks,
+            diag.LATENCY_P50_US: f"{self._latency(50):.0f}",
+            diag.LATENCY_P99_US: f"{self._latency(99):.0f}",
+            diag.REJECTED_COMMANDS: self.rejected,
+            diag.STALE_COMMANDS: self.stale,
+            diag.COMMAND_FAULTS: self.faults,
+            diag.SATURATED: list(self.state.saturated),
+        }
+        level = diag.ERROR if self.fault else diag.OK
+        self.pub_diag.publish(diagnostics_msg(self.state.t, diag.SIMULATOR, level, message, values))
 
 
 def main(args=None) -> int:

@@ -10,6 +10,11 @@ and the stack turns it into torque.  Tasks read the shared
 :class:`~arm_control.state.ControlState` and never keep per-tick state.
 A task may be partly active (``activation`` in [0, 1] per row), which the
 stack blends in without torque jumps.
+
+A task class owns its configuration: :meth:`Task.parameters` declares its ROS
+parameters (``tasks.<name>.*``) and :meth:`Task.from_params` builds it from
+validated values.  The registry in :mod:`arm_control.tasks` is the only list
+of tasks; the controller's parameter table is derived from it.
 """
 
 from __future__ import annotations
@@ -17,12 +22,15 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from arm_control.errors import InvalidGain
 from arm_control.state import ControlState
+from arm_msgs_py.paramspec import ParamSpec
+from arm_msgs_py.reference import Reference
+from arm_sim.world import Obstacles
 
 __all__ = ["GAIN_MAX", "Reference", "Task", "TaskTerms", "check_gain"]
 
@@ -40,14 +48,6 @@ def check_gain(name: str, value) -> float:
     return v
 
 
-class Reference(NamedTuple):
-    """Desired position, velocity and acceleration of a task's coordinates, each (m,)."""
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-
-
 class TaskTerms(NamedTuple):
     """What the stack needs of one task at one tick."""
 
@@ -59,12 +59,60 @@ class TaskTerms(NamedTuple):
 
 
 class Task(ABC):
-    """One prioritised objective.  Subclasses set ``name`` and ``coordinates``."""
+    """One prioritised objective.  Subclasses set ``name``, ``summary``, default gains,
+    and ``coordinates`` (per instance where they depend on the configuration)."""
 
     name: str = ""
+    summary: str = ""  # what the task does, for the parameter descriptions
+    default_kp: float = 100.0  # [1/s^2]
+    default_kd: float = 20.0  # [1/s]
     coordinates: tuple[str, ...] = ()
     # a task with its own fixed reference (posture target, obstacle distance) ignores setpoints
     fixed_reference: Reference | None = None
+    # its error X_des - X is a tracking error (reported in the metrics); False for a task
+    # whose coordinate is only a means (the obstacle distance)
+    tracking_error: bool = True
+    # it needs obstacles in the world: without them it is not built (and cannot be stacked)
+    needs_obstacles: bool = False
+
+    @classmethod
+    def parameters(cls) -> tuple[ParamSpec, ...]:
+        """The task's ROS parameters: its gains and :meth:`extra_parameters`."""
+        return (
+            ParamSpec(
+                f"tasks.{cls.name}.kp",
+                "double",
+                cls.default_kp,
+                f"{cls.summary}: stiffness kp [1/s^2]",
+                low=0.0,
+                high=GAIN_MAX,
+            ),
+            ParamSpec(
+                f"tasks.{cls.name}.kd",
+                "double",
+                cls.default_kd,
+                f"{cls.summary}: damping kd [1/s]",
+                low=0.0,
+                high=GAIN_MAX,
+            ),
+            *cls.extra_parameters(),
+        )
+
+    @classmethod
+    def extra_parameters(cls) -> tuple[ParamSpec, ...]:
+        """Parameters beyond the gains (``tasks.<name>.*``)."""
+        return ()
+
+    @classmethod
+    def param(cls, p: Mapping[str, Any], key: str) -> Any:
+        """The value of ``tasks.<name>.<key>``."""
+        return p[f"tasks.{cls.name}.{key}"]
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> Task:
+        """The task configured from validated controller parameters for an ``n``-joint
+        arm in ``world`` (ParamError with the reason)."""
+        return cls(cls.param(p, "kp"), cls.param(p, "kd"))
 
     def __init__(self, kp: float, kd: float) -> None:
         self.kp = check_gain(f"tasks.{self.name}.kp", kp)
@@ -94,22 +142,14 @@ class Task(ABC):
         """The reference that holds the current value (used when none is given)."""
         if self.fixed_reference is not None:
             return self.fixed_reference
-        z = np.zeros(self.dim)
-        return Reference(self.value(state).copy(), z, z.copy())
+        return Reference.at_rest(self.coordinates, self.value(state))
 
-    def reference(
-        self, state: ControlState, setpoint: Mapping[str, tuple[float, float, float]]
-    ) -> Reference | None:
-        """This task's reference from a setpoint (name -> (pos, vel, acc)); None if the
-        setpoint does not name all of the task's coordinates."""
+    def reference(self, setpoint: Reference | None) -> Reference | None:
+        """This task's reference: its fixed one, or the setpoint's rows of its
+        coordinates; None if the setpoint does not name them all."""
         if self.fixed_reference is not None:
             return self.fixed_reference
-        try:
-            rows = [setpoint[c] for c in self.coordinates]
-        except KeyError:
-            return None
-        arr = np.array(rows, dtype=float)  # (m, 3)
-        return Reference(arr[:, 0], arr[:, 1], arr[:, 2])
+        return None if setpoint is None else setpoint.select(self.coordinates)
 
     def error(self, state: ControlState, ref: Reference) -> np.ndarray:
         """``X_des - X``, (m,)."""

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from arm_control.state import ControlState, joint_names
 from arm_control.tasks.base import Task
+from arm_sim.world import Obstacles
 
 __all__ = ["JointTask"]
 
@@ -15,6 +19,12 @@ class JointTask(Task):
     the seed's computed-torque law ``tau = A qdd_ref + b``."""
 
     name = "joint"
+    summary = "joint trajectory tracking"
+    default_kp, default_kd = 100.0, 20.0
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> JointTask:
+        return cls(n, cls.param(p, "kp"), cls.param(p, "kd"))
 
     def __init__(self, n: int, kp: float, kd: float) -> None:
         super().__init__(kp, kd)

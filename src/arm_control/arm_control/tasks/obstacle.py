@@ -1,9 +1,9 @@
 """Obstacle avoidance for the end effector (the seed's Q5, with its math corrected).
 
-Obstacles are line segments ``p1 -> p2`` in the plane (``infinite_lines`` gives
-the seed's unclamped line through p1, p2).  For the end effector ``p`` the
-closest obstacle point is ``p_proj = p1 + clamp(a.b / a.a, 0, 1) a`` with
-``a = p2 - p1``, ``b = p - p1`` (the seed's ``p1 + a a^T b / a^T a``, clamped).
+Obstacles are the world's (:mod:`arm_sim.world`): line segments ``p1 -> p2``
+in the plane.  For the end effector ``p`` the closest obstacle point is
+``p_proj = p1 + clamp(a.b / a.a, 0, 1) a`` with ``a = p2 - p1``, ``b = p - p1``
+(the seed's ``p1 + a a^T b / a^T a``, clamped; :func:`arm_sim.world.closest_point`).
 The task coordinate of each obstacle is the distance ``d = ||p - p_proj||``
 along the unit normal ``n = (p - p_proj) / d``.
 
@@ -29,45 +29,17 @@ makes the torque jump, and it holds strict priority well before ``beta``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-from arm_control.errors import ConfigError
 from arm_control.state import ControlState
 from arm_control.tasks.base import Reference, Task, TaskTerms
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim.world import Obstacles, closest_point
 
-__all__ = ["ObstacleAvoidanceTask", "closest_point", "parse_segments"]
-
-
-def parse_segments(flat: Sequence[float]) -> np.ndarray:
-    """``(k, 4)`` segments from the flat parameter ``obstacles.segments`` (x1 y1 x2 y2 ...)."""
-    arr = np.asarray(list(flat), dtype=float)
-    if arr.ndim != 1 or arr.size % 4 != 0:
-        raise ConfigError(
-            f"obstacles.segments: expected a flat list of 4 numbers per segment (x1 y1 x2 y2), got {arr.size} numbers"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError("obstacles.segments: values must be finite")
-    segs = arr.reshape(-1, 4)
-    lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
-    if np.any(lengths <= 1e-9):
-        raise ConfigError(
-            f"obstacles.segments: segment(s) {np.flatnonzero(lengths <= 1e-9).tolist()} have equal end points"
-        )
-    return segs
-
-
-def closest_point(
-    p: np.ndarray, seg: np.ndarray, infinite: bool = False
-) -> tuple[np.ndarray, bool]:
-    """Closest point of the segment (or its line) to ``p``, and whether it is an end point."""
-    p1 = seg[:2]
-    a = seg[2:] - p1
-    s = float(a @ (p - p1)) / float(a @ a)
-    if infinite or 0.0 < s < 1.0:
-        return p1 + s * a, False
-    return (p1 if s <= 0.0 else seg[2:]).copy(), True
+__all__ = ["ObstacleAvoidanceTask", "smoothstep"]
 
 
 def smoothstep(x: float) -> float:
@@ -83,38 +55,53 @@ class ObstacleAvoidanceTask(Task):
     """One row per obstacle segment: the end effector's distance to it (see module doc)."""
 
     name = "obstacle"
+    summary = "obstacle repulsion"
+    default_kp, default_kd = 200.0, 30.0
+    tracking_error = False
+    needs_obstacles = True
+
+    @classmethod
+    def extra_parameters(cls) -> tuple[ParamSpec, ...]:
+        return (
+            ParamSpec(
+                f"tasks.{cls.name}.activation_margin",
+                "double",
+                0.1,
+                "the repulsion acts within safety_distance + margin and is fully on at half the "
+                "margin [m]",
+                low=1e-4,
+                high=10.0,
+            ),
+        )
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> ObstacleAvoidanceTask:
+        return cls(cls.param(p, "kp"), cls.param(p, "kd"), world, cls.param(p, "activation_margin"))
 
     def __init__(
-        self,
-        kp: float,
-        kd: float,
-        segments,
-        safety_distance: float,
-        activation_margin: float,
-        infinite_lines: bool = False,
+        self, kp: float, kd: float, world: Obstacles, activation_margin: float = 0.1
     ) -> None:
         super().__init__(kp, kd)
-        segs = parse_segments(np.asarray(segments, dtype=float).ravel())
-        if len(segs) == 0:
-            raise ConfigError("obstacles.segments: the obstacle task needs at least one segment")
-        beta = float(safety_distance)
-        if not (math.isfinite(beta) and beta > 0.0):
-            raise ConfigError(
-                f"obstacles.safety_distance: must be finite and > 0 [m], got {safety_distance!r}"
+        if len(world) == 0:
+            raise ParamError(
+                "task_stack: the obstacle task needs obstacles: set obstacles.segments "
+                "(x1 y1 x2 y2 per segment) under /**"
             )
+        segs = world.segments
+        beta = world.safety_distance
         margin = float(activation_margin)
         if not (math.isfinite(margin) and margin > 0.0):
-            raise ConfigError(
+            raise ParamError(
                 f"tasks.obstacle.activation_margin: must be finite and > 0 [m], got {activation_margin!r}"
             )
         self.segments = segs
         self.safety_distance = beta
         self.activation_margin = margin
         self.activation_distance = beta + margin  # d*
-        self.infinite_lines = bool(infinite_lines)
+        self.infinite_lines = world.infinite_lines
         self.coordinates = tuple(f"obstacle{i + 1}" for i in range(len(segs)))
-        self.fixed_reference = Reference(
-            np.full(len(segs), self.activation_distance), np.zeros(len(segs)), np.zeros(len(segs))
+        self.fixed_reference = Reference.at_rest(
+            self.coordinates, np.full(len(segs), self.activation_distance)
         )
 
     def geometry(self, p: np.ndarray) -> list[tuple[float, np.ndarray, bool]]:

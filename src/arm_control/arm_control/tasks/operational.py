@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from arm_control.errors import ConfigError
 from arm_control.state import ControlState
 from arm_control.tasks.base import Task
+from arm_msgs_py.names import OPERATIONAL as OPERATIONAL_COORDINATES
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim.world import Obstacles
 
 __all__ = ["OPERATIONAL_COORDINATES", "OperationalTask", "OrientationTask"]
-
-OPERATIONAL_COORDINATES = ("theta", "x", "y")
 
 
 class OperationalTask(Task):
@@ -22,6 +23,23 @@ class OperationalTask(Task):
     seed's ``tau = A J^+ (Xdd_ref - J-dot qd) + b``."""
 
     name = "operational"
+    summary = "end-effector tracking"
+    default_kp, default_kd = 100.0, 20.0
+
+    @classmethod
+    def extra_parameters(cls) -> tuple[ParamSpec, ...]:
+        return (
+            ParamSpec(
+                f"tasks.{cls.name}.coordinates",
+                "string_array",
+                list(OPERATIONAL_COORDINATES),
+                "which end-effector coordinates the operational task controls (theta, x, y)",
+            ),
+        )
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> OperationalTask:
+        return cls(cls.param(p, "kp"), cls.param(p, "kd"), cls.param(p, "coordinates"))
 
     def __init__(
         self, kp: float, kd: float, coordinates: Sequence[str] = OPERATIONAL_COORDINATES
@@ -30,7 +48,7 @@ class OperationalTask(Task):
         coords = tuple(coordinates)
         bad = [c for c in coords if c not in OPERATIONAL_COORDINATES]
         if bad or not coords or len(set(coords)) != len(coords):
-            raise ConfigError(
+            raise ParamError(
                 f"tasks.{self.name}.coordinates: expected distinct names from "
                 f"{list(OPERATIONAL_COORDINATES)}, got {list(coords)}"
             )
@@ -52,6 +70,16 @@ class OrientationTask(OperationalTask):
     ``J_1 = [1 1 1]``)."""
 
     name = "orientation"
+    summary = "end-effector angle"
+    default_kp, default_kd = 100.0, 20.0
+
+    @classmethod
+    def extra_parameters(cls) -> tuple[ParamSpec, ...]:
+        return ()
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> OrientationTask:
+        return cls(cls.param(p, "kp"), cls.param(p, "kd"))
 
     def __init__(self, kp: float, kd: float) -> None:
         super().__init__(kp, kd, ("theta",))

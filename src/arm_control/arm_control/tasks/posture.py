@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
-from arm_control.errors import ConfigError
 from arm_control.tasks.base import Reference
 from arm_control.tasks.joint import JointTask
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim.world import Obstacles
 
 __all__ = ["JointPostureTask"]
 
@@ -16,13 +20,30 @@ class JointPostureTask(JointTask):
     ``Xdd_ref = kp (q_target - q) - kd qd`` (the seed's ``-K_pq q - K_dq qd``)."""
 
     name = "posture"
+    summary = "joint posture"
+    default_kp, default_kd = 25.0, 10.0
+
+    @classmethod
+    def extra_parameters(cls) -> tuple[ParamSpec, ...]:
+        return (
+            ParamSpec(
+                f"tasks.{cls.name}.target",
+                "double_array",
+                [],
+                "posture target per joint [rad]; [] = zeros",
+            ),
+        )
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> JointPostureTask:
+        return cls(n, cls.param(p, "kp"), cls.param(p, "kd"), cls.param(p, "target"))
 
     def __init__(self, n: int, kp: float, kd: float, target=None) -> None:
         super().__init__(n, kp, kd)
         t = np.zeros(n) if target is None or len(target) == 0 else np.asarray(target, dtype=float)
         if t.shape != (n,) or not np.all(np.isfinite(t)):
-            raise ConfigError(
+            raise ParamError(
                 f"tasks.posture.target: expected {n} finite angles [rad] (or []), got {target!r}"
             )
         self.target = t
-        self.fixed_reference = Reference(t, np.zeros(n), np.zeros(n))
+        self.fixed_reference = Reference.at_rest(self.coordinates, t)

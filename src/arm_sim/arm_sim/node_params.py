@@ -1,28 +1,33 @@
-"""The arm, friction and simulator parameters, and building the core from them.
+"""The parameter tables of arm_sim's nodes (simulator, recorder, bringup) and the arm's.
 
-(The :class:`ParamSpec` machinery lives in :mod:`arm_msgs_py.paramspec`.)
+Each table is a :class:`~arm_msgs_py.paramspec.NodeParameters`, registered under
+the entry-point group ``arm.parameters`` (see setup.py) so a scenario is
+validated against every node it configures.  ``ARM_PARAMS`` is shared with the
+controller (its model of the arm); the obstacles are world state
+(:data:`arm_sim.world.WORLD_PARAMS`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params, defaults
+from arm_msgs_py import names
+from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 from arm_sim.model import PlanarArm
 from arm_sim.physics import ArmPhysics, Friction
+from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
     "ARM_PARAMS",
-    "SIMULATOR_NODE_PARAMS",
-    "SIMULATOR_PARAMS",
-    "ParamError",
-    "ParamSpec",
+    "BRINGUP",
+    "RECORDER",
+    "SIMULATOR",
+    "SimulatorSetup",
     "arm_from_params",
-    "check_params",
-    "defaults",
     "physics_from_params",
 ]
 
@@ -87,7 +92,7 @@ def arm_from_params(p: Mapping[str, Any]) -> PlanarArm:
         raise ParamError(f"arm.{exc}") from exc
 
 
-SIMULATOR_PARAMS = (
+_PHYSICS_PARAMS = (
     *ARM_PARAMS,
     ParamSpec(
         "friction.viscous",
@@ -237,9 +242,25 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
     return physics, q0, qd0
 
 
-# the simulator node's parameters beyond the physics (drawing, start-up, faults)
-SIMULATOR_NODE_PARAMS = (
-    *SIMULATOR_PARAMS,
+class SimulatorSetup(NamedTuple):
+    physics: ArmPhysics
+    q0: np.ndarray  # (N,) [rad]
+    qd0: np.ndarray  # (N,) [rad/s]
+    obstacles: Obstacles
+
+
+def _build_simulator(p: Mapping[str, Any]) -> SimulatorSetup:
+    physics, q0, qd0 = physics_from_params(p)
+    return SimulatorSetup(physics, q0, qd0, Obstacles.from_params(p))
+
+
+def _arm_joints(p: Mapping[str, Any]) -> int:
+    return len(p["arm.link_lengths"])
+
+
+# the simulator node: physics, drawing, start-up and faults, and the world it draws
+SIMULATOR_PARAMS = (
+    *_PHYSICS_PARAMS,
     ParamSpec(
         "wait_for_subscribers",
         "integer",
@@ -271,16 +292,66 @@ SIMULATOR_NODE_PARAMS = (
         low=0.0,
         high=1e4,
     ),
-    ParamSpec(
-        "obstacles.segments", "double_array", [], "obstacles to draw (x1 y1 x2 y2 per segment) [m]"
+)
+SIMULATOR = NodeParameters(
+    "simulator", (*SIMULATOR_PARAMS, *WORLD_PARAMS), _build_simulator, _arm_joints
+)
+
+
+def _check_recorder(p: Mapping[str, Any]) -> dict[str, Any]:
+    unknown = [t for t in p["topics"] if t not in names.TOPIC_TYPES]
+    if unknown:
+        raise ParamError(f"topics: unknown {unknown}; known: {sorted(names.TOPIC_TYPES)}")
+    return dict(p)
+
+
+RECORDER = NodeParameters(
+    "recorder",
+    (
+        ParamSpec(
+            "output",
+            "string",
+            "",
+            "bag directory to create (must not exist); '' = bags/run_<date>_<time>",
+            read_only=True,
+        ),
+        ParamSpec(
+            "topics",
+            "string_array",
+            [],
+            f"topics to record; [] = all of {sorted(names.TOPIC_TYPES)}",
+            read_only=True,
+        ),
+        ParamSpec(
+            "scenario_files",
+            "string_array",
+            [],
+            "scenario parameter files of the run, merged into the bag's metadata (custom_data "
+            "arm.scenario) so that analysis knows the arm, obstacles and gains",
+            read_only=True,
+        ),
     ),
-    ParamSpec(
-        "obstacles.safety_distance",
-        "double",
-        0.1,
-        "safety band to draw around the obstacles [m]",
-        low=0.0,
-        high=10.0,
+    _check_recorder,
+)
+
+
+def _check_bringup(p: Mapping[str, Any]) -> dict[str, Any]:
+    if not math.isfinite(p["duration"]):
+        raise ParamError(f"duration: must be finite [s], got {p['duration']!r}")
+    return dict(p)
+
+
+# bringup reads its own section of a scenario file (it is not a ROS node)
+BRINGUP = NodeParameters(
+    "bringup",
+    (
+        ParamSpec(
+            "duration",
+            "double",
+            5.0,
+            "sim time to run the scenario for [s]",
+            low=1e-6,
+        ),
     ),
-    ParamSpec("obstacles.infinite_lines", "bool", False, "draw the obstacles as infinite lines"),
+    _check_bringup,
 )

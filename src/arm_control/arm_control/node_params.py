@@ -1,0 +1,190 @@
+"""The parameter tables of arm_control's nodes (controller, trajectory).
+
+Each is a :class:`~arm_msgs_py.paramspec.NodeParameters`, registered under the
+entry-point group ``arm.parameters`` (see setup.py): the node declares exactly
+these as ROS parameters, and scenarios are validated against them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+from arm_control.controller import CONTROL_LAW_PARAMS, Controller
+from arm_control.errors import UnknownCoordinate
+from arm_control.setpoint_buffer import SetpointBuffer
+from arm_control.state import coordinate_names
+from arm_control.trajectories import KINDS, Trajectory
+from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
+
+__all__ = [
+    "CONTROLLER",
+    "CONTROLLER_NODE_OPTIONS",
+    "TRAJECTORY",
+    "ControllerSetup",
+    "TrajectorySetup",
+]
+
+# the controller node's own options (not part of the control law)
+CONTROLLER_NODE_OPTIONS = (
+    ParamSpec(
+        "state_queue_depth",
+        "integer",
+        1,
+        "states queued for the controller: 1 = answer the newest (a controller that falls behind in "
+        "real-time mode skips to it), more = answer every state in order",
+        low=1,
+        high=10000,
+        read_only=True,
+    ),
+    ParamSpec(
+        "require_setpoint",
+        "bool",
+        False,
+        "always wait for the setpoint of each state (bringup sets it when it starts a trajectory node); "
+        "otherwise wait only while a setpoint publisher exists",
+    ),
+    ParamSpec(
+        "setpoint_timeout",
+        "double",
+        0.5,
+        "wall time to wait for the setpoint of a state before holding the latest one at rest (then it "
+        "does not wait again until setpoints come back) [s]",
+        low=0.0,
+        high=10.0,
+    ),
+    ParamSpec(
+        "state_timeout",
+        "double",
+        1.0,
+        "wall time without a state after which the controller reports the simulator lost [s]",
+        low=1e-3,
+        high=60.0,
+    ),
+)
+OPTION_NAMES = frozenset(s.name for s in CONTROLLER_NODE_OPTIONS)
+
+
+class ControllerSetup(NamedTuple):
+    controller: Controller
+    options: dict[str, Any]  # the node options above
+    buffer: SetpointBuffer
+
+
+def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
+    options = {k: p[k] for k in OPTION_NAMES}
+    controller = Controller.from_params({k: v for k, v in p.items() if k not in OPTION_NAMES})
+    return ControllerSetup(controller, options, SetpointBuffer(options["setpoint_timeout"]))
+
+
+CONTROLLER = NodeParameters(
+    "controller",
+    (*CONTROL_LAW_PARAMS, *CONTROLLER_NODE_OPTIONS),
+    _build_controller,
+    lambda p: len(p["arm.link_lengths"]),
+)
+
+
+TRAJECTORY_PARAMS = (
+    ParamSpec(
+        "coordinates",
+        "string_array",
+        ["joint1", "joint2", "joint3"],
+        "the coordinates the trajectory drives: joint1..N, theta, x, y",
+    ),
+    ParamSpec("kind", "string", "cubic", "polynomial of each segment", choices=KINDS),
+    ParamSpec(
+        "times", "double_array", [0.0, 2.0], "waypoint times, strictly increasing [s, sim time]"
+    ),
+    ParamSpec(
+        "waypoints",
+        "double_array",
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        "positions at the times, flat: one row of len(coordinates) per time [rad or m]",
+    ),
+    ParamSpec(
+        "velocities",
+        "double_array",
+        [],
+        "velocities at the waypoints, flat like waypoints; [] = automatic",
+    ),
+    ParamSpec(
+        "start_from_measured",
+        "bool",
+        True,
+        "replace the first waypoint by the measured value when the first state arrives",
+    ),
+    ParamSpec(
+        "lookahead",
+        "integer",
+        20,
+        "setpoints are kept published this many control periods ahead of the state",
+        low=1,
+        high=10000,
+    ),
+    ParamSpec(
+        "num_joints",
+        "integer",
+        3,
+        "number of arm joints (for checking coordinate names)",
+        low=1,
+        high=64,
+    ),
+    ParamSpec(
+        "stop_time",
+        "double",
+        0.0,
+        "sim time after which no more setpoints are published (0 = never): a drill for a lost "
+        "trajectory, which the controller then holds at rest [s]",
+        low=0.0,
+    ),
+)
+
+
+class TrajectorySetup(NamedTuple):
+    trajectory: Trajectory
+    start_from_measured: bool
+    stop_time: float  # [s], 0 = never
+
+    def publishes_at(self, t: float) -> bool:
+        """Whether a setpoint for time ``t`` is published (``stop_time``)."""
+        return self.stop_time <= 0.0 or t <= self.stop_time + 1e-12
+
+
+def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
+    """The Trajectory of validated trajectory parameters (ParamError with the reason)."""
+    coords: Sequence[str] = p["coordinates"]
+    known = coordinate_names(int(p["num_joints"]))
+    bad = [c for c in coords if c not in known]
+    if bad:
+        raise UnknownCoordinate(f"coordinates: unknown {bad}; known: {list(known)}")
+    m = len(coords)
+    times = p["times"]
+    flat = p["waypoints"]
+    if m == 0 or len(flat) != m * len(times):
+        raise ParamError(
+            f"waypoints: expected len(times) * len(coordinates) = {len(times)} * {m} = "
+            f"{len(times) * m} numbers, got {len(flat)}"
+        )
+    vel = p["velocities"]
+    if vel and len(vel) != len(flat):
+        raise ParamError(
+            f"velocities: expected {len(flat)} numbers like waypoints (or []), got {len(vel)}"
+        )
+
+    def rows(values):
+        return [list(values[i * m : (i + 1) * m]) for i in range(len(times))]
+
+    try:
+        return Trajectory(coords, times, rows(flat), rows(vel) if vel else None, p["kind"])
+    except ValueError as exc:
+        raise ParamError(str(exc)) from exc
+
+
+def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
+    return TrajectorySetup(trajectory_from_params(p), p["start_from_measured"], p["stop_time"])
+
+
+TRAJECTORY = NodeParameters(
+    "trajectory", TRAJECTORY_PARAMS, _build_trajectory, lambda p: int(p["num_joints"])
+)

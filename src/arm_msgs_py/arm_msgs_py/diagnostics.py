@@ -1,0 +1,76 @@
+"""The /diagnostics contract: status names, value keys and reading a status back.
+
+Pure Python: :func:`parse_diagnostics` reads any object with the fields of
+``diagnostic_msgs/DiagnosticArray`` (an rclpy message or one that rosbags
+deserialised).  :func:`arm_msgs_py.convert.diagnostics_msg` builds the message.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+__all__ = [
+    "ERROR",
+    "OK",
+    "SIMULATOR",
+    "STOPPED",
+    "WARN",
+    "Status",
+    "parse_diagnostics",
+    "status_name",
+]
+
+OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+
+SIMULATOR = "simulator"  # the simulator's node name: its status is arm/simulator
+
+# simulator status messages and keys
+STOPPED = "stopped"
+SIM_TIME = "sim_time"
+TICKS = "ticks"
+TICKS_PER_S = "ticks_per_s"
+LATE_TICKS = "late_ticks"
+LATENCY_P50_US = "latency_p50_us"
+LATENCY_P99_US = "latency_p99_us"
+REJECTED_COMMANDS = "rejected_commands"
+STALE_COMMANDS = "stale_commands"
+COMMAND_FAULTS = "command_faults"
+SATURATED = "saturated"
+
+# controller keys
+REJECTED_STATES = "rejected_states"
+REJECTED_SETPOINTS = "rejected_setpoints"
+SETPOINT_WAITS_TIMED_OUT = "setpoint_waits_timed_out"
+SIMULATOR_LOST = "simulator lost"
+
+
+def status_name(node: str) -> str:
+    """The DiagnosticStatus name of a node of the graph: ``arm/<node>``."""
+    return f"arm/{node}"
+
+
+class Status(NamedTuple):
+    level: int
+    message: str
+    hardware_id: str
+    values: dict[str, str]
+
+    def number(self, key: str, default: float = float("nan")) -> float:
+        """A value as a float (``default`` if absent or not a number)."""
+        try:
+            return float(self.values[key])
+        except (KeyError, ValueError):
+            return default
+
+
+def parse_diagnostics(msg: Any) -> dict[str, Status]:
+    """``{status name: Status}`` of a DiagnosticArray."""
+    out = {}
+    for st in msg.status:
+        out[str(st.name)] = Status(
+            int.from_bytes(st.level, "little") if isinstance(st.level, bytes) else int(st.level),
+            str(st.message),
+            str(st.hardware_id),
+            {str(kv.key): str(kv.value) for kv in st.values},
+        )
+    return out

@@ -1,0 +1,176 @@
+"""World state: the obstacles, declared once and read by every node that needs them.
+
+Obstacles are line segments ``p1 -> p2`` in the plane, given as the parameter
+``obstacles.segments`` (flat, ``x1 y1 x2 y2`` per segment [m]) with the safety
+distance ``obstacles.safety_distance`` (beta [m]) and ``obstacles.infinite_lines``
+(the seed's unclamped line through p1, p2).  In a scenario file they live in
+the ``/**`` section, which ROS applies to every node: the simulator draws them,
+the controller avoids them, and analysis measures the clearance, all from one
+declaration.
+
+The geometry is pure numpy: the closest point of a segment
+``p_proj = p1 + clamp(a.b / a.a, 0, 1) a`` with ``a = p2 - p1``, ``b = p - p1``
+(the seed's ``p1 + a a^T b / a^T a``, clamped), distances, and the outline of
+the safety band (a capsule around each segment).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+
+__all__ = [
+    "WORLD_PARAMS",
+    "Obstacles",
+    "closest_point",
+    "parse_segments",
+    "safety_band_outline",
+]
+
+WORLD_PARAMS = (
+    ParamSpec(
+        "obstacles.segments",
+        "double_array",
+        [],
+        "obstacle segments, flat: x1 y1 x2 y2 per segment [m] (world state: set once, under /**)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "obstacles.safety_distance",
+        "double",
+        0.1,
+        "beta: the arm stays at least this far from every obstacle [m]",
+        low=1e-4,
+        high=10.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        "obstacles.infinite_lines",
+        "bool",
+        False,
+        "treat each segment as the infinite line through it (the seed's form)",
+        read_only=True,
+    ),
+)
+WORLD_NAMES = frozenset(s.name for s in WORLD_PARAMS)
+
+
+def parse_segments(flat: Sequence[float]) -> np.ndarray:
+    """``(k, 4)`` segments from the flat parameter ``obstacles.segments`` (x1 y1 x2 y2 ...)."""
+    arr = np.asarray(list(flat), dtype=float)
+    if arr.ndim != 1 or arr.size % 4 != 0:
+        raise ParamError(
+            f"obstacles.segments: expected a flat list of 4 numbers per segment (x1 y1 x2 y2), got {arr.size} numbers"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ParamError("obstacles.segments: values must be finite")
+    segs = arr.reshape(-1, 4)
+    lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    if np.any(lengths <= 1e-9):
+        raise ParamError(
+            f"obstacles.segments: segment(s) {np.flatnonzero(lengths <= 1e-9).tolist()} have equal end points"
+        )
+    return segs
+
+
+def closest_point(
+    p: np.ndarray, seg: np.ndarray, infinite: bool = False
+) -> tuple[np.ndarray, bool]:
+    """Closest point of the segment (or its line) to ``p``, and whether it is an end point."""
+    p1 = seg[:2]
+    a = seg[2:] - p1
+    s = float(a @ (p - p1)) / float(a @ a)
+    if infinite or 0.0 < s < 1.0:
+        return p1 + s * a, False
+    return (p1 if s <= 0.0 else seg[2:]).copy(), True
+
+
+def safety_band_outline(
+    seg: np.ndarray, beta: float, infinite: bool, points: int = 16
+) -> list[tuple[float, float]]:
+    """The closed outline at distance beta around a segment (a capsule), or, for an
+    infinite line, the two parallel lines (4 points: two pieces)."""
+    p1, p2 = seg[:2], seg[2:]
+    a = (p2 - p1) / np.linalg.norm(p2 - p1)
+    nrm = np.array([-a[1], a[0]])
+    if infinite:
+        ext = 10.0 * a
+        return [
+            tuple(p1 - ext + beta * nrm),
+            tuple(p2 + ext + beta * nrm),
+            tuple(p2 + ext - beta * nrm),
+            tuple(p1 - ext - beta * nrm),
+        ]
+    base = math.atan2(nrm[1], nrm[0])
+    out = []
+    for i in range(points + 1):  # around p2, from +n to -n
+        ang = base - math.pi * i / points
+        out.append(tuple(p2 + beta * np.array([math.cos(ang), math.sin(ang)])))
+    for i in range(points + 1):  # around p1, from -n to +n
+        ang = base + math.pi - math.pi * i / points
+        out.append(tuple(p1 + beta * np.array([math.cos(ang), math.sin(ang)])))
+    out.append(out[0])
+    return out
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """The obstacles of the world: ``segments`` (k, 4) [m], ``safety_distance`` beta [m],
+    ``infinite_lines``."""
+
+    segments: np.ndarray
+    safety_distance: float = 0.1
+    infinite_lines: bool = False
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any]) -> Obstacles:
+        """From the ``obstacles.*`` parameters (defaults where absent); ParamError if bad."""
+        segs = parse_segments(p.get("obstacles.segments", []))
+        beta = float(p.get("obstacles.safety_distance", 0.1))
+        if not (math.isfinite(beta) and beta > 0.0):
+            raise ParamError(f"obstacles.safety_distance: must be finite and > 0 [m], got {beta!r}")
+        return cls(segs, beta, bool(p.get("obstacles.infinite_lines", False)))
+
+    def __len__(self) -> int:
+        return len(self.segments)
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """(K, k) distance of each point (K, 2) to each obstacle [m]."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        return np.array(
+            [
+                [
+                    float(np.linalg.norm(p - closest_point(p, seg, self.infinite_lines)[0]))
+                    for seg in self.segments
+                ]
+                for p in pts
+            ]
+        ).reshape(len(pts), len(self.segments))
+
+    def drawn_lines(self) -> np.ndarray:
+        """(k, 2, 2) the obstacles as drawn: each segment, or a long piece of its line."""
+        out = []
+        for seg in self.segments:
+            p1, p2 = seg[:2], seg[2:]
+            if self.infinite_lines:
+                d = (p2 - p1) / np.linalg.norm(p2 - p1) * 10.0
+                p1, p2 = p1 - d, p2 + d
+            out.append((p1, p2))
+        return np.array(out, dtype=float).reshape(-1, 2, 2)
+
+    def band_lines(self) -> np.ndarray:
+        """(j, 2, 2) the safety band as line pieces (capsule outlines or parallel lines)."""
+        out = []
+        for seg in self.segments:
+            outline = safety_band_outline(seg, self.safety_distance, self.infinite_lines)
+            if self.infinite_lines:
+                out += [(outline[0], outline[1]), (outline[2], outline[3])]
+            else:
+                out += list(zip(outline[:-1], outline[1:]))
+        return np.array(out, dtype=float).reshape(-1, 2, 2)

@@ -1,0 +1,64 @@
+"""The setpoint buffer the controller node and the offline runner share."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from arm_control.setpoint_buffer import SetpointBuffer
+from arm_msgs_py.reference import Reference
+
+
+def ref(x: float, v: float = 0.5, a: float = 0.1) -> Reference:
+    return Reference(("x",), np.array([x]), np.array([v]), np.array([a]))
+
+
+def test_a_state_is_answered_with_the_setpoint_of_its_own_time():
+    buf = SetpointBuffer(timeout=0.5)
+    for k in range(5):
+        buf.add(k * 1000, ref(float(k)))
+    found = buf.lookup(2000, waited=0.0)
+    assert not found.wait and found.exact and not found.timed_out
+    assert found.reference.position[0] == 2.0 and found.reference.velocity[0] == 0.5
+    assert len(buf) == 3  # the older ones are forgotten, the later ones kept
+
+
+def test_a_missing_setpoint_is_waited_for_then_the_last_one_is_held_at_rest():
+    buf = SetpointBuffer(timeout=0.5)
+    buf.add(1000, ref(1.0))
+    assert buf.lookup(2000, waited=0.1).wait
+    assert buf.lookup(2000, waited=0.49).wait
+    found = buf.lookup(2000, waited=0.5)
+    assert found.timed_out and not found.exact and not found.wait
+    np.testing.assert_array_equal(found.reference.position, [1.0])
+    np.testing.assert_array_equal(found.reference.velocity, [0.0])  # at rest
+    np.testing.assert_array_equal(found.reference.acceleration, [0.0])
+    # absent now: the next state does not wait again, and the give-up is not counted twice
+    again = buf.lookup(3000, waited=0.0)
+    assert not again.wait and not again.timed_out
+    np.testing.assert_array_equal(again.reference.position, [1.0])
+    # a setpoint that comes back ends the absence
+    assert buf.add(4000, ref(4.0)) is True
+    assert buf.lookup(5000, waited=0.0).wait
+
+
+def test_no_wait_without_a_publisher_or_when_a_newer_state_is_waiting():
+    buf = SetpointBuffer(timeout=10.0)
+    assert buf.lookup(1000, waited=0.0, expected=False).reference is None  # tasks hold
+    assert not buf.lookup(1000, waited=0.0, give_up=True).wait
+    assert not buf.absent  # giving up for a newer state is not a timeout
+
+
+def test_a_setpoint_newer_than_the_state_is_never_used_for_it():
+    buf = SetpointBuffer(timeout=0.0)
+    buf.add(5000, ref(5.0))
+    found = buf.lookup(1000, waited=math.inf)
+    assert found.reference is None  # only setpoints at or before the state are held
+
+
+@pytest.mark.parametrize("bad", [-1.0, math.nan])
+def test_bad_timeout_is_rejected(bad):
+    with pytest.raises(ValueError, match="setpoint_timeout"):
+        SetpointBuffer(bad)
