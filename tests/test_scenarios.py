@@ -189,7 +189,9 @@ def test_validation_needs_every_node_it_runs_registered_and_never_skips():
     """bringup asks for the nodes it starts: one that is not registered is an error."""
     from arm_sim.registry import node_class, node_package
 
-    with pytest.raises(ParamError, match=r"no parameter table registered for node\(s\) \['planner'\]"):
+    with pytest.raises(
+        ParamError, match=r"no parameter table registered for node\(s\) \['planner'\]"
+    ):
         check_scenario(scenario("q5_obstacle_avoidance"), required=("controller", "planner"))
     assert node_package("controller") == "arm_control"
     assert node_package("simulator") == "arm_sim"
