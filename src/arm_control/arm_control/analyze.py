@@ -148,9 +148,8 @@ def _hierarchy(
             scale = 180.0 / math.pi if _is_angle(c) else 1.0
             (line,) = ax.plot(data.t, values[task.name][:, i] * scale, label=c)
             ax.plot(data.t, ref[:, i] * scale, "--", color=line.get_color(), lw=1)
-        unit = "deg" if all(_is_angle(c) for c in task.coordinates) else "m or deg"
-        if task.name in TASKS and TASKS[task.name].needs_obstacles:
-            unit = "m"
+        angles = [_is_angle(c) for c in task.coordinates]
+        unit = "deg" if all(angles) else "m" if not any(angles) else "m, deg"
         ax.set(ylabel=f"[{unit}]", title=f"level {level}: {task.name} (dashed: reference)")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=7, ncol=min(4, len(task.coordinates)))
