@@ -201,6 +201,7 @@ def test_controller_reconfigure_is_atomic_and_rejects_with_reasons():
         ({"tasks.joint.kd": float("nan")}, "tasks.joint.kd"),
         ({"task_stack": ["obstacle"]}, "obstacles.segments"),
         ({"obstacles.segments": [0.0, 1.0, 2.0]}, "segments"),
+        ({"arm.link_lengths": [1.0, 1.0, 2.0]}, "arm.link_lengths'\\]: read-only"),
         ({"task_stack": ["posture"], "tasks.orientation.kp": float("inf")}, "orientation.kp"),
         ({"tasks.operational.coordinates": ["x", "q"]}, "coordinates"),
     ):

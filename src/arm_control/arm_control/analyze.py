@@ -34,10 +34,16 @@ import numpy as np
 
 from arm_control.bagdata import BagError, read_bag
 from arm_control.controller import Controller
-from arm_control.metrics import compute_metrics, format_table, run_obstacles
+from arm_control.metrics import (
+    compute_metrics,
+    format_table,
+    repulsion_tasks,
+    run_obstacles,
+    tracking_tasks,
+)
 from arm_control.rundata import RunData
 from arm_control.state import ControlState
-from arm_control.tasks import TASKS, Task
+from arm_control.tasks import Task
 from arm_msgs_py.paramspec import ParamError
 from arm_sim.world import safety_band_outline
 
@@ -72,7 +78,7 @@ def _torques(data: RunData, out: Path) -> Path:
 
 
 def _task_errors(data: RunData, out: Path) -> Path | None:
-    tasks = [k for k in data.task_errors if k not in TASKS or TASKS[k].tracking_error]
+    tasks = tracking_tasks(data.task_errors)
     if not tasks:
         return None
     plt = _plt()
@@ -202,9 +208,8 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     a1.axhline(beta, color="firebrick", ls="--", label="safety distance beta")
     a1.set(ylabel="distance [m]", title="obstacle clearance")
     a1.legend(loc="best", fontsize=8)
-    for name in data.activation:
-        if name in TASKS and TASKS[name].needs_obstacles:
-            a2.plot(data.t, np.nanmax(data.activation[name], axis=1), color="firebrick")
+    for name in repulsion_tasks(data.activation):
+        a2.plot(data.t, np.nanmax(data.activation[name], axis=1), color="firebrick")
     a2.set(
         xlabel="time [s]",
         ylabel="activation h",

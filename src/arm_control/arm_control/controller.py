@@ -30,7 +30,7 @@ from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_msgs_py.reference import Reference
 from arm_sim.model import PlanarArm
 from arm_sim.node_params import ARM_PARAMS, arm_from_params
-from arm_sim.world import WORLD_NAMES, WORLD_PARAMS, Obstacles
+from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
     "CONTROL_LAW_PARAMS",
@@ -66,6 +66,11 @@ def control_law_params() -> tuple[ParamSpec, ...]:
 
 
 CONTROL_LAW_PARAMS = control_law_params()
+
+
+def read_only_names() -> frozenset[str]:
+    """The control-law parameters that cannot change while the controller runs."""
+    return frozenset(s.name for s in control_law_params() if s.read_only)
 
 
 def build_task(name: str, p: Mapping[str, Any], n: int, world: Obstacles) -> Task:
@@ -128,16 +133,22 @@ class Controller:
 
     @classmethod
     def from_params(cls, values: Mapping[str, Any], strict: bool = True) -> Controller:
-        p = cls.check(values, strict)
+        return cls.from_checked(cls.check(values, strict))
+
+    @classmethod
+    def from_checked(cls, p: Mapping[str, Any]) -> Controller:
+        """From values :meth:`check` returned (every control-law parameter, validated)."""
         arm = arm_from_params(p)
         world = Obstacles.from_params(p)
         return cls(arm, build_stack(p, arm, world), p, world)
 
     def reconfigure(self, changes: Mapping[str, Any]) -> None:
         """Apply parameter changes atomically (ParamError leaves everything as it was)."""
-        world = sorted(k for k in changes if k in WORLD_NAMES)
-        if world:
-            raise ParamError(f"{world}: the world's obstacles are fixed for a run (read-only)")
+        fixed = sorted(k for k in changes if k in read_only_names())
+        if fixed:
+            raise ParamError(
+                f"{fixed}: read-only, fixed for a run (the arm model and the world's obstacles)"
+            )
         p = self.check({**self.params, **changes})
         stack = build_stack(p, self.arm, self.world)
         self.params = p

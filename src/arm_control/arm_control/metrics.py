@@ -13,7 +13,14 @@ from arm_sim.world import Obstacles
 if TYPE_CHECKING:
     from arm_control.rundata import RunData
 
-__all__ = ["compute_metrics", "format_table", "run_obstacles", "settle_time"]
+__all__ = [
+    "compute_metrics",
+    "format_table",
+    "repulsion_tasks",
+    "run_obstacles",
+    "settle_time",
+    "tracking_tasks",
+]
 
 SETTLE_TOLERANCE = 1e-2  # [rad or m] error norm that counts as settled
 
@@ -26,6 +33,17 @@ def settle_time(t: np.ndarray, err_norm: np.ndarray, tol: float = SETTLE_TOLERAN
     if above[-1] == len(t) - 1:
         return None
     return float(t[above[-1] + 1])
+
+
+def tracking_tasks(names) -> list[str]:
+    """The tasks among ``names`` whose error is a tracking error (the registry says;
+    a name the registry does not know is reported as it is)."""
+    return [n for n in names if n not in TASKS or TASKS[n].tracking_error]
+
+
+def repulsion_tasks(names) -> list[str]:
+    """The tasks among ``names`` that repel the world's obstacles."""
+    return [n for n in names if n in TASKS and TASKS[n].needs_obstacles]
 
 
 def run_obstacles(data: RunData) -> Obstacles:
@@ -49,10 +67,8 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         },
         "tasks": {},
     }
-    for name, err in data.task_errors.items():
-        cls = TASKS.get(name)
-        if cls is not None and not cls.tracking_error:
-            continue
+    for name in tracking_tasks(data.task_errors):
+        err = data.task_errors[name]
         norm = np.linalg.norm(err, axis=1)
         ok = np.isfinite(norm)  # a bag may lack the errors of some ticks (a stack switch)
         if not ok.any():
@@ -73,7 +89,7 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             "safety_distance_m": beta,
             "inside_safety_distance": bool(d.min() < beta),
         }
-        repulsion = [n for n in data.activation if n in TASKS and TASKS[n].needs_obstacles]
+        repulsion = repulsion_tasks(data.activation)
         if repulsion:
             h = np.nan_to_num(data.activation[repulsion[0]], nan=0.0).max(axis=1)
             on = np.flatnonzero(h > 0.0)

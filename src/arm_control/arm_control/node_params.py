@@ -73,7 +73,7 @@ class ControllerSetup(NamedTuple):
 
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
     options = {k: p[k] for k in OPTION_NAMES}
-    controller = Controller.from_params({k: v for k, v in p.items() if k not in OPTION_NAMES})
+    controller = Controller.from_checked({k: v for k, v in p.items() if k not in OPTION_NAMES})
     return ControllerSetup(controller, options, SetpointBuffer(options["setpoint_timeout"]))
 
 

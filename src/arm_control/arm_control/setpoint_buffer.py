@@ -54,9 +54,6 @@ class SetpointBuffer:
         back, self.absent = self.absent, False
         return back
 
-    def has(self, stamp_ns: int) -> bool:
-        return int(stamp_ns) in self._by_stamp
-
     def lookup(
         self, stamp_ns: int, waited: float, expected: bool = True, give_up: bool = False
     ) -> Lookup:

@@ -164,7 +164,10 @@ class NodeParameters:
 
     def validate(self, values: Mapping[str, Any], strict: bool = True) -> Any:
         """Check every value, then build the core objects (ParamError with the reason)."""
-        checked = self.check(values, strict)
+        return self.build_checked(self.check(values, strict))
+
+    def build_checked(self, checked: Mapping[str, Any]) -> Any:
+        """Build the core objects from values :meth:`check` returned."""
         if self.build is None:
             return checked
         try:

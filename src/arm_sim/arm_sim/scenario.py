@@ -169,9 +169,10 @@ def check_scenario(scen: Scenario, required: tuple[str, ...] = ()) -> dict[str, 
             **{k: v for k, v in scen.common.items() if k in table.names},
             **scen.sections.get(node, {}),
         }
-        built[node] = table.validate(values)
+        checked = table.check(values)
+        built[node] = table.build_checked(checked)
         if table.joints is not None:
-            joints[node] = table.joints(table.check(values))
+            joints[node] = table.joints(checked)
     if len(set(joints.values())) > 1:
         raise ScenarioError(
             "the nodes disagree on the arm's number of joints: "
