@@ -1,7 +1,9 @@
 """Benchmarks of the arm workspace (`make bench`): prints a table, asserts nothing.
 
-Goals (from the issues): >= 20,000 RK4 steps/s for the three-link arm;
-< 50 us per controller tick for the three-level Q5 stack.
+Each goal is printed with its figure and, where it is relative, the peer it is
+compared with, measured in the same run (the machine is noisy: only ratios
+taken within one run mean anything).  Sections: model, control, graph, load,
+startup (default: all).
 """
 
 from __future__ import annotations
@@ -15,13 +17,14 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
 for pkg in ("arm_msgs_py", "arm_sim", "arm_control"):
     sys.path.insert(0, str(ROOT / "src" / pkg))
 
 from arm_sim.model import PlanarArm  # noqa: E402
 from arm_sim.physics import ArmPhysics, Friction  # noqa: E402
 
-ROWS: list[tuple[str, str, str, str]] = []
+ROWS: list[tuple[str, str, str, str, str]] = []
 
 
 def per_call_us(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
@@ -35,39 +38,56 @@ def per_call_us(fn: Callable[[], object], number: int, repeat: int = 5) -> float
     return best * 1e6
 
 
-def row(name: str, value: float, unit: str, goal: str = "") -> None:
-    ROWS.append((name, f"{value:,.1f}", unit, goal))
+def row(name: str, value: float, unit: str, goal: str = "", met: bool | None = None) -> None:
+    """One line of the table; ``met`` says whether the goal is reached (None: no goal)."""
+    verdict = "" if met is None else ("met" if met else "NOT MET")
+    ROWS.append((name, f"{value:,.1f}", unit, goal, verdict))
 
 
 def bench_model() -> None:
+    """The compiled physics next to MuJoCo stepping the same arm, in the same run."""
+    from peer_mujoco import step_rate
+
     arm = PlanarArm([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5], [1.0 / 12.0] * 3)
     q = np.array([0.3, -0.4, 0.8])
     qd = np.array([0.5, -0.2, 0.9])
-    row("model: A(q), 3 links", per_call_us(lambda: arm.mass_matrix(q), 20000), "us/call")
-    row("model: b(q, qd), 3 links", per_call_us(lambda: arm.bias_forces(q, qd), 20000), "us/call")
+    row("model: terms(q, qd), new arrays", per_call_us(lambda: arm.terms(q, qd), 20000), "us/call")
+    out = arm.new_terms()
     row(
-        "model: terms(q, qd) (all at once)", per_call_us(lambda: arm.terms(q, qd), 20000), "us/call"
-    )
-    ql, qdl, tau = q.tolist(), qd.tolist(), [0.0, 0.0, 0.0]
-    row(
-        "model: forward dynamics, 3 links",
-        per_call_us(lambda: arm.forward_dynamics_lists(ql, qdl, tau), 20000),
+        "model: terms(q, qd, out), in place",
+        per_call_us(lambda: arm.terms(q, qd, out), 20000),
         "us/call",
     )
-    friction = Friction.create(3, viscous=0.05, coulomb=0.1, static=0.2, stiction_velocity=0.02)
+    friction = Friction.create(
+        3, viscous=[0.2, 0.1, 0.05], coulomb=[0.3, 0.2, 0.1], static=[0.6, 0.4, 0.2]
+    )
+    mj = step_rate()
+    row("MuJoCo mj_step/s from a Python loop (RK4, 3 links)", mj, "steps/s")
+    tau = np.zeros(3)
     for substeps in (1, 2):
         phys = ArmPhysics(arm, friction, dt=1e-3, substeps=substeps)
         phys.reset(q, qd)
-        us = per_call_us(lambda phys=phys: phys.step([0.0, 0.0, 0.0]), 3000)
+        us = per_call_us(lambda phys=phys: phys.advance(tau), 20000)
+        rate = substeps * 1e6 / us
         row(
-            f"physics: RK4 steps/s (substeps={substeps}, friction)",
-            substeps * 1e6 / us,
+            f"physics: RK4 steps/s, friction (advance, substeps={substeps})",
+            rate,
             "steps/s",
-            ">= 20,000",
+            f">= MuJoCo: ratio {rate / mj:.2f}",
+            rate >= mj,
         )
+    phys = ArmPhysics(arm, friction, dt=1e-3, substeps=2)
+    phys.reset(q, qd)
+    row(
+        "physics: step() with the returned state (substeps=2)",
+        per_call_us(lambda: phys.step(tau), 20000),
+        "us/call",
+    )
 
 
 def bench_control() -> None:
+    from peer_mujoco import osc_real_time_factor
+
     from arm_control.controller import Controller
     from arm_control.offline import run_scenario
     from arm_msgs_py.reference import Reference
@@ -89,11 +109,34 @@ def bench_control() -> None:
         rows = np.array([data.setpoint[c][k] for c in coords])  # (m, 3)
         setpoint = Reference(coords, rows[:, 0], rows[:, 1], rows[:, 2])
         us = per_call_us(
-            lambda ctrl=ctrl, q=q, qd=qd, sp=setpoint: ctrl.update(0.0, q, qd, sp), 2000
+            lambda ctrl=ctrl, q=q, qd=qd, sp=setpoint: ctrl.update(0.0, q, qd, sp), 5000
         )
         levels = len(ctrl.stack.tasks)
-        goal = "< 50" if name.startswith("q5") else ""
-        row(f"controller tick: {name} ({levels} level{'s' * (levels > 1)})", us, "us/tick", goal)
+        q5 = name.startswith("q5")
+        row(
+            f"controller tick: {name} ({levels} level{'s' * (levels > 1)})",
+            us,
+            "us/tick",
+            "<= 20" if q5 else "",
+            us <= 20.0 if q5 else None,
+        )
+    # closed loop, 30 s of sim time; start-up (scenario check, first tick) excluded
+    q5 = load_scenario(ROOT / "config" / "scenarios" / "q5_obstacle_avoidance.yaml")
+    t0 = time.perf_counter()
+    run_scenario(q5, duration=0.001)
+    startup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    run_scenario(q5, duration=30.0)
+    rtf = 30.0 / max(time.perf_counter() - t0 - startup, 1e-9)
+    peer = osc_real_time_factor(30.0)
+    row("MuJoCo + numpy OSC peer, 30 s closed loop", peer, "x real time")
+    row(
+        "offline q5 closed loop, 30 s (start-up excluded)",
+        rtf,
+        "x real time",
+        f">= peer: ratio {rtf / peer:.2f}",
+        rtf >= peer,
+    )
     for name in (
         "q2_joint_space",
         "q3_operational_space",
@@ -104,7 +147,7 @@ def bench_control() -> None:
         t0 = time.perf_counter()
         data = run_scenario(path)
         wall = time.perf_counter() - t0
-        row(f"offline run: {name} ({data.t[-1]:.0f} s sim)", wall * 1e3, "ms wall", "")
+        row(f"offline run: {name} ({data.t[-1]:.0f} s sim, with start-up)", wall * 1e3, "ms wall")
 
 
 def bench_graph() -> None:
@@ -234,6 +277,25 @@ SECTIONS: dict[str, Callable[[], None]] = {
 }
 
 
+def machine() -> str:
+    """The machine the figures are from."""
+    import os
+    import platform
+
+    cpu = platform.processor() or "cpu"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"machine: {cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}"
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
@@ -245,16 +307,14 @@ def main() -> int:
         parser.error(f"unknown section(s) {unknown}; known: {list(SECTIONS)}")
     for name in args.sections or SECTIONS:
         SECTIONS[name]()
-    widths = [
-        max(len(r[i]) for r in [("benchmark", "value", "unit", "goal"), *ROWS]) for i in range(4)
-    ]
-    header = ("benchmark", "value", "unit", "goal")
+    header = ("benchmark", "value", "unit", "goal", "")
+    widths = [max(len(r[i]) for r in [header, *ROWS]) for i in range(5)]
+    print(machine())
     print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
     print("  ".join("-" * w for w in widths))
     for r in ROWS:
-        print(
-            "  ".join([r[0].ljust(widths[0]), r[1].rjust(widths[1]), r[2].ljust(widths[2]), r[3]])
-        )
+        cells = [r[0].ljust(widths[0]), r[1].rjust(widths[1]), r[2].ljust(widths[2])]
+        print("  ".join([*cells, r[3].ljust(widths[3]), r[4]]).rstrip())
     return 0
 
 

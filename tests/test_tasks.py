@@ -101,11 +101,10 @@ def test_obstacle_distance_normal_and_activation():
     evaluation, the one the stack uses)."""
     for gap, expected in ((0.35, 0.0), (0.3, 0.0), (0.275, 0.15625), (0.25, 0.5), (0.2, 1.0)):
         task, state = _one_link_below_wall(gap)
-        dist, n, at_end = task.geometry(np.array([1.0, 0.0]))[0]
-        assert dist == pytest.approx(gap)
-        np.testing.assert_allclose(n, [0.0, -1.0])
-        assert not at_end
+        assert task.value(state)[0] == pytest.approx(gap)
         terms = task.evaluate(state, task.hold_reference(state))
+        # the normal points away from the wall (-y); raising the link (q up) closes the gap
+        np.testing.assert_allclose(terms.J, [[-1.0]])
         assert terms.activation[0] == pytest.approx(expected), gap
         np.testing.assert_allclose(task.activation(state), terms.activation)
     task, state = _one_link_below_wall(0.15)

@@ -120,6 +120,7 @@ class Controller:
         self.params = dict(params or {})
         self.world = world if world is not None else Obstacles.from_params({})
         self._holds: dict[str, Reference] = {}
+        self._ws = ControlState.workspace(arm)
 
     @staticmethod
     def check(values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
@@ -159,19 +160,24 @@ class Controller:
         self.stack = stack
 
     def update(self, t: float, q, qd, setpoint: Reference | None = None) -> ControlOutput:
-        """Torque for state (q, qd) at time t, tracking ``setpoint`` where it applies."""
-        state = ControlState.compute(self.arm, t, q, qd)
+        """Torque for state (q, qd) at time t, tracking ``setpoint`` where it applies.
+
+        ``tau`` is new each call; ``state`` and ``result.levels`` read workspaces that
+        the next call overwrites (read or copy them before it).
+        """
+        state = ControlState.compute(self.arm, t, q, qd, self._ws)
         refs: dict[str, Reference] = {}
-        held = []
+        held = ()
+        holds = self._holds
         for task in self.stack.tasks:
             ref = task.reference(setpoint)
             if ref is None:
-                ref = self._holds.get(task.name)
+                ref = holds.get(task.name)
                 if ref is None:
-                    ref = self._holds[task.name] = task.hold_reference(state)
-                held.append(task.name)
-            else:
-                self._holds.pop(task.name, None)
+                    ref = holds[task.name] = task.hold_reference(state)
+                held += (task.name,)
+            elif holds:
+                holds.pop(task.name, None)
             refs[task.name] = ref
         result = self.stack.compute(state, refs)
-        return ControlOutput(result.tau, result, state, tuple(held))
+        return ControlOutput(result.tau, result, state, held)

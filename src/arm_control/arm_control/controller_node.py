@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
@@ -23,12 +22,13 @@ from trajectory_msgs.msg import JointTrajectory
 from arm_control.node_params import CONTROLLER, OPTION_NAMES
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
-from arm_msgs_py.convert import command_msg, diagnostics_msg, task_errors_msg
+from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_msg
 from arm_msgs_py.parse import MessageError, parse_joint_state, parse_setpoint, time_to_ns
 from arm_msgs_py.qos import QosSpec
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS, profile
 from arm_msgs_py.spin import RejectLog, run_nodes
+from arm_sim.kernels import all_finite
 
 __all__ = ["ControllerNode", "main"]
 
@@ -45,6 +45,8 @@ class ControllerNode(Node):
         self.joint_names = names.joint_names(self.controller.arm.n)
         self.known = names.coordinate_names(self.controller.arm.n)
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
+        self.command_out = JointStateFiller(self.joint_names, ("effort",))
+        self._stack_changed()
         self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
         self.setpoint_sub = self.create_subscription(
@@ -86,6 +88,12 @@ class ControllerNode(Node):
             self.setpoints.timeout = node_opts["setpoint_timeout"]
         if self.controller.stack.names != before:
             self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
+        self._stack_changed()
+
+    def _stack_changed(self) -> None:
+        """The task-error message of the current stack (its labels change with it)."""
+        stack = self.controller.stack
+        self.errors_out = TaskErrorsFiller([(t.name, t.coordinates) for t in stack.tasks])
 
     # ------------------------------------------------------------------ inputs
     def _on_state(self, msg: JointState) -> None:
@@ -161,15 +169,17 @@ class ControllerNode(Node):
             )
         self.pending = None
         out = self.controller.update(t, q, qd, found.reference)
-        if not np.all(np.isfinite(out.tau)):
+        if not all_finite(out.tau):
             self.get_logger().error(
                 f"non-finite torque {out.tau.tolist()} at t = {t:.6f} s: not sent"
             )
             return
-        self.pub_cmd.publish(command_msg(t, self.joint_names, out.tau))
-        if self.pub_err.get_subscription_count():
-            self.pub_err.publish(task_errors_msg(t, out.result.levels))
-        self.counts[diag.TICKS] += 1
+        # the command first: the simulator waits for it; the rest is off the loop
+        self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=out.tau))
+        ticks = self.counts[diag.TICKS]
+        self.counts[diag.TICKS] = ticks + 1
+        if ticks % self.opts["task_errors_every"] == 0 and self.pub_err.get_subscription_count():
+            self.pub_err.publish(self.errors_out.fill(stamp_ns, *out.result.columns()))
 
     def _listen_to_states(self) -> None:
         depth = int(self.opts["state_queue_depth"])

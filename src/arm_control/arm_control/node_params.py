@@ -61,6 +61,15 @@ CONTROLLER_NODE_OPTIONS = (
         low=1e-3,
         high=60.0,
     ),
+    ParamSpec(
+        "task_errors_every",
+        "integer",
+        1,
+        "publish /arm/task_errors every this many ticks, after the command (1: every tick, so a "
+        "recording has the task errors of each state)",
+        low=1,
+        high=100000,
+    ),
 )
 OPTION_NAMES = frozenset(s.name for s in CONTROLLER_NODE_OPTIONS)
 

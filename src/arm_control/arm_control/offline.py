@@ -48,7 +48,7 @@ def run_scenario(scenario: Scenario | str | Path, duration: float | None = None)
     dt = physics.dt
     steps = int(round(T / dt))
     n = physics.arm.n
-    state = physics.reset(sim.q0, sim.qd0)
+    physics.reset(sim.q0, sim.qd0)
     truth = physics.arm
 
     K = steps + 1
@@ -59,31 +59,32 @@ def run_scenario(scenario: Scenario | str | Path, duration: float | None = None)
     ee = np.empty((K, 3))
     coords = generator.planned.coordinates
     sp = {c: np.full((K, 3), np.nan) for c in coords}
-    errors: dict[str, list] = {name: [] for name in controller.stack.names}
-    act: dict[str, list] = {name: [] for name in controller.stack.names}
+    rows = controller.stack.row_slices()
+    total = rows[-1].stop if rows else 0
+    errors = np.empty((K, total))
+    act = np.empty((K, total))
     for k in range(K):
-        t[k], q[k], qd[k] = state.t, state.q, state.qd
-        stamp_ns = int(round(state.t * 1e9))
-        X = truth.forward_kinematics(state.q)
-        ee[k] = X
+        tk = t[k] = physics.t
+        q[k], qd[k] = physics.q, physics.qd
+        stamp_ns = int(round(tk * 1e9))
+        ee[k] = truth.forward_kinematics(q[k])
         if not generator.started:
-            generator.start(measured_start(state.q, X[1:]))
-        if traj.publishes_at(state.t):
-            ref = generator.sample(state.t)
+            generator.start(measured_start(q[k], ee[k, 1:]))
+        if traj.publishes_at(tk):
+            ref = generator.sample(tk)
             buffer.add(stamp_ns, ref)
             for i, c in enumerate(coords):
                 sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
         # every setpoint that will come has come: waiting longer changes nothing
         found = buffer.lookup(stamp_ns, waited=math.inf)
-        out = controller.update(state.t, state.q, state.qd, found.reference)
-        for level in out.result.levels:
-            errors[level.name].append(level.error)
-            act[level.name].append(level.activation)
+        out = controller.update(tk, q[k], qd[k], found.reference)
+        out.result.rows_into(errors[k], act[k])
         if k < steps:
-            state = physics.step(out.tau)
-            tau[k] = state.tau_applied
+            physics.advance(out.tau)
+            tau[k] = physics.tau_applied
     if steps:
         tau[-1] = tau[-2]
+    names = controller.stack.names
     return RunData(
         t=t,
         q=q,
@@ -91,8 +92,8 @@ def run_scenario(scenario: Scenario | str | Path, duration: float | None = None)
         tau=tau,
         ee=ee,
         setpoint=sp,
-        task_errors={k: np.array(v) for k, v in errors.items()},
-        activation={k: np.array(v) for k, v in act.items()},
+        task_errors={name: errors[:, r] for name, r in zip(names, rows)},
+        activation={name: act[:, r] for name, r in zip(names, rows)},
         task_stack=controller.stack.names,
         params={node: scen.params(node) for node in built},
     )

@@ -23,6 +23,10 @@ Because ``J_j A^-1 N_{k-1}^T = 0`` for every higher level j, a lower level
 never changes a higher level's acceleration.  A one-level joint stack is the
 seed's Q2 law ``tau = A qdd_ref + b``; a one-level [theta, x, y] stack on a
 three-link arm is Q3's ``tau = A J^+ (Xdd_ref - Jdot qd) + b``.
+
+The recursion itself is compiled (:func:`arm_control.kernels.stack_torque`);
+this class lays out the tasks' rows, asks each task to fill its block and
+wraps the result.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from arm_control import kernels
+from arm_control.kernels import ERR, H
 from arm_control.state import ControlState
 from arm_control.tasks import Reference, Task
 from arm_msgs_py.paramspec import ParamError
@@ -47,30 +53,12 @@ def damped_pinv_psd(M: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
     ``lam^2 = (1 - (s / eps)^2) eps^2`` for ``s < eps`` and 0 above (selective
     damping): exact ``1/s`` away from singularities, continuous, bounded by
     ``~1/eps``, and 0 in the exact null space.  ``eps = threshold``.  Also returns
-    the numerical rank (eigenvalues >= eps).
+    the numerical rank (eigenvalues >= eps).  (:func:`arm_control.kernels.damped_pinv_psd`)
     """
-    m = M.shape[0]
-    if m == 1:
-        s = float(M[0, 0])
-        return np.array([[_damped_inverse(s, threshold)]]), int(s >= threshold)
-    if m == 2:  # closed form: the common case of an x, y task
-        a, b, c = float(M[0, 0]), float(M[0, 1]), float(M[1, 1])
-        half_tr, root = 0.5 * (a + c), math.hypot(0.5 * (a - c), b)
-        if half_tr - root >= threshold:
-            det = a * c - b * b
-            return np.array([[c / det, -b / det], [-b / det, a / det]]), 2
-    s, V = np.linalg.eigh(M)
-    inv = [_damped_inverse(x, threshold) for x in s.tolist()]
-    return (V * inv) @ V.T, sum(x >= threshold for x in s.tolist())
-
-
-def _damped_inverse(s: float, eps: float) -> float:
-    if s >= eps:
-        return 1.0 / s
-    if s <= 0.0:
-        return 0.0
-    lam2 = (1.0 - (s / eps) ** 2) * eps * eps
-    return s / (s * s + lam2)
+    M = np.ascontiguousarray(M, dtype=float)
+    out = np.empty_like(M)
+    rank = kernels.damped_pinv_psd(M, float(threshold), out)
+    return out, int(rank)
 
 
 class LevelResult(NamedTuple):
@@ -85,9 +73,73 @@ class LevelResult(NamedTuple):
     rank: int  # numerical rank of J_k|prev (0: the level has no freedom left)
 
 
-class StackResult(NamedTuple):
-    tau: np.ndarray  # (N,) total torque, b included
-    levels: tuple[LevelResult, ...]
+class StackResult:
+    """The torque of one evaluation and, on demand, each level's part of it.
+
+    ``tau`` is the caller's to keep.  :attr:`errors` and :attr:`levels` read the
+    stack's workspace, which the next :meth:`TaskStack.compute` overwrites: they
+    return copies, so read them before the next tick.
+    """
+
+    __slots__ = ("_levels", "_stack", "_ws", "tau")
+
+    def __init__(self, tau: np.ndarray, stack: TaskStack, ws: _Workspace) -> None:
+        self.tau = tau  # (N,) total torque, b included
+        self._stack = stack
+        self._ws = ws
+        self._levels: tuple[LevelResult, ...] | None = None
+
+    @property
+    def errors(self) -> np.ndarray:
+        """``(M,)`` X_des - X of every row, levels in priority order (a copy)."""
+        return self._ws.rows[:, self._ws.n + ERR].copy()
+
+    def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Views of every row's error, activation and acceleration asked for (levels in
+        priority order), valid until the next :meth:`TaskStack.compute`: to be copied
+        at once (into a message, say)."""
+        rows, n = self._ws.rows, self._ws.n
+        return rows[:, n + ERR], rows[:, n + H], rows[:, n + kernels.ACC]
+
+    def rows_into(self, errors: np.ndarray, activations: np.ndarray) -> None:
+        """Copy every row's error X_des - X and activation (levels in priority order,
+        :meth:`TaskStack.row_slices`) into the caller's (M,) arrays."""
+        rows, n = self._ws.rows, self._ws.n
+        errors[:] = rows[:, n + ERR]
+        activations[:] = rows[:, n + H]
+
+    @property
+    def levels(self) -> tuple[LevelResult, ...]:
+        if self._levels is None:
+            ws, n = self._ws, self._ws.n
+            out = []
+            for k, task in enumerate(self._stack.tasks):
+                block = ws.blocks[k]
+                out.append(
+                    LevelResult(
+                        task.name,
+                        task.coordinates,
+                        block[:, n + ERR].copy(),
+                        block[:, n + kernels.ACC].copy(),
+                        block[:, n + H].copy(),
+                        ws.level_tau[k].copy(),
+                        int(ws.ranks[k]),
+                    )
+                )
+            self._levels = tuple(out)
+        return self._levels
+
+
+class _Workspace:
+    """The arrays one stack evaluation fills (allocated once per stack and arm size)."""
+
+    def __init__(self, dims: Sequence[int], n: int) -> None:
+        self.n = n
+        self.starts = np.concatenate([[0], np.cumsum(dims)]).astype(np.int64)
+        self.rows = np.zeros((int(self.starts[-1]), n + 4))
+        self.blocks = [self.rows[a:b] for a, b in zip(self.starts[:-1], self.starts[1:])]
+        self.level_tau = np.zeros((len(dims), n))
+        self.ranks = np.zeros(len(dims), dtype=np.int64)
 
 
 class TaskStack:
@@ -110,10 +162,16 @@ class TaskStack:
             )
         self.tasks = tuple(tasks)
         self.singularity_threshold = eps
+        self._ws: _Workspace | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(t.name for t in self.tasks)
+
+    def row_slices(self) -> list[slice]:
+        """Each level's rows in the stacked (M,) row order of a result."""
+        ends = np.cumsum([t.dim for t in self.tasks]).tolist()
+        return [slice(a, b) for a, b in zip([0, *ends[:-1]], ends)]
 
     def compute(self, state: ControlState, references: Mapping[str, Reference]) -> StackResult:
         """Torque for one tick; ``references`` maps each task name to its reference.
@@ -126,87 +184,21 @@ class TaskStack:
         a partly active projector causes in the levels below it (their
         ``J N`` gains singular values ~h that ``Lambda`` would invert).
         """
-        terms = [task.evaluate(state, references[task.name]) for task in self.tasks]
-        masks: list[np.ndarray | None] = []
-        partial: list[tuple[int, int, float]] = []
-        for k, tt in enumerate(terms):
-            h = tt.activation
-            if h is None or np.all(h >= 1.0):
-                masks.append(None)  # every row in
-                continue
-            masks.append(h >= 1.0)
-            partial.extend((k, int(r), float(h[r])) for r in np.flatnonzero((h > 0.0) & (h < 1.0)))
-        if len(partial) > 6:
+        ws = self._ws
+        n = state.n
+        if ws is None or ws.n != n:
+            ws = self._ws = _Workspace([t.dim for t in self.tasks], n)
+        for task, block in zip(self.tasks, ws.blocks):
+            task.fill(state, references[task.name], block)
+        tau = np.empty(n)
+        blended = kernels.stack_torque(
+            state.A_inv, state.terms.b, ws.rows, ws.starts, self.singularity_threshold,
+            tau, ws.level_tau, ws.ranks,
+        )  # fmt: skip
+        if blended < 0:
+            h = ws.rows[:, n + H]
             raise ValueError(
-                f"{len(partial)} partly active task rows at once; at most 6 are blended"
+                f"{int(((h > 0.0) & (h < 1.0)).sum())} partly active task rows at once; "
+                f"at most {kernels.MAX_BLENDED_ROWS} are blended"
             )
-        n = state.n
-        if not partial:  # the common case: one strict pass
-            tau_sum, level_tau, ranks = self._strict(state, terms, masks)
-        else:
-            tau_sum = np.zeros(n)
-            level_tau = [np.zeros(n) for _ in terms]
-            best = -1.0
-            for combo in range(1 << len(partial)):
-                weight = 1.0
-                combo_masks = [None if m is None else m.copy() for m in masks]
-                for bit, (k, r, h) in enumerate(partial):
-                    on = bool(combo >> bit & 1)
-                    weight *= h if on else 1.0 - h
-                    combo_masks[k][r] = on
-                tau, taus, combo_ranks = self._strict(state, terms, combo_masks)
-                tau_sum = tau_sum + weight * tau
-                level_tau = [acc + weight * t_k for acc, t_k in zip(level_tau, taus)]
-                if weight > best:
-                    best, ranks = weight, combo_ranks
-        levels = tuple(
-            LevelResult(
-                task.name,
-                task.coordinates,
-                tt.error,
-                tt.acceleration,
-                np.ones(tt.J.shape[0]) if tt.activation is None else tt.activation,
-                level_tau[k],
-                ranks[k],
-            )
-            for k, (task, tt) in enumerate(zip(self.tasks, terms))
-        )
-        return StackResult(tau_sum + state.terms.b, levels)
-
-    def _strict(self, state: ControlState, terms, masks):
-        """The strict recursion over the rows that ``masks`` keep (None: all rows).
-
-        Returns the summed task torque (b excluded), each level's torque and rank.
-        """
-        n = state.n
-        A_inv = state.A_inv
-        N = None  # the identity, kept implicit until the first level changes it
-        tau_tasks = None  # zero until the first level adds to it
-        taus = []
-        ranks = []
-        eps = self.singularity_threshold
-        last = len(terms) - 1
-        for k, (tt, mask) in enumerate(zip(terms, masks)):
-            if mask is None:
-                J, acc, jdot = tt.J, tt.acceleration, tt.Jdot_qd
-            elif not mask.any():
-                taus.append(np.zeros(n))
-                ranks.append(0)
-                continue
-            else:
-                J, acc, jdot = tt.J[mask], tt.acceleration[mask], tt.Jdot_qd[mask]
-            Jp = J if N is None else J @ N  # J_k|prev            (m, N)
-            JpAinv = Jp @ A_inv  #                                  (m, N)
-            Lam, rank = damped_pinv_psd(JpAinv @ Jp.T, eps)  # Lambda_k|prev (m, m)
-            if tau_tasks is None:
-                F = Lam @ (acc - jdot)
-            else:  # minus what the levels above already do to this task
-                F = Lam @ (acc - jdot - J @ (A_inv @ tau_tasks))
-            tau_k = Jp.T @ F
-            tau_tasks = tau_k if tau_tasks is None else tau_tasks + tau_k
-            taus.append(tau_k)
-            ranks.append(rank)
-            if k < last:
-                Jbar_Jp = JpAinv.T @ (Lam @ Jp)  # Jbar_k|prev J_k|prev, A^-1 symmetric
-                N = (np.eye(n) - Jbar_Jp) if N is None else N - Jbar_Jp
-        return (np.zeros(n) if tau_tasks is None else tau_tasks), taus, ranks
+        return StackResult(tau, self, ws)

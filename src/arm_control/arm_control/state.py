@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 
 from arm_msgs_py.names import coordinate_names, joint_names
+from arm_sim.kernels import spd_inverse
 from arm_sim.model import ArmTerms, PlanarArm
 
 __all__ = ["ControlState", "coordinate_names", "joint_names"]
@@ -23,11 +24,25 @@ class ControlState(NamedTuple):
     A_inv: np.ndarray  # (N, N)
 
     @classmethod
-    def compute(cls, arm: PlanarArm, t: float, q, qd) -> ControlState:
-        terms = arm.terms(q, qd)
-        A_inv = np.linalg.inv(terms.A)
-        A_inv.flags.writeable = False
+    def compute(
+        cls, arm: PlanarArm, t: float, q, qd, out: tuple[ArmTerms, np.ndarray] | None = None
+    ) -> ControlState:
+        """The state of (q, qd) at time t.  ``out`` (from :meth:`workspace`) is filled in
+        place instead of allocating: the per-tick path, valid until the next call."""
+        if out is None:
+            terms, A_inv = arm.terms(q, qd), np.empty((arm.n, arm.n))
+        else:
+            terms, A_inv = arm.terms(q, qd, out[0]), out[1]
+        if not spd_inverse(terms.A, A_inv):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        if out is None:
+            A_inv.flags.writeable = False
         return cls(float(t), terms, A_inv)
+
+    @staticmethod
+    def workspace(arm: PlanarArm) -> tuple[ArmTerms, np.ndarray]:
+        """The arrays :meth:`compute` fills when given them as ``out``."""
+        return arm.new_terms(), np.empty((arm.n, arm.n))
 
     @property
     def q(self) -> np.ndarray:

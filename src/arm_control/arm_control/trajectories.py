@@ -17,7 +17,8 @@ A :class:`Trajectory` strings segments through waypoints at given times for
 several coordinates at once and holds the end values before the first and
 after the last time.  The generator is agnostic to what a coordinate means,
 as the seed notes.  Samples are :class:`~arm_msgs_py.reference.Reference`\ s, the
-type the tasks read.  Only numpy is imported.
+type the tasks read.  Sampling is the compiled
+:func:`arm_control.kernels.sample_piecewise`; only numpy and numba are imported.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from arm_control import kernels
 from arm_msgs_py.reference import Reference
 
 __all__ = ["KINDS", "Trajectory", "cubic_coefficients", "quintic_coefficients"]
@@ -147,11 +149,6 @@ class Trajectory:
                 for i in range(t.size - 1)
             ]
         )
-        deg = self._coeffs.shape[1] - 1
-        self._pow = np.arange(deg, -1, -1, dtype=float)  # exponents of the terms
-        self._dcoef = self._pow  # d/ds s^p = p s^(p-1)
-        self._ddcoef = self._pow * (self._pow - 1.0)
-        self._zeros = np.zeros(m)
 
     @staticmethod
     def _heuristic_velocities(t: np.ndarray, W: np.ndarray) -> np.ndarray:
@@ -175,21 +172,11 @@ class Trajectory:
         t = float(t)
         if not math.isfinite(t):
             raise ValueError(f"t: must be finite, got {t}")
-        if t <= self.times[0]:
-            return Reference.at_rest(self.coordinates, self.waypoints[0])
-        if t >= self.times[-1]:
-            return Reference.at_rest(self.coordinates, self.waypoints[-1])
-        i = int(np.searchsorted(self.times, t, side="right")) - 1
-        s = t - self.times[i]
-        c = self._coeffs[i]  # (deg+1, m)
-        p = self._pow
-        sp = s**p  # s^deg .. s^0
-        pos = sp @ c
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sp1 = np.where(p >= 1, s ** np.maximum(p - 1, 0), 0.0)
-            sp2 = np.where(p >= 2, s ** np.maximum(p - 2, 0), 0.0)
-        vel = (self._dcoef * sp1) @ c
-        acc = (self._ddcoef * sp2) @ c
+        m = len(self.coordinates)
+        pos, vel, acc = np.empty(m), np.empty(m), np.empty(m)
+        kernels.sample_piecewise(
+            self.times, self._coeffs, self.waypoints[0], self.waypoints[-1], t, pos, vel, acc
+        )
         return Reference(self.coordinates, pos, vel, acc)
 
     def with_start(self, position, velocity=None) -> Trajectory:

@@ -13,14 +13,21 @@ from __future__ import annotations
 
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_control.node_params import TRAJECTORY
 from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_msgs_py import names
-from arm_msgs_py.convert import setpoint_msg
-from arm_msgs_py.parse import MessageError, parse_joint_state, parse_pose, time_to_ns
+from arm_msgs_py.convert import SetpointFiller
+from arm_msgs_py.parse import (
+    MessageError,
+    header_stamp_ns,
+    parse_joint_state,
+    parse_pose,
+    time_to_ns,
+)
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.ros_qos import CONTROL_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
@@ -40,7 +47,10 @@ class TrajectoryNode(Node):
         coords = self.generator.planned.coordinates
         self.needs_pose = self.p["start_from_measured"] and any(c in ("x", "y") for c in coords)
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, CONTROL_QOS)
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS)
+        self.setpoint_out = SetpointFiller(coords)
+        self.state_sub = self.create_subscription(
+            JointState, names.JOINT_STATES, self._on_raw_state, CONTROL_QOS, raw=True
+        )
         self.pose_sub = None
         if self.needs_pose:
             self.pose_sub = self.create_subscription(
@@ -75,7 +85,7 @@ class TrajectoryNode(Node):
                 f"stop_time {self.setup.stop_time:g} s: publishing no more setpoints"
             )
             return
-        self.pub.publish(setpoint_msg(t, self.generator.sample(t)))
+        self.pub.publish(self.setpoint_out.fill(stamp_ns, self.generator.sample(t)))
         self.published_ns = stamp_ns
 
     def _on_pose(self, msg: PoseStamped) -> None:
@@ -108,6 +118,18 @@ class TrajectoryNode(Node):
         self.get_logger().info(f"started at t = {stamp_ns / 1e9:.6f} s from the measured state")
         self._publish(stamp_ns)
 
+    def _on_raw_state(self, data: bytes) -> None:
+        if not self.generator.started:  # the start needs the joint angles
+            self._on_state(deserialize_message(data, JointState))
+            return
+        try:
+            stamp_ns = header_stamp_ns(data)
+        except MessageError as exc:
+            self.rejected += 1
+            self.reject_log(str(exc))
+            return
+        self._advance(stamp_ns)
+
     def _on_state(self, msg: JointState) -> None:
         try:
             _, q, _, _ = parse_joint_state(msg, self.joint_names)
@@ -122,6 +144,10 @@ class TrajectoryNode(Node):
                 self.prev_ns = stamp_ns
             self._try_start()
             return
+        self._advance(stamp_ns)
+
+    def _advance(self, stamp_ns: int) -> None:
+        """Keep the setpoints of the next ``lookahead`` periods published."""
         if self.prev_ns is not None and stamp_ns > self.prev_ns:
             dt_ns = stamp_ns - self.prev_ns
             ahead = int(self.p["lookahead"])

@@ -36,6 +36,7 @@ REJECTED_COMMANDS = "rejected_commands"
 STALE_COMMANDS = "stale_commands"
 COMMAND_FAULTS = "command_faults"
 SATURATED = "saturated"
+ANSWERED = "answered"  # fraction of published states answered by their own command
 
 # controller keys
 REJECTED_STATES = "rejected_states"

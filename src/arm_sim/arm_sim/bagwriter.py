@@ -4,7 +4,6 @@ and for recovery alike.  No ROS import: recovering a bag needs rosbags only.
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 from rosbags.interfaces import (
@@ -19,15 +18,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from arm_msgs_py.qos import TOPIC_QOS, QosSpec
 
-__all__ = ["offered_qos", "open_writer", "rosbags_qos", "stamp_ns"]
-
-
-def stamp_ns(data: bytes) -> int:
-    """The header stamp (or Clock.clock) of a CDR message: the first field, a
-    builtin_interfaces/Time, right after the 4-byte encapsulation header."""
-    little = data[1] == 1
-    sec, nsec = struct.unpack("<iI" if little else ">iI", data[4:12])
-    return sec * 1_000_000_000 + nsec
+__all__ = ["offered_qos", "open_writer", "rosbags_qos"]
 
 
 def rosbags_qos(spec: QosSpec) -> Qos:

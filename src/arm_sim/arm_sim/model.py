@@ -12,12 +12,12 @@ Conventions (the seed's Q1, generalised to N links):
   ``theta = sum(q)``: the Jacobian stacks the seed's ``J_R`` (row theta) on
   ``J_p`` (rows x, y).
 
-Everything is computed in one O(N^2) pass over plain floats, which for the
-small N of a planar arm is several times faster than small-array numpy
-calls; :meth:`PlanarArm.terms` returns every quantity a controller tick or an
-integrator stage needs for one state, computed once.
+Everything is computed in one O(N^2) pass by the compiled core
+(:mod:`arm_sim.kernels`); this class validates inputs and holds the
+parameters.  :meth:`PlanarArm.terms` returns every quantity a controller tick
+needs for one state, computed once, optionally into arrays the caller keeps.
 
-Only numpy (and the standard library) is imported here.
+Only numpy, numba (through the kernels) and the standard library are imported.
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+
+from arm_sim import kernels
 
 __all__ = ["ArmTerms", "PlanarArm", "check_vector"]
 
@@ -44,21 +46,22 @@ def check_vector(name: str, value, length: int | None = None) -> np.ndarray:
         raise ValueError(f"{name}: expected a 1-D sequence, got shape {arr.shape}")
     if length is not None and arr.shape[0] != length:
         raise ValueError(f"{name}: expected {length} values, got {arr.shape[0]}")
-    if not np.all(np.isfinite(arr)):
+    if not kernels.all_finite(arr):
         raise ValueError(f"{name}: values must be finite, got {arr.tolist()}")
     return arr
 
 
 class ArmTerms(NamedTuple):
-    """Everything derived from one state ``(q, qd)``; arrays are read-only.
+    """Everything derived from one state ``(q, qd)`` (read-only unless filled in place).
 
-    Shapes for an N-link arm: ``joint_positions (N+1, 2)``, ``X (3,)``,
+    Shapes for an N-link arm: ``joint_positions (N+1, 2)``, ``com_positions (N, 2)``, ``X (3,)``,
     ``J (3, N)``, ``Jdot_qd (3,)``, ``A (N, N)``, ``b (N,)``, ``gravity (N,)``.
     """
 
     q: np.ndarray
     qd: np.ndarray
     joint_positions: np.ndarray  # (N+1, 2) [m] base, joints 2..N, end effector
+    com_positions: np.ndarray  # (N, 2) [m] link centres of mass
     X: np.ndarray  # (3,) [rad, m, m] theta, x, y of the end effector
     Xd: np.ndarray  # (3,) J qd
     J: np.ndarray  # (3, N) rows theta, x, y
@@ -117,270 +120,143 @@ class PlanarArm:
         self.com_fractions = _frozen(fractions.copy())
         self.link_inertias = _frozen(inertias.copy())
         self.gravity = g
-        # plain-float copies for the inner loops
-        self._l = lengths.tolist()
-        self._m = masses.tolist()
-        self._r = (lengths * fractions).tolist()
-        self._I = inertias.tolist()
+        # the compiled core's view of the arm: rows l, m, r = com_fraction * l, I
+        self._geom = np.ascontiguousarray(
+            np.stack([lengths, masses, lengths * fractions, inertias])
+        )
+        self._geom.flags.writeable = False
 
     def __repr__(self) -> str:
         return (
-            f"PlanarArm(link_lengths={self._l}, link_masses={self._m}, "
-            f"com_fractions={self.com_fractions.tolist()}, link_inertias={self._I}, "
-            f"gravity={self.gravity})"
+            f"PlanarArm(link_lengths={self.link_lengths.tolist()}, "
+            f"link_masses={self.link_masses.tolist()}, "
+            f"com_fractions={self.com_fractions.tolist()}, "
+            f"link_inertias={self.link_inertias.tolist()}, gravity={self.gravity})"
         )
 
     # ------------------------------------------------------------------ helpers
-    def _q(self, q) -> list[float]:
-        return check_vector("q", q, self.n).tolist()
+    def _q(self, q) -> np.ndarray:
+        return check_vector("q", q, self.n)
 
-    def _qd(self, qd) -> list[float]:
-        return check_vector("qd", qd, self.n).tolist()
+    def _qd(self, qd) -> np.ndarray:
+        return check_vector("qd", qd, self.n)
 
-    def _kinematics(self, q: list[float], qd: list[float] | None):
-        """Absolute angles, joint positions, COM positions and (if qd) velocities.
-
-        Returns lists: ``c, s`` (cos/sin of phi_i), ``P`` joint positions
-        (N+1 points), ``C`` COM positions, ``w`` absolute link rates.
-        """
+    def new_terms(self) -> ArmTerms:
+        """A writable :class:`ArmTerms` to pass to :meth:`terms` as ``out``."""
         n = self.n
-        c = [0.0] * n
-        s = [0.0] * n
-        px = [0.0] * (n + 1)
-        py = [0.0] * (n + 1)
-        cx = [0.0] * n
-        cy = [0.0] * n
-        phi = 0.0
-        x = y = 0.0
-        for i in range(n):
-            phi += q[i]
-            ci = math.cos(phi)
-            si = math.sin(phi)
-            c[i] = ci
-            s[i] = si
-            r = self._r[i]
-            cx[i] = x + r * ci
-            cy[i] = y + r * si
-            x += self._l[i] * ci
-            y += self._l[i] * si
-            px[i + 1] = x
-            py[i + 1] = y
-        w = None
-        if qd is not None:
-            w = [0.0] * n
-            acc = 0.0
-            for i in range(n):
-                acc += qd[i]
-                w[i] = acc
-        return c, s, px, py, cx, cy, w
-
-    def _dynamics(self, q: list[float], qd: list[float]):
-        """Mass matrix (list of rows), bias and gravity (lists) for one state.
-
-        With ``P_j`` the position of joint j and ``C_i`` the COM of link i,
-        ``A_jk = sum_{i >= max(j,k)} m_i (C_i - P_j).(C_i - P_k) + I_i``,
-        ``g_j = g sum_{i >= j} m_i (C_i - P_j)_x``  (gradient of sum m_i g y_i),
-        ``c_j = sum_{i >= j} ((C_i - P_j) x m_i a_i)_z`` where ``a_i`` is the
-        COM acceleration at zero joint acceleration (J-dot qd of C_i):
-        ``a_i = -sum_{k<i} l_k w_k^2 e_k - r_i w_i^2 e_i``.
-        Suffix sums over i >= k make each entry O(1).  Also returns the
-        kinematics ``(c, s, px, py, w)`` it computed on the way.
-        """
-        n = self.n
-        c, s, px, py, cx, cy, w = self._kinematics(q, qd)
-        m, r, inertia, lengths = self._m, self._r, self._I, self._l
-        # COM accelerations at qdd = 0, as inertial forces f_i = m_i a_i
-        fxs = [0.0] * n
-        fys = [0.0] * n
-        axp = ayp = 0.0  # acceleration of joint i at qdd = 0
-        for i in range(n):
-            w2 = w[i] * w[i]
-            wc = w2 * c[i]
-            ws = w2 * s[i]
-            fxs[i] = m[i] * (axp - r[i] * wc)
-            fys[i] = m[i] * (ayp - r[i] * ws)
-            axp -= lengths[i] * wc
-            ayp -= lengths[i] * ws
-        # suffix sums over links i >= k, then the entries that use them
-        s0 = s1x = s1y = s2 = fx = fy = mom = 0.0
-        A = [[0.0] * n for _ in range(n)]
-        grav = [0.0] * n
-        bias = [0.0] * n
-        g = self.gravity
-        for k in range(n - 1, -1, -1):
-            mk, cxk, cyk, fxk, fyk = m[k], cx[k], cy[k], fxs[k], fys[k]
-            s0 += mk
-            s1x += mk * cxk
-            s1y += mk * cyk
-            s2 += mk * (cxk * cxk + cyk * cyk) + inertia[k]
-            fx += fxk
-            fy += fyk
-            mom += cxk * fyk - cyk * fxk
-            pkx, pky = px[k], py[k]
-            gk = g * (s1x - pkx * s0)
-            grav[k] = gk
-            bias[k] = gk + mom - (pkx * fy - pky * fx)
-            # A_jk for j <= k:  s2 - s1.(P_j + P_k) + s0 P_j.P_k
-            base = s2 - s1x * pkx - s1y * pky
-            ux = s0 * pkx - s1x
-            uy = s0 * pky - s1y
-            Ak = A[k]
-            for j in range(k + 1):
-                v = base + px[j] * ux + py[j] * uy
-                Ak[j] = v
-                A[j][k] = v
-        return A, bias, grav, (c, s, px, py, w)
+        return ArmTerms(
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros((n + 1, 2)),
+            np.zeros((n, 2)),
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros((3, n)),
+            np.zeros(3),
+            np.zeros((n, n)),
+            np.zeros(n),
+            np.zeros(n),
+        )
 
     # ------------------------------------------------------------- public API
+    def terms(self, q, qd, out: ArmTerms | None = None) -> ArmTerms:
+        """All kinematic and dynamic terms of one state, computed once.
+
+        Without ``out`` the result is new and read-only.  With ``out`` (from
+        :meth:`new_terms`) its arrays are filled in place and it is returned:
+        the per-tick path, which allocates nothing.
+        """
+        t = self.new_terms() if out is None else out
+        try:
+            t.q[:] = q
+            t.qd[:] = qd
+        except (TypeError, ValueError):
+            t.q[:] = self._q(q)  # raises with the reason
+            t.qd[:] = self._qd(qd)
+        if not (_finite(t.q) and _finite(t.qd)):
+            self._q(q)  # raises with the reason
+            self._qd(qd)
+        kernels.compute_terms(
+            self._geom, self.gravity, t.q, t.qd, t.joint_positions, t.com_positions,
+            t.X, t.Xd, t.J, t.Jdot_qd, t.A, t.b, t.gravity,
+        )  # fmt: skip
+        if out is None:
+            for a in t:
+                a.flags.writeable = False
+        return t
+
     def forward_kinematics(self, q) -> np.ndarray:
         """``[theta, x, y]`` of the end effector (seed Q1A):
         ``x = sum_i l_i cos(phi_i)``, ``y = sum_i l_i sin(phi_i)``, ``theta = sum q``."""
-        qq = self._q(q)
-        _, _, px, py, _, _, _ = self._kinematics(qq, None)
-        return np.array([math.fsum(qq), px[-1], py[-1]])
+        X = np.empty(3)
+        kernels.end_effector(self._geom, self._q(q), X)
+        return X
 
-    def joint_positions(self, q) -> np.ndarray:
-        """``(N+1, 2)`` positions [m]: the base, each further joint, the end effector."""
-        _, _, px, py, _, _, _ = self._kinematics(self._q(q), None)
-        return np.column_stack([px, py])
+    def end_effector(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`forward_kinematics` into ``out`` (3,) for a float array ``q`` already
+        known valid (the per-tick path: nothing is checked or allocated)."""
+        kernels.end_effector(self._geom, q, out)
+        return out
 
-    def _jacobian_lists(self, px, py):
+    def joint_positions(self, q, out: np.ndarray | None = None) -> np.ndarray:
+        """``(N+1, 2)`` positions [m]: the base, each further joint, the end effector.
+        ``out``, if given, is an (N+1, 2) array filled in place (q is then not checked)."""
         n = self.n
-        ex, ey = px[n], py[n]
-        # column k of J_p: z x (p_ee - P_k)  (seed Q1B); row theta: ones (Q1C)
-        return [-(ey - py[k]) for k in range(n)], [ex - px[k] for k in range(n)]
+        if out is None:
+            q = self._q(q)
+            out = np.empty((n + 1, 2))
+        c, s, cx, cy = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        px, py = np.empty(n + 1), np.empty(n + 1)
+        kernels.kinematics(self._geom, q, c, s, px, py, cx, cy)
+        out[:, 0] = px
+        out[:, 1] = py
+        return out
+
+    def com_positions(self, q) -> np.ndarray:
+        """``(N, 2)`` centre-of-mass positions of the links [m]."""
+        return self.terms(q, np.zeros(self.n)).com_positions
 
     def jacobian(self, q) -> np.ndarray:
-        """``(3, N)`` Jacobian ``d(theta, x, y)/dq``: ``J_R = [1 .. 1]`` on ``J_p``."""
-        _, _, px, py, _, _, _ = self._kinematics(self._q(q), None)
-        jx, jy = self._jacobian_lists(px, py)
-        return np.array([[1.0] * self.n, jx, jy])
+        """``(3, N)`` Jacobian ``d(theta, x, y)/dq``: ``J_R = [1 .. 1]`` on ``J_p``
+        (seed Q1B/Q1C: column k of ``J_p`` is ``z x (p_ee - P_k)``)."""
+        return self.terms(q, np.zeros(self.n)).J
 
     def jacobian_dot_qdot(self, q, qd) -> np.ndarray:
         """``(3,)`` J-dot qd: the end-effector acceleration at zero joint acceleration,
         ``[0, -sum_i l_i w_i^2 cos(phi_i), -sum_i l_i w_i^2 sin(phi_i)]`` with
         ``w_i = qd_1 + .. + qd_i``."""
-        c, s, _, _, _, _, w = self._kinematics(self._q(q), self._qd(qd))
-        return np.array(self._jdot_qd_lists(c, s, w))
-
-    def _jdot_qd_lists(self, c, s, w):
-        ax = ay = 0.0
-        for i in range(self.n):
-            w2 = w[i] * w[i]
-            ax -= self._l[i] * w2 * c[i]
-            ay -= self._l[i] * w2 * s[i]
-        return [0.0, ax, ay]
+        return self.terms(q, qd).Jdot_qd
 
     def mass_matrix(self, q) -> np.ndarray:
         """``(N, N)`` joint-space inertia ``A(q)``, symmetric positive definite."""
-        qq = self._q(q)
-        A, _, _, _ = self._dynamics(qq, [0.0] * self.n)
-        return np.array(A)
+        return self.terms(q, np.zeros(self.n)).A
 
     def bias_forces(self, q, qd) -> np.ndarray:
         """``(N,)`` ``b(q, qd)``: Coriolis/centrifugal plus gravity torques, so that
         ``A(q) qdd + b(q, qd) = tau``."""
-        _, bias, _, _ = self._dynamics(self._q(q), self._qd(qd))
-        return np.array(bias)
+        return self.terms(q, qd).b
 
     def gravity_torques(self, q) -> np.ndarray:
         """``(N,)`` gravity part of ``b``: the gradient of the potential energy."""
-        _, _, grav, _ = self._dynamics(self._q(q), [0.0] * self.n)
-        return np.array(grav)
-
-    def terms(self, q, qd) -> ArmTerms:
-        """All kinematic and dynamic terms of one state, computed once."""
-        qq = self._fast_list("q", q)
-        qdd = self._fast_list("qd", qd)
-        A, bias, grav, (c, s, px, py, w) = self._dynamics(qq, qdd)
-        n = self.n
-        ex, ey = px[n], py[n]
-        jx = [py[k] - ey for k in range(n)]
-        jy = [ex - px[k] for k in range(n)]
-        xd = [sum(qdd), sum(a * b for a, b in zip(jx, qdd)), sum(a * b for a, b in zip(jy, qdd))]
-        arrays = (
-            np.array(qq),
-            np.array(qdd),
-            np.array([px, py]).T,
-            np.array([sum(qq), ex, ey]),
-            np.array(xd),
-            np.array([[1.0] * n, jx, jy]),
-            np.array(self._jdot_qd_lists(c, s, w)),
-            np.array(A),
-            np.array(bias),
-            np.array(grav),
-        )
-        for a in arrays:
-            a.flags.writeable = False
-        return ArmTerms(*arrays)
-
-    def _fast_list(self, name: str, v) -> list[float]:
-        """``v`` as a list of N finite floats (cheap check for the per-tick path)."""
-        try:
-            out = v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
-        except (TypeError, ValueError):
-            return check_vector(name, v, self.n).tolist()  # raises with the full reason
-        if len(out) != self.n or not all(isinstance(x, float) and math.isfinite(x) for x in out):
-            return check_vector(name, v, self.n).tolist()
-        return out
-
-    def forward_dynamics_lists(self, q: list[float], qd: list[float], tau: list[float]):
-        """``qdd = A^-1 (tau - b)`` on plain float lists (the integrator's hot path).
-
-        No validation: callers pass finite lists of length N.  The symmetric
-        positive-definite system is solved by elimination without pivoting.
-        """
-        A, bias, _, _ = self._dynamics(q, qd)
-        n = self.n
-        rhs = [tau[i] - bias[i] for i in range(n)]
-        return solve_spd_inplace(A, rhs)
+        return self.terms(q, np.zeros(self.n)).gravity
 
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """``qdd = A(q)^-1 (tau - b(q, qd))`` for a net joint torque ``tau``."""
-        t = check_vector("tau", tau, self.n).tolist()
-        return np.array(self.forward_dynamics_lists(self._q(q), self._qd(qd), t))
+        t = check_vector("tau", tau, self.n)
+        qdd = np.empty(self.n)
+        if not kernels.forward_dynamics(self._geom, self.gravity, self._q(q), self._qd(qd), t, qdd):
+            raise np.linalg.LinAlgError("mass matrix is not positive definite")
+        return qdd
 
     def kinetic_energy(self, q, qd) -> float:
         """``T = 1/2 qd^T A(q) qd`` [J]."""
-        qd_arr = check_vector("qd", qd, self.n)
+        qd_arr = self._qd(qd)
         return 0.5 * float(qd_arr @ self.mass_matrix(q) @ qd_arr)
 
     def potential_energy(self, q) -> float:
         """``V = sum_i m_i g y_i`` [J], with the COM heights ``y_i`` and ``V = 0`` at y = 0."""
-        _, _, _, _, _, cy, _ = self._kinematics(self._q(q), None)
-        return self.gravity * math.fsum(m * y for m, y in zip(self._m, cy))
-
-    def com_positions(self, q) -> np.ndarray:
-        """``(N, 2)`` centre-of-mass positions of the links [m]."""
-        _, _, _, _, cx, cy, _ = self._kinematics(self._q(q), None)
-        return np.column_stack([cx, cy])
+        cy = self.com_positions(q)[:, 1]
+        return self.gravity * math.fsum((self.link_masses * cy).tolist())
 
 
-def solve_spd_inplace(A: list[list[float]], rhs: list[float]) -> list[float]:
-    """Solve ``A x = rhs`` for a symmetric positive-definite ``A`` given as lists.
-
-    Gaussian elimination without pivoting (stable for SPD matrices); ``A`` and
-    ``rhs`` are overwritten.  Raises LinAlgError for a non-positive pivot.
-    """
-    n = len(rhs)
-    for k in range(n):
-        Ak = A[k]
-        piv = Ak[k]
-        if not piv > 0.0:
-            raise np.linalg.LinAlgError("mass matrix is not positive definite")
-        inv = 1.0 / piv
-        rk = rhs[k]
-        for i in range(k + 1, n):
-            Ai = A[i]
-            f = Ai[k] * inv
-            for j in range(k + 1, n):
-                Ai[j] -= f * Ak[j]
-            rhs[i] -= f * rk
-    x = [0.0] * n
-    for i in range(n - 1, -1, -1):
-        Ai = A[i]
-        acc = rhs[i]
-        for k in range(i + 1, n):
-            acc -= Ai[k] * x[k]
-        x[i] = acc / Ai[i]
-    return x
+_finite = kernels.all_finite

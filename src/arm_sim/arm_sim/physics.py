@@ -17,7 +17,8 @@ motion" appear.  ``sat`` clips each commanded torque to ``[-limit, limit]``.
 :class:`ArmPhysics` holds the state and advances it one control period at a
 time with classic RK4 sub-steps, the commanded torque held over the period
 (zero-order hold, as an actuator driven by a digital controller sees it).
-Only numpy and the standard library are imported.
+The integration itself is the compiled core's (:func:`arm_sim.kernels.rk4_step`).
+Only numpy, numba (through the kernels) and the standard library are imported.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from arm_sim import kernels
 from arm_sim.model import PlanarArm, check_vector
 
 __all__ = ["ArmPhysics", "Friction", "PhysicsState"]
@@ -75,18 +77,18 @@ class Friction:
                 raise ValueError(f"friction.{name}: must be a finite number > 0, got {v!r}")
         return cls(fv, fc, fs, float(stribeck_velocity), float(stiction_velocity))
 
-    def torques_lists(self, qd: list[float]) -> list[float]:
-        out = []
-        vs = self.stribeck_velocity
-        ve = self.stiction_velocity
-        for v, fv, fc, fs in zip(qd, self.viscous, self.coulomb, self.static):
-            level = fc + (fs - fc) * math.exp(-((v / vs) ** 2)) if fs != fc else fc
-            out.append(level * math.tanh(v / ve) + fv * v)
-        return out
+    def array(self) -> np.ndarray:
+        """``(3, N)`` rows ``F_v, F_c, F_s``: the compiled core's view."""
+        return np.array([self.viscous, self.coulomb, self.static], dtype=float)
 
     def torques(self, qd) -> np.ndarray:
         """``(N,)`` friction torques ``tau_f(qd)`` [N m] (they oppose motion)."""
-        return np.array(self.torques_lists(np.asarray(qd, dtype=float).tolist()))
+        v = check_vector("qd", qd, len(self.viscous))
+        out = np.empty(v.shape[0])
+        kernels.friction_torques(
+            self.array(), self.stribeck_velocity, self.stiction_velocity, v, out
+        )
+        return out
 
 
 class PhysicsState(NamedTuple):
@@ -134,7 +136,7 @@ class ArmPhysics:
                     f"torque_limits: expected {n} values > 0 (inf allowed), got {limits.tolist()}"
                 )
         self.torque_limits = limits
-        self._limits = limits.tolist()
+        self.torque_limits.flags.writeable = False
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt: must be a finite number > 0 [s], got {dt!r}")
         if not (isinstance(substeps, int) and substeps >= 1):
@@ -143,10 +145,16 @@ class ArmPhysics:
         self.substeps = substeps
         self.steps = 0
         self._t0 = 0.0
-        self._q = [0.0] * n
-        self._qd = [0.0] * n
-        self._tau = [0.0] * n
-        self._sat = (False,) * n
+        # the compiled core's arguments, built once
+        f = self.friction
+        self._core = (arm._geom, arm.gravity, f.array(), f.stribeck_velocity, f.stiction_velocity)
+        self._h = self.dt / substeps
+        self._q = np.zeros(n)
+        self._qd = np.zeros(n)
+        self._tau = np.zeros(n)
+        self._sat = np.zeros(n, dtype=np.bool_)
+        self._tau_f = np.zeros(n)
+        self._cmd = np.zeros(n)
 
     # ----------------------------------------------------------------- state
     @property
@@ -154,80 +162,113 @@ class ArmPhysics:
         """Simulation time [s]: ``t0 + steps * dt`` (no accumulated rounding)."""
         return self._t0 + self.steps * self.dt
 
+    @property
+    def q(self) -> np.ndarray:
+        """The joint angles [rad] (a read-only view; it changes with the next step)."""
+        v = self._q.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def qd(self) -> np.ndarray:
+        """The joint rates [rad/s] (a read-only view; it changes with the next step)."""
+        v = self._qd.view()
+        v.flags.writeable = False
+        return v
+
     def reset(self, q, qd=None, t: float = 0.0) -> PhysicsState:
         """Set the state (qd defaults to zero) and the clock."""
         n = self.arm.n
-        self._q = check_vector("q", q, n).tolist()
-        self._qd = [0.0] * n if qd is None else check_vector("qd", qd, n).tolist()
+        self._q[:] = check_vector("q", q, n)
+        self._qd[:] = 0.0 if qd is None else check_vector("qd", qd, n)
         self._t0 = float(t)
         self.steps = 0
-        self._tau = [0.0] * n
-        self._sat = (False,) * n
+        self._tau[:] = 0.0
+        self._sat[:] = False
+        geom, g, fric, vs, ve = self._core
+        kernels.friction_torques(fric, vs, ve, self._qd, self._tau_f)
         return self.state()
 
     def state(self) -> PhysicsState:
+        """The current state (copies: it stays valid after further steps)."""
         return PhysicsState(
             self.t,
-            np.array(self._q),
-            np.array(self._qd),
-            np.array(self._tau),
-            np.array(self.friction.torques_lists(self._qd)),
-            self._sat,
+            self._q.copy(),
+            self._qd.copy(),
+            self._tau.copy(),
+            self._tau_f.copy(),
+            tuple(self._sat.tolist()),
         )
 
-    def saturate(self, tau) -> tuple[list[float], tuple[bool, ...]]:
+    def saturate(self, tau) -> tuple[np.ndarray, tuple[bool, ...]]:
         """Clip a torque command to the actuator limits; report which joints clipped.
 
         Raises ValueError for a wrong length or a non-finite value (nothing is
         clipped into range silently: NaN is a fault, not a torque).
         """
+        values = self._command(tau)
+        out = np.clip(values, -self.torque_limits, self.torque_limits)
+        return out, tuple((out != values).tolist())
+
+    def _command(self, tau) -> np.ndarray:
         n = self.arm.n
         try:
-            values = [float(v) for v in tau]
+            values = np.asarray(tau, dtype=float)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"tau: expected {n} numbers, got {tau!r}") from exc
-        if len(values) != n:
-            raise ValueError(f"tau: expected {n} values, got {len(values)}")
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"tau: values must be finite, got {values}")
-        out = [min(max(v, -lim), lim) for v, lim in zip(values, self._limits)]
-        return out, tuple(o != v for o, v in zip(out, values))
+        if values.shape != (n,):
+            raise ValueError(f"tau: expected {n} values, got shape {values.shape}")
+        if not np.isfinite(values).all():
+            raise ValueError(f"tau: values must be finite, got {values.tolist()}")
+        return values
 
     # ------------------------------------------------------------- dynamics
-    def _accel(self, q: list[float], qd: list[float], tau: list[float]) -> list[float]:
-        f = self.friction.torques_lists(qd)
-        return self.arm.forward_dynamics_lists(q, qd, [t - fi for t, fi in zip(tau, f)])
-
     def step(self, tau_cmd) -> PhysicsState:
         """Advance one control period with ``tau_cmd`` [N m] held (after saturation)."""
-        tau, sat = self.saturate(tau_cmd)  # raises on NaN/inf or wrong length
-        q, qd = self._q, self._qd
-        h = self.dt / self.substeps
-        n = self.arm.n
-        accel = self._accel
-        for _ in range(self.substeps):
-            k1v = accel(q, qd, tau)
-            q2 = [q[i] + 0.5 * h * qd[i] for i in range(n)]
-            v2 = [qd[i] + 0.5 * h * k1v[i] for i in range(n)]
-            k2v = accel(q2, v2, tau)
-            q3 = [q[i] + 0.5 * h * v2[i] for i in range(n)]
-            v3 = [qd[i] + 0.5 * h * k2v[i] for i in range(n)]
-            k3v = accel(q3, v3, tau)
-            q4 = [q[i] + h * v3[i] for i in range(n)]
-            v4 = [qd[i] + h * k3v[i] for i in range(n)]
-            k4v = accel(q4, v4, tau)
-            q = [q[i] + h / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in range(n)]
-            qd = [
-                qd[i] + h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]) for i in range(n)
-            ]
-        if not all(math.isfinite(v) for v in q + qd):
+        self.advance(tau_cmd)
+        return self.state()
+
+    def advance(self, tau_cmd) -> None:
+        """:meth:`step` without building the returned state (the per-tick path: read
+        :attr:`q`, :attr:`qd`, :attr:`tau_applied`, ... afterwards).
+
+        Raises ValueError for a wrong length or a non-finite torque and
+        FloatingPointError if the integration diverged; the state is then unchanged.
+        """
+        cmd = self._cmd
+        try:
+            cmd[:] = tau_cmd
+        except (TypeError, ValueError):
+            self._command(tau_cmd)  # raises with the reason
+            raise
+        geom, g, fric, vs, ve = self._core
+        code = kernels.rk4_step(
+            geom, g, fric, vs, ve, self.torque_limits, self._q, self._qd, cmd,
+            self._h, self.substeps, self._tau, self._sat, self._tau_f,
+        )  # fmt: skip
+        if code:
+            if code == 1:
+                raise ValueError(f"tau: values must be finite, got {cmd.tolist()}")
+            if code == 3:
+                raise np.linalg.LinAlgError("mass matrix is not positive definite")
             raise FloatingPointError(
                 "integration diverged (non-finite state); reduce dt or add substeps"
             )
-        self._q, self._qd = q, qd
-        self._tau, self._sat = tau, sat
         self.steps += 1
-        return self.state()
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        """The torque applied over the last step (after saturation) [N m], read-only view."""
+        v = self._tau.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Which joints the last step saturated (a read-only bool view)."""
+        v = self._sat.view()
+        v.flags.writeable = False
+        return v
 
     # -------------------------------------------------------------- energy
     def energy(self) -> float:

@@ -31,10 +31,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.typesys import Stores, get_typestore
 
 from arm_msgs_py import names
+from arm_msgs_py.parse import MessageError, header_stamp_ns
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
-from arm_sim.bagwriter import offered_qos, open_writer, stamp_ns
+from arm_sim.bagwriter import offered_qos, open_writer
 from arm_sim.node_params import RECORDER
 from arm_sim.scenario import load_scenario
 
@@ -91,7 +92,12 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, stamped: bool, data: bytes) -> None:
         if self.closed:
             return
-        t = stamp_ns(data) if stamped else self.last_ns
+        t = self.last_ns
+        if stamped:
+            try:
+                t = header_stamp_ns(data, topic)
+            except MessageError as exc:  # kept, at the time of the last message
+                self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
         if stamped and topic != names.DIAGNOSTICS:
             self.last_ns = max(self.last_ns, t)
         self.writer.write(self.connections[topic], t, data)

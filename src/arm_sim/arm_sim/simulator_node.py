@@ -36,11 +36,11 @@ from visualization_msgs.msg import MarkerArray
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
 from arm_msgs_py.convert import (
-    clock_msg,
+    ClockFiller,
+    JointStateFiller,
+    PoseFiller,
     diagnostics_msg,
-    joint_state_msg,
     markers_msg,
-    pose_msg,
 )
 from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_params import declare_specs
@@ -63,7 +63,12 @@ class SimulatorNode(Node):
         self.physics, q0, qd0, obstacles = SIMULATOR.validate(self.p)
         self.arm = self.physics.arm
         self.joint_names = names.joint_names(self.arm.n)
-        self.state = self.physics.reset(q0, qd0)
+        self.physics.reset(q0, qd0)
+        # the per-tick messages, built once and filled in place
+        self.state_out = JointStateFiller(self.joint_names)
+        self.pose_out = PoseFiller()
+        self.clock_out = ClockFiller()
+        self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state
         self.lockstep = self.p["mode"] == "lockstep"
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
         self.pub_state = self.create_publisher(JointState, names.JOINT_STATES, CONTROL_QOS)
@@ -87,6 +92,9 @@ class SimulatorNode(Node):
         self.ticks = 0
         self.path: deque[tuple[float, float]] = deque(maxlen=max(1, int(self.p["path_length"])))
         self.sent_wall: dict[int, float] = {}  # state stamp [ns] -> wall time it was published
+        self.sent_order: deque[int] = deque()  # its keys, oldest first
+        self.answered = 0  # states whose own command came back
+        self.published = 0  # states published
         self.latencies: deque[float] = deque(maxlen=100_000)  # state -> its command [s]
         self.late_ticks = 0  # real-time steps that came more than one period late
         self.rt_next: float | None = None
@@ -111,37 +119,39 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ stepping
     def _publish_state(self) -> None:
-        s = self.state
-        t = s.t
+        ph = self.physics
+        stamp_ns = self._state_ns()
         # the state first: it is what the controller waits for
-        self.pub_state.publish(joint_state_msg(t, self.joint_names, s.q, s.qd, s.tau_applied))
-        self.sent_wall[int(round(t * 1e9))] = time.monotonic()
-        if len(self.sent_wall) > 1000:
-            for k in sorted(self.sent_wall)[:500]:
-                del self.sent_wall[k]
-        if self.ticks % int(self.p["clock_every"]) == 0:
-            self.pub_clock.publish(clock_msg(t))
-        X = self.arm.forward_kinematics(s.q)
-        if self.pub_pose.get_subscription_count():
-            self.pub_pose.publish(pose_msg(t, X[0], X[1], X[2]))
-        self.path.append((float(X[1]), float(X[2])))
-        if (
-            self.ticks % int(self.p["marker_every"]) == 0
-            and self.pub_markers.get_subscription_count()
-        ):
-            self.pub_markers.publish(
-                markers_msg(
-                    t,
-                    self.arm.joint_positions(s.q),
-                    self.path,
-                    self._obstacle_lines,
-                    self._band_lines,
+        self.pub_state.publish(self.state_out.fill(stamp_ns, ph.q, ph.qd, ph.tau_applied))
+        self.published += 1
+        sent = self.sent_wall
+        sent[stamp_ns] = time.monotonic()
+        self.sent_order.append(stamp_ns)
+        if len(self.sent_order) > 1000:
+            sent.pop(self.sent_order.popleft(), None)
+        p, ticks = self.p, self.ticks
+        if ticks % p["clock_every"] == 0:
+            self.pub_clock.publish(self.clock_out.fill(stamp_ns))
+        X = self.X
+        self.arm.end_effector(ph.q, X)
+        if ticks % p["pose_every"] == 0 and self.pub_pose.get_subscription_count():
+            self.pub_pose.publish(self.pose_out.fill(stamp_ns, X[0], X[1], X[2]))
+        if ticks % p["marker_every"] == 0:
+            self.path.append((float(X[1]), float(X[2])))
+            if self.pub_markers.get_subscription_count():
+                self.pub_markers.publish(
+                    markers_msg(
+                        ph.t,
+                        self.arm.joint_positions(ph.q),
+                        self.path,
+                        self._obstacle_lines,
+                        self._band_lines,
+                    )
                 )
-            )
 
     def _step(self, tau) -> None:
         stop = self.p["stop_time"]
-        if stop > 0.0 and self.state.t >= stop - 0.5 * self.physics.dt:
+        if stop > 0.0 and self.physics.t >= stop - 0.5 * self.physics.dt:
             if not self.stopped:
                 self.stopped = True
                 self.stop_wall = time.monotonic()
@@ -151,16 +161,16 @@ class SimulatorNode(Node):
                 )
                 self._publish_diagnostics()
             return
-        self.state = self.physics.step(tau)
+        self.physics.advance(tau)
         self.ticks += 1
         self._publish_state()
 
     def _safe_torque(self) -> np.ndarray:
-        s = self.state
-        return self.arm.gravity_torques(s.q) - self.p["safe_damping"] * s.qd
+        ph = self.physics
+        return self.arm.gravity_torques(ph.q) - self.p["safe_damping"] * ph.qd
 
     def _state_ns(self) -> int:
-        return int(round(self.state.t * 1e9))  # as the state's stamp was written
+        return int(round(self.physics.t * 1e9))  # the state's stamp
 
     def _on_command(self, msg: JointState) -> None:
         try:
@@ -180,6 +190,8 @@ class SimulatorNode(Node):
         sent = self.sent_wall.pop(stamp_ns, None)
         if sent is not None:
             self.latencies.append(time.monotonic() - sent)
+            if stamp_ns == now_ns:
+                self.answered += 1
         if self.lockstep and not self.fault and self.started and stamp_ns != now_ns:
             self.stale += 1  # an answer to an older state (after a fault): already handled
             return
@@ -202,7 +214,7 @@ class SimulatorNode(Node):
 
     def _watch(self) -> None:
         if self.stopped:  # keep the final time visible to late or lossy /clock subscribers
-            self.pub_clock.publish(clock_msg(self.state.t))
+            self.pub_clock.publish(self.clock_out.fill(self._state_ns()))
             return
         if not self.started:
             subs = self.pub_state.get_subscription_count()
@@ -231,7 +243,7 @@ class SimulatorNode(Node):
             self.fault = True
             self.faults += 1
             self.get_logger().error(
-                f"no command for {self.p['command_timeout']:g} s at t = {self.state.t:.3f} s: "
+                f"no command for {self.p['command_timeout']:g} s at t = {self.physics.t:.3f} s: "
                 "applying the safe torque (gravity compensation + damping)"
             )
             if self.lockstep:
@@ -267,7 +279,8 @@ class SimulatorNode(Node):
     def destroy_node(self) -> None:
         self.get_logger().info(
             f"stopping after {self.ticks} ticks: {self._rate():.0f} ticks/s, late ticks {self.late_ticks}, "
-            f"state-to-command latency p50 {self._latency(50):.0f} us, p99 {self._latency(99):.0f} us"
+            f"state-to-command latency p50 {self._latency(50):.0f} us, p99 {self._latency(99):.0f} us, "
+            f"answered {100.0 * self._answered():.2f} %"
         )
         super().destroy_node()
 
@@ -289,7 +302,7 @@ class SimulatorNode(Node):
             else "waiting"
         )
         values = {
-            diag.SIM_TIME: f"{self.state.t:.6f}",
+            diag.SIM_TIME: f"{self.physics.t:.6f}",
             diag.TICKS: self.ticks,
             diag.TICKS_PER_S: f"{self._rate():.1f}",
             diag.LATE_TICKS: self.late_ticks,
@@ -298,10 +311,17 @@ class SimulatorNode(Node):
             diag.REJECTED_COMMANDS: self.rejected,
             diag.STALE_COMMANDS: self.stale,
             diag.COMMAND_FAULTS: self.faults,
-            diag.SATURATED: list(self.state.saturated),
+            diag.SATURATED: self.physics.saturated.tolist(),
+            diag.ANSWERED: f"{self._answered():.5f}",
         }
         level = diag.ERROR if self.fault else diag.OK
-        self.pub_diag.publish(diagnostics_msg(self.state.t, diag.SIMULATOR, level, message, values))
+        self.pub_diag.publish(
+            diagnostics_msg(self.physics.t, diag.SIMULATOR, level, message, values)
+        )
+
+    def _answered(self) -> float:
+        """The fraction of published states that their own command answered."""
+        return self.answered / self.published if self.published else float("nan")
 
 
 def main(args=None) -> int:

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim import kernels
 
 __all__ = [
     "WORLD_PARAMS",
@@ -82,13 +83,12 @@ def parse_segments(flat: Sequence[float]) -> np.ndarray:
 def closest_point(
     p: np.ndarray, seg: np.ndarray, infinite: bool = False
 ) -> tuple[np.ndarray, bool]:
-    """Closest point of the segment (or its line) to ``p``, and whether it is an end point."""
-    p1 = seg[:2]
-    a = seg[2:] - p1
-    s = float(a @ (p - p1)) / float(a @ a)
-    if infinite or 0.0 < s < 1.0:
-        return p1 + s * a, False
-    return (p1 if s <= 0.0 else seg[2:]).copy(), True
+    """Closest point of the segment (or its line) to ``p``, and whether it is an end point
+    (:func:`arm_sim.kernels.closest_point`)."""
+    cx, cy, at_end = kernels.closest_point(
+        float(p[0]), float(p[1]), np.asarray(seg, dtype=float), bool(infinite)
+    )
+    return np.array([cx, cy]), bool(at_end)
 
 
 def safety_band_outline(

@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from arm_control.errors import InvalidGain
+from arm_control.kernels import ACC, ERR, JDQ, H
 from arm_control.state import ControlState
 from arm_msgs_py.paramspec import ParamSpec
 from arm_msgs_py.reference import Reference
@@ -55,7 +56,7 @@ class TaskTerms(NamedTuple):
     Jdot_qd: np.ndarray  # (m,)
     acceleration: np.ndarray  # (m,) Xdd_ref
     error: np.ndarray  # (m,) X_des - X
-    activation: np.ndarray | None  # (m,) in [0, 1], or None for fully active
+    activation: np.ndarray  # (m,) in [0, 1]
 
 
 class Task(ABC):
@@ -165,13 +166,28 @@ class Task(ABC):
             + self.kd * (ref.velocity - J @ state.qd)
         )
 
-    def evaluate(self, state: ControlState, ref: Reference) -> TaskTerms:
-        """All the stack needs, in one call (tasks with shared geometry override it)."""
+    def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
+        """Write this task's rows into ``out`` (m, N + 4): ``[J | J-dot qd | Xdd_ref |
+        X_des - X | activation]`` (the layout of :mod:`arm_control.kernels`).
+
+        This generic version calls :meth:`jacobian`, :meth:`jacobian_dot_qdot`,
+        :meth:`acceleration_reference`, :meth:`error` and :meth:`activation`; the
+        built-in tasks override it with their compiled kernel.
+        """
+        n = state.n
         J = self.jacobian(state)
+        out[:, :n] = J
+        out[:, n + JDQ] = self.jacobian_dot_qdot(state)
+        out[:, n + ACC] = self.acceleration_reference(state, ref, J)
+        out[:, n + ERR] = self.error(state, ref)
+        h = self.activation(state)
+        out[:, n + H] = 1.0 if h is None else h
+
+    def evaluate(self, state: ControlState, ref: Reference) -> TaskTerms:
+        """All the stack needs, as :meth:`fill` computes it (new arrays)."""
+        n = state.n
+        out = np.empty((self.dim, n + 4))
+        self.fill(state, ref, out)
         return TaskTerms(
-            J,
-            self.jacobian_dot_qdot(state),
-            self.acceleration_reference(state, ref, J),
-            self.error(state, ref),
-            self.activation(state),
+            out[:, :n], out[:, n + JDQ], out[:, n + ACC], out[:, n + ERR], out[:, n + H]
         )

@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from arm_control import kernels
 from arm_control.state import ControlState, joint_names
-from arm_control.tasks.base import Task
+from arm_control.tasks.base import Reference, Task
 from arm_sim.world import Obstacles
 
 __all__ = ["JointTask"]
@@ -41,3 +42,8 @@ class JointTask(Task):
 
     def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
         return self._zero
+
+    def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
+        kernels.joint_rows(
+            state.q, state.qd, ref.position, ref.velocity, ref.acceleration, self.kp, self.kd, out
+        )

@@ -34,21 +34,14 @@ from typing import Any
 
 import numpy as np
 
+from arm_control import kernels
+from arm_control.kernels import smoothstep
 from arm_control.state import ControlState
-from arm_control.tasks.base import Reference, Task, TaskTerms
+from arm_control.tasks.base import Reference, Task
 from arm_msgs_py.paramspec import ParamError, ParamSpec
-from arm_sim.world import Obstacles, closest_point
+from arm_sim.world import Obstacles
 
 __all__ = ["ObstacleAvoidanceTask", "smoothstep"]
-
-
-def smoothstep(x: float) -> float:
-    """C1 ramp from 0 (x <= 0) to 1 (x >= 1)."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    return x * x * (3.0 - 2.0 * x)
 
 
 class ObstacleAvoidanceTask(Task):
@@ -94,55 +87,28 @@ class ObstacleAvoidanceTask(Task):
             raise ParamError(
                 f"tasks.obstacle.activation_margin: must be finite and > 0 [m], got {activation_margin!r}"
             )
-        self.segments = segs
+        self.segments = np.ascontiguousarray(segs, dtype=float)
         self.safety_distance = beta
         self.activation_margin = margin
         self.activation_distance = beta + margin  # d*
-        self.infinite_lines = world.infinite_lines
+        self.infinite_lines = bool(world.infinite_lines)
         self.coordinates = tuple(f"obstacle{i + 1}" for i in range(len(segs)))
         self.fixed_reference = Reference.at_rest(
             self.coordinates, np.full(len(segs), self.activation_distance)
         )
 
-    def geometry(self, p: np.ndarray) -> list[tuple[float, np.ndarray, bool]]:
-        """Per obstacle: distance d [m], unit normal n (away from the obstacle), end-point flag."""
-        out = []
-        for seg in self.segments:
-            c, at_end = closest_point(p, seg, self.infinite_lines)
-            v = p - c
-            d = math.hypot(v[0], v[1])
-            if d > 1e-12:
-                n = v / d
-            else:  # on the obstacle: push to the left of p1 -> p2
-                a = seg[2:] - seg[:2]
-                n = np.array([-a[1], a[0]]) / math.hypot(a[0], a[1])
-            out.append((d, n, at_end))
-        return out
-
-    def evaluate(self, state: ControlState, ref: Reference) -> TaskTerms:
-        """Distances, normal Jacobians, drifts, activations and ``dd_ref`` from one
-        geometry pass (see the module docstring for the formulas)."""
+    def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
+        """Distances, normal Jacobians, drifts, activations and ``dd_ref`` in one pass
+        (:func:`arm_control.kernels.obstacle_rows`; formulas in the module docstring)."""
         t = state.terms
-        p, pd = t.X[1:], t.Xd[1:]
-        Jp, drift = t.J[1:], t.Jdot_qd[1:]
-        full = self.safety_distance + 0.5 * self.activation_margin
-        span = self.activation_distance - full
-        geo = self.geometry(p)
-        d = np.array([g[0] for g in geo])
-        J = np.array([n @ Jp for _, n, _ in geo])
-        jdot = np.empty(len(geo))
-        for i, (di, n, at_end) in enumerate(geo):
-            v = float(n @ drift)
-            if at_end and di > 1e-12:
-                across = pd - (n @ pd) * n
-                v += float(across @ across) / di
-            jdot[i] = v
-        h = np.array([smoothstep((self.activation_distance - di) / span) for di in d])
-        acc = 2.0 * self.kp * (ref.position - d) - self.kd * (J @ state.qd)
-        return TaskTerms(J, jdot, acc, ref.position - d, h)
+        kernels.obstacle_rows(
+            self.segments, self.infinite_lines, self.safety_distance, self.activation_margin,
+            t.X, t.Xd, t.J, t.Jdot_qd, state.qd, ref.position, self.kp, self.kd, out,
+        )  # fmt: skip
 
     def value(self, state: ControlState) -> np.ndarray:
-        return np.array([g[0] for g in self.geometry(state.terms.X[1:])])
+        ref = self.fixed_reference
+        return ref.position - self.evaluate(state, ref).error
 
     def jacobian(self, state: ControlState) -> np.ndarray:
         return self.evaluate(state, self.fixed_reference).J

@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from arm_control import kernels
 from arm_control.state import ControlState
-from arm_control.tasks.base import Task
+from arm_control.tasks.base import Reference, Task
 from arm_msgs_py.names import OPERATIONAL as OPERATIONAL_COORDINATES
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.world import Obstacles
@@ -53,7 +54,7 @@ class OperationalTask(Task):
                 f"{list(OPERATIONAL_COORDINATES)}, got {list(coords)}"
             )
         self.coordinates = coords
-        self._rows = np.array([OPERATIONAL_COORDINATES.index(c) for c in coords])
+        self._rows = np.array([OPERATIONAL_COORDINATES.index(c) for c in coords], dtype=np.int64)
 
     def value(self, state: ControlState) -> np.ndarray:
         return state.terms.X[self._rows]
@@ -63,6 +64,13 @@ class OperationalTask(Task):
 
     def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
         return state.terms.Jdot_qd[self._rows]
+
+    def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
+        t = state.terms
+        kernels.operational_rows(
+            self._rows, t.X, t.Xd, t.J, t.Jdot_qd,
+            ref.position, ref.velocity, ref.acceleration, self.kp, self.kd, out,
+        )  # fmt: skip
 
 
 class OrientationTask(OperationalTask):
