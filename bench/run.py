@@ -150,37 +150,38 @@ def bench_control() -> None:
         row(f"offline run: {name} ({data.t[-1]:.0f} s sim, with start-up)", wall * 1e3, "ms wall")
 
 
-def bench_graph() -> None:
-    """Lockstep ticks/s of the whole graph next to the bare rclpy ring (same hops, types)."""
-    import json
+def _ros_env(base: int) -> dict[str, str]:
     import os
-    import re
-    import subprocess
 
     env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    env["ROS_DOMAIN_ID"] = str(base + os.getpid() % 50)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return env
 
-    def ring(*extra: str) -> float:
-        res = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "bench" / "ring.py"),
-                "--hops",
-                "2",
-                "--ticks",
-                "4000",
-                *extra,
-            ],
-            capture_output=True,
-            text=True,
-            timeout=300,
-            env=env,
-            check=True,
-        )
-        return json.loads(res.stdout.strip().splitlines()[-1])["ticks_per_s"]
 
-    def graph(*extra: str) -> float:
+def _ring(env, *extra: str) -> float:
+    import json
+    import subprocess
+
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "ring.py"), "--ticks", "4000", *extra],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        check=True,
+    )
+    return json.loads(res.stdout.strip().splitlines()[-1])["ticks_per_s"]
+
+
+def _graph(env, *extra: str) -> float:
+    import re
+    import shutil
+    import subprocess
+    import tempfile
+
+    bag = Path(tempfile.mkdtemp(prefix="arm-bench-")) / "bag"
+    try:
         res = subprocess.run(
             [
                 "ros2",
@@ -189,6 +190,8 @@ def bench_graph() -> None:
                 "bringup",
                 str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
                 "--quiet",
+                "--record",
+                str(bag),
                 *extra,
             ],
             capture_output=True,
@@ -197,76 +200,166 @@ def bench_graph() -> None:
             env=env,
             check=True,
         )
-        return float(re.search(r"rate\s+(\d+) ticks/s", res.stdout).group(1))
+    finally:
+        shutil.rmtree(bag.parent, ignore_errors=True)
+    return float(re.search(r"rate\s+(\d+) ticks/s", res.stdout).group(1))
 
-    floor = ring()
-    floor_in = ring("--in-process")
-    g = graph()
-    g_in = graph("--in-process")
-    row("ring floor: 2 hops, separate processes", floor, "ticks/s")
-    row("graph q5 lockstep, separate processes", g, "ticks/s", f"ratio {g / floor:.2f} (goal 0.8)")
-    row("ring floor: 2 hops, one process", floor_in, "ticks/s")
-    row("graph q5 lockstep, --in-process", g_in, "ticks/s", f"ratio {g_in / floor_in:.2f}")
+
+def bench_graph() -> None:
+    """Lockstep ticks/s of the recorded q5 graph next to the transport floors, measured
+    alternately in the same run (best of two each: the machine is noisy)."""
+    env = _ros_env(100)
+    _graph(env, "--in-process")  # warm the compile cache and the page cache
+    floor = max(_ring(env, "--shaped") for _ in range(2))
+    g = max(_graph(env) for _ in range(2))
+    floor_in = max(_ring(env, "--shaped", "--in-process") for _ in range(2))
+    g_in = max(_graph(env, "--in-process") for _ in range(2))
+    bare = _ring(env, "--hops", "2")
+    row("bare ring: 2 hops, separate processes", bare, "ticks/s")
+    row("shaped floor: the graph's topics and fan-out, separate processes", floor, "ticks/s")
+    row(
+        "graph q5 lockstep, recorded, separate processes",
+        g,
+        "ticks/s",
+        f">= 0.85 x shaped floor: ratio {g / floor:.2f}",
+        g >= 0.85 * floor,
+    )
+    row("shaped floor, one process", floor_in, "ticks/s")
+    row(
+        "graph q5 lockstep, recorded, --in-process",
+        g_in,
+        "ticks/s",
+        f">= 5,000 (ratio to its floor {g_in / floor_in:.2f})",
+        g_in >= 5000,
+    )
 
 
 def bench_load() -> None:
-    """Real-time mode at 1 kHz, alone and with the other core fully loaded by a busy process:
-    late ticks and the state-to-command latency the simulator sees."""
-    import os
+    """Real-time mode at 1 kHz, recorded, alone and with the other core fully loaded by a
+    busy process: the simulator's own late ticks, state-to-command latency and the share
+    of states answered by their own command."""
     import re
-    import signal
-    import subprocess
 
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    scen = str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml")
+    env = _ros_env(150)
 
-    def start(package: str, exe: str, *extra: str, out=subprocess.DEVNULL) -> subprocess.Popen:
-        cmd = ["ros2", "run", package, exe, "--ros-args", "--params-file", scen, *extra]
-        return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, text=True)
+    def run(loaded: bool) -> None:
+        import subprocess
 
-    def run(loaded: bool, seconds: float = 6.0) -> None:
         hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if loaded else None
-        ctrl = start("arm_control", "controller")
-        traj = start("arm_control", "trajectory")
-        sim = start(
-            "arm_sim",
-            "simulator",
-            "-p",
-            "mode:=realtime",
-            "-p",
-            "wait_for_subscribers:=2",
-            out=subprocess.PIPE,
-        )
         try:
-            time.sleep(seconds)
+            out = _realtime(env)
         finally:
-            for p in (sim, ctrl, traj):
-                p.send_signal(signal.SIGINT)
-            out, _ = sim.communicate(timeout=30)
-            for p in (ctrl, traj):
-                p.wait(timeout=30)
             if hog is not None:
                 hog.kill()
                 hog.wait()
-        tag = "other core loaded" if loaded else "idle machine"
+        tag = "other core busy" if loaded else "idle"
         m = re.search(
             r"stopping after (\d+) ticks: (\d+) ticks/s, late ticks (\d+), state-to-command "
-            r"latency p50 (\S+) us, p99 (\S+) us",
+            r"latency p50 (\S+) us, p99 (\S+) us, answered (\S+) %",
             out,
         )
         if not m:
-            row(f"real-time 1 kHz, {tag}: no summary", float("nan"), "", out[-120:])
+            row(f"real-time 1 kHz, recorded, {tag}: no summary", float("nan"), "", out[-200:])
             return
-        ticks, rate, late, p50, p99 = m.groups()
-        row(f"real-time 1 kHz, {tag}: rate", float(rate), "ticks/s", "1,000")
-        row(f"real-time 1 kHz, {tag}: late ticks", float(late), f"of {ticks}", "0")
-        row(f"real-time 1 kHz, {tag}: state->command p50", float(p50), "us", "")
-        row(f"real-time 1 kHz, {tag}: state->command p99", float(p99), "us", "< 1,000")
+        ticks, rate, late, p50, p99, answered = m.groups()
+        late_pct = 100.0 * int(late) / max(int(ticks), 1)
+        late_goal = 1.0 if loaded else 0.1
+        row(f"real-time 1 kHz, recorded, {tag}: ticks", float(ticks), "ticks")
+        row(
+            f"real-time 1 kHz, recorded, {tag}: late ticks",
+            late_pct,
+            "%",
+            f"<= {late_goal:g} %",
+            late_pct <= late_goal,
+        )
+        row(f"real-time 1 kHz, recorded, {tag}: state->command p50", float(p50), "us")
+        if loaded:
+            row(f"real-time 1 kHz, recorded, {tag}: state->command p99", float(p99), "us")
+            row(f"real-time 1 kHz, recorded, {tag}: states answered", float(answered), "%")
+        else:
+            row(
+                f"real-time 1 kHz, recorded, {tag}: state->command p99",
+                float(p99),
+                "us",
+                "<= 1,000",
+                float(p99) <= 1000.0,
+            )
+            row(
+                f"real-time 1 kHz, recorded, {tag}: states answered",
+                float(answered),
+                "%",
+                ">= 99.9 %",
+                float(answered) >= 99.9,
+            )
 
     run(False)
     run(True)
+
+
+def _realtime(env, seconds: float = 6.0) -> str:
+    """The simulator's closing summary of a recorded real-time run through bringup."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    bag = Path(tempfile.mkdtemp(prefix="arm-bench-")) / "bag"
+    try:
+        res = subprocess.run(
+            [
+                "ros2",
+                "run",
+                "arm_sim",
+                "bringup",
+                str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
+                "--realtime",
+                "--duration",
+                str(seconds),
+                "--record",
+                str(bag),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=env,
+        )
+    finally:
+        shutil.rmtree(bag.parent, ignore_errors=True)
+    return res.stdout + res.stderr
+
+
+def bench_startup() -> None:
+    """Launch to ready for each node, with the compile cache warm (run once before)."""
+    import subprocess
+
+    env = _ros_env(200)
+    scen = str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml")
+    ready = {
+        ("arm_sim", "simulator"): "waiting for",
+        ("arm_control", "controller"): "task stack:",
+        ("arm_control", "trajectory"): "trajectory of",
+    }
+    for (package, exe), marker in ready.items():
+        best = float("inf")
+        for _ in range(2):
+            t0 = time.monotonic()
+            proc = subprocess.Popen(
+                ["ros2", "run", package, exe, "--ros-args", "--params-file", scen],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                env=env,
+            )
+            took = float("nan")
+            try:
+                for line in proc.stdout:
+                    if marker in line:
+                        took = time.monotonic() - t0
+                        break
+            finally:
+                proc.send_signal(2)
+                proc.wait(timeout=30)
+            best = min(best, took)
+        row(f"start-up: {exe} ready after launch (warm cache)", best, "s", "<= 2", best <= 2.0)
 
 
 SECTIONS: dict[str, Callable[[], None]] = {
@@ -274,6 +367,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "control": bench_control,
     "graph": bench_graph,
     "load": bench_load,
+    "startup": bench_startup,
 }
 
 

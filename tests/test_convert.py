@@ -14,6 +14,9 @@ import pytest
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from arm_msgs_py.convert import (
+    JointStateFiller,
+    SetpointFiller,
+    TaskErrorsFiller,
     command_msg,
     joint_state_msg,
     markers_msg,
@@ -25,6 +28,7 @@ from arm_msgs_py.convert import (
 from arm_msgs_py.names import coordinate_names, joint_names
 from arm_msgs_py.parse import (
     MessageError,
+    header_stamp_ns,
     parse_command,
     parse_joint_state,
     parse_markers,
@@ -202,3 +206,53 @@ def test_markers_draw_the_world_given_to_them():
     np.testing.assert_allclose(d, 0.1, atol=1e-9)
     no_world = parse_markers(markers_msg(0.0, joints))
     assert "obstacles" not in no_world and "safety_band" not in no_world
+
+
+def test_fillers_reuse_one_message_and_carry_each_ticks_values():
+    """A filled message reads back, through the same parsers, as what was put in; the next
+    fill changes the values (one message, filled in place, not a stale copy)."""
+    states = JointStateFiller(JOINTS)
+    for k in range(3):
+        q = np.array([0.1, -0.2, 0.3]) * (k + 1)
+        msg = states.fill(1_500_000_000 + k, q, 2 * q, 3 * q)
+        t, q2, qd2, eff2 = parse_joint_state(msg, JOINTS)
+        assert t == pytest.approx(1.5 + k * 1e-9)
+        np.testing.assert_array_equal(q2, q)
+        np.testing.assert_array_equal(qd2, 2 * q)
+        np.testing.assert_array_equal(eff2, 3 * q)
+    cmd = JointStateFiller(JOINTS, ("effort",)).fill(7, effort=[1.0, 2.0, 3.0])
+    assert list(cmd.position) == [] and parse_command(cmd, JOINTS)[0] == 7
+    sp = SetpointFiller(("x", "y"))
+    ref = Reference(("x", "y"), np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0]))
+    stamp, back = parse_setpoint(sp.fill(2_000_000_000, ref), COORDS)
+    assert stamp == 2_000_000_000 and back.coordinates == ("x", "y")
+    np.testing.assert_array_equal(back.acceleration, [5.0, 6.0])
+    errors = TaskErrorsFiller([("operational", ("x", "y")), ("posture", JOINTS)])
+    te = parse_task_errors(errors.fill(5, np.arange(5.0), np.ones(5), -np.arange(5.0)))
+    assert te.stamp_ns == 5
+
+
+def test_header_stamp_from_the_serialized_message_bytes():
+    """The stamp read from CDR bytes equals the message's, for every stamped type the
+    graph reads raw, in both byte orders; junk is a MessageError."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from arm_msgs_py.convert import clock_msg
+
+    for msg in (
+        joint_state_msg(12.345678901, JOINTS, [0.0] * 3, [0.0] * 3, [0.0] * 3),
+        setpoint_msg(3.000000001, Reference.at_rest(("x",), [1.0])),
+        pose_msg(0.25, 0.0, 1.0, 2.0),
+    ):
+        data = serialize_message(msg)
+        stamp = msg.header.stamp
+        assert header_stamp_ns(data) == stamp.sec * 1_000_000_000 + stamp.nanosec
+    clock = clock_msg(99.5)
+    assert isinstance(clock, Clock)
+    assert header_stamp_ns(serialize_message(clock)) == 99_500_000_000
+    big = bytes([0, 0, 0, 0]) + (7).to_bytes(4, "big") + (5).to_bytes(4, "big")
+    assert header_stamp_ns(big) == 7_000_000_005
+    for junk in (b"", b"\x00\x01\x00", b"\x07" * 16):
+        with pytest.raises(MessageError):
+            header_stamp_ns(junk)

@@ -226,3 +226,26 @@ def test_controller_holds_the_pose_when_the_setpoint_lacks_the_tasks_coordinates
     np.testing.assert_allclose(out.tau, out.state.terms.b, atol=1e-9)
     out = ctrl.update(0.001, q, np.zeros(3), Reference.at_rest(("x", "y"), [1.0, 1.0]))
     assert out.held == ()
+
+
+@pytest.mark.parametrize("m", [2, 3, 4, 6])
+def test_damped_pinv_matches_numpys_eigendecomposition(m, rng):
+    """The compiled Jacobi eigensolver against LAPACK (numpy), on full-rank, nearly
+    singular and exactly singular symmetric PSD matrices of several sizes."""
+    eps = 1e-3
+    for scales in ([1.0] * m, [1.0] * (m - 1) + [5e-4], [1.0] * (m - 1) + [0.0]):
+        Q, _ = np.linalg.qr(rng.normal(size=(m, m)))
+        s = np.array(scales) * rng.uniform(0.5, 2.0, m)
+        M = (Q * s) @ Q.T
+        M = 0.5 * (M + M.T)
+        w, V = np.linalg.eigh(M)
+        damped = [
+            1.0 / x
+            if x >= eps
+            else (x / (x * x + (1 - (x / eps) ** 2) * eps * eps) if x > 0 else 0.0)
+            for x in w
+        ]
+        expected = (V * damped) @ V.T
+        inv, rank = damped_pinv_psd(M, eps)
+        np.testing.assert_allclose(inv, expected, atol=1e-6 * max(1.0, np.abs(expected).max()))
+        assert rank == int(np.sum(w >= eps))

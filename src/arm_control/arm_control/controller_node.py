@@ -72,7 +72,8 @@ class ControllerNode(Node):
             diag.SETPOINT_WAITS_TIMED_OUT: 0,
         }
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.002, self._watch, clock=wall)
+        # timeouts only (setpoints wake a waiting state themselves): no need to poll fast
+        self.create_timer(0.01, self._watch, clock=wall)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
 

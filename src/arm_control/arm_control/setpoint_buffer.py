@@ -80,5 +80,15 @@ class SetpointBuffer:
         return Lookup(False, self._by_stamp[used].stopped(), False, timed_out)
 
     def _forget_before(self, stamp_ns: int) -> None:
-        for k in [k for k in self._by_stamp if k < stamp_ns]:
-            del self._by_stamp[k]
+        """Drop the setpoints stamped before ``stamp_ns``.  They come in stamp order, so
+        the oldest are first in the dict: stop at the first one to keep (an out-of-order
+        one left behind goes with a full sweep once the buffer has grown)."""
+        by = self._by_stamp
+        if len(by) > 1000:
+            for k in [k for k in by if k < stamp_ns]:
+                del by[k]
+            return
+        for k in list(by):
+            if k >= stamp_ns:
+                break
+            del by[k]

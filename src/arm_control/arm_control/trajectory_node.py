@@ -14,6 +14,7 @@ from __future__ import annotations
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -29,10 +30,12 @@ from arm_msgs_py.parse import (
     time_to_ns,
 )
 from arm_msgs_py.ros_params import declare_specs
-from arm_msgs_py.ros_qos import CONTROL_QOS
+from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
 
-__all__ = ["TrajectoryNode", "main"]
+__all__ = ["CLOCK_DRIVEN_MAX_TICKS", "TrajectoryNode", "main"]
+
+CLOCK_DRIVEN_MAX_TICKS = 100  # /clock at most this many periods apart: driven by /clock
 
 
 class TrajectoryNode(Node):
@@ -51,6 +54,10 @@ class TrajectoryNode(Node):
         self.state_sub = self.create_subscription(
             JointState, names.JOINT_STATES, self._on_raw_state, CONTROL_QOS, raw=True
         )
+        self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
+        self.clock_driven = False
+        self.last_clock_ns: int | None = None
+        self.dt_ns: int | None = None
         self.pose_sub = None
         if self.needs_pose:
             self.pose_sub = self.create_subscription(
@@ -146,10 +153,37 @@ class TrajectoryNode(Node):
             return
         self._advance(stamp_ns)
 
+    def _on_raw_clock(self, data: bytes) -> None:
+        try:
+            now_ns = header_stamp_ns(data, names.CLOCK)
+        except MessageError as exc:
+            self.rejected += 1
+            self.reject_log(str(exc))
+            return
+        last, self.last_clock_ns = self.last_clock_ns, now_ns
+        dt = self.dt_ns
+        if not self.generator.started or dt is None or last is None or now_ns <= last:
+            return
+        interval = -(-(now_ns - last) // dt)  # periods between /clock messages
+        if not self.clock_driven:
+            if interval > CLOCK_DRIVEN_MAX_TICKS:
+                return  # too far apart to run on: the states drive it
+            self.clock_driven = True
+            self.destroy_subscription(self.state_sub)
+            self.state_sub = None
+            self.get_logger().info(
+                f"/clock every {interval} periods: topping setpoints up on /clock from now on"
+            )
+        ahead = max(int(self.p["lookahead"]), 2 * interval)
+        k = max(now_ns, self.published_ns + dt)
+        while k <= now_ns + dt * ahead and not self.stopped:
+            self._publish(k)
+            k += dt
+
     def _advance(self, stamp_ns: int) -> None:
         """Keep the setpoints of the next ``lookahead`` periods published."""
         if self.prev_ns is not None and stamp_ns > self.prev_ns:
-            dt_ns = stamp_ns - self.prev_ns
+            dt_ns = self.dt_ns = stamp_ns - self.prev_ns
             ahead = int(self.p["lookahead"])
             if self.published_ns < stamp_ns + dt_ns * max(1, ahead // 2):
                 k = stamp_ns if self.published_ns < stamp_ns else self.published_ns + dt_ns

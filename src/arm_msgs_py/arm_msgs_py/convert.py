@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import array
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -34,6 +35,7 @@ from arm_msgs_py.reference import Reference
 __all__ = [
     "ClockFiller",
     "JointStateFiller",
+    "MarkersFiller",
     "PoseFiller",
     "SetpointFiller",
     "TaskErrorsFiller",
@@ -162,12 +164,18 @@ def clock_msg(t: float) -> Clock:
 
 
 def joint_state_msg(t: float, names: Sequence[str], q, qd, effort) -> JointState:
-    return JointStateFiller(names).fill(_ns(t), q, qd, effort)
+    """A JointState of any field lengths (the fillers are for the fixed per-tick shapes;
+    this builds whatever it is given, malformed test messages included)."""
+    msg = JointStateFiller(names, ()).fill(_ns(t))
+    msg.position = [float(v) for v in q]
+    msg.velocity = [float(v) for v in qd]
+    msg.effort = [float(v) for v in effort]
+    return msg
 
 
 def command_msg(t: float, names: Sequence[str], tau) -> JointState:
     """A torque command: effort only."""
-    return JointStateFiller(names, ("effort",)).fill(_ns(t), effort=tau)
+    return joint_state_msg(t, names, (), (), tau)
 
 
 def setpoint_msg(t: float, ref: Reference) -> JointTrajectory:
@@ -211,6 +219,54 @@ def _marker(t: float, ns: str, mid: int, kind: int, scale: float, color: ColorRG
     return m
 
 
+class MarkersFiller:
+    """/arm/markers for a world: the obstacles and their safety band (line pieces
+    ``(k, 2, 2)`` [m], built once: the world is static) and, each fill, the arm's
+    links (line strip), joints (spheres), end effector and its recent path (at most
+    ``path_length`` points, added with :meth:`add_path_point`)."""
+
+    def __init__(
+        self,
+        obstacle_lines: np.ndarray | None = None,
+        band_lines: np.ndarray | None = None,
+        path_length: int = 200,
+    ) -> None:
+        self.links = _marker(0.0, "links", 0, Marker.LINE_STRIP, 0.04, _color(0.2, 0.45, 0.85))
+        self.joints = _marker(0.0, "joints", 1, Marker.SPHERE_LIST, 0.08, _color(0.15, 0.15, 0.15))
+        self.ee = _marker(0.0, "end_effector", 2, Marker.SPHERE, 0.07, _color(0.9, 0.5, 0.1))
+        self.trail = _marker(0.0, "path", 3, Marker.LINE_STRIP, 0.01, _color(0.9, 0.5, 0.1, 0.6))
+        self.path: deque[Point] = deque(maxlen=max(0, int(path_length)))
+        self.static = []
+        if obstacle_lines is not None and len(obstacle_lines):
+            walls = _marker(0.0, "obstacles", 4, Marker.LINE_LIST, 0.03, _color(0.8, 0.1, 0.1))
+            walls.points = _line_points(obstacle_lines)
+            self.static.append(walls)
+        if band_lines is not None and len(band_lines):
+            band = _marker(
+                0.0, "safety_band", 5, Marker.LINE_LIST, 0.01, _color(0.8, 0.1, 0.1, 0.5)
+            )
+            band.points = _line_points(band_lines)
+            self.static.append(band)
+
+    def add_path_point(self, x: float, y: float) -> None:
+        if self.path.maxlen:
+            self.path.append(Point(x=float(x), y=float(y)))
+
+    def fill(self, stamp_ns: int, joint_positions: np.ndarray) -> MarkerArray:
+        points = [Point(x=x, y=y) for x, y in np.asarray(joint_positions, dtype=float).tolist()]
+        self.links.points = points
+        self.joints.points = points[:-1]
+        self.ee.pose.position = points[-1]
+        self.trail.points = list(self.path)
+        out = [self.links, self.joints, self.ee]
+        if len(self.path) >= 2:
+            out.append(self.trail)
+        out.extend(self.static)
+        for m in out:
+            _stamp(m.header.stamp, stamp_ns)
+        return MarkerArray(markers=out)
+
+
 def markers_msg(
     t: float,
     joint_positions: np.ndarray,
@@ -218,29 +274,11 @@ def markers_msg(
     obstacle_lines: np.ndarray | None = None,
     band_lines: np.ndarray | None = None,
 ) -> MarkerArray:
-    """The arm in ``world``: links (line strip), joints (spheres), end effector, its
-    recent path, and the obstacles and their safety band, each given as line pieces
-    ``(k, 2, 2)`` [m] (start and end point of each piece)."""
-    links = _marker(t, "links", 0, Marker.LINE_STRIP, 0.04, _color(0.2, 0.45, 0.85))
-    links.points = [Point(x=float(x), y=float(y)) for x, y in joint_positions]
-    joints = _marker(t, "joints", 1, Marker.SPHERE_LIST, 0.08, _color(0.15, 0.15, 0.15))
-    joints.points = links.points[:-1]
-    ee = _marker(t, "end_effector", 2, Marker.SPHERE, 0.07, _color(0.9, 0.5, 0.1))
-    ee.pose.position = Point(x=float(joint_positions[-1][0]), y=float(joint_positions[-1][1]))
-    trail = _marker(t, "path", 3, Marker.LINE_STRIP, 0.01, _color(0.9, 0.5, 0.1, 0.6))
-    trail.points = [Point(x=float(x), y=float(y)) for x, y in path]
-    out = [links, joints, ee]
-    if len(trail.points) >= 2:
-        out.append(trail)
-    if obstacle_lines is not None and len(obstacle_lines):
-        walls = _marker(t, "obstacles", 4, Marker.LINE_LIST, 0.03, _color(0.8, 0.1, 0.1))
-        walls.points = _line_points(obstacle_lines)
-        out.append(walls)
-    if band_lines is not None and len(band_lines):
-        band = _marker(t, "safety_band", 5, Marker.LINE_LIST, 0.01, _color(0.8, 0.1, 0.1, 0.5))
-        band.points = _line_points(band_lines)
-        out.append(band)
-    return MarkerArray(markers=out)
+    """The arm in ``world`` (see :class:`MarkersFiller`), once."""
+    filler = MarkersFiller(obstacle_lines, band_lines, len(path))
+    for x, y in path:
+        filler.add_path_point(x, y)
+    return filler.fill(_ns(t), joint_positions)
 
 
 def _line_points(lines: np.ndarray) -> list[Point]:

@@ -1,7 +1,7 @@
 """bringup: run a scenario as a ROS 2 graph, to a duration in sim time, then stop cleanly.
 
     ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \\
-        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process]
+        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process] [--realtime]
 
 Starts the controller, trajectory, (recorder) and simulator nodes as separate
 processes with the scenario file (and the extra files, later ones override),
@@ -77,6 +77,12 @@ def parse_args(argv):
         "--in-process", action="store_true", help="all nodes in this process on one executor"
     )
     parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="the simulator steps on the wall clock at its control period (mode realtime) "
+        "instead of lockstep",
+    )
+    parser.add_argument(
         "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
     )
     parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
@@ -109,6 +115,7 @@ class Run:
                     "wait_for_subscribers": len(self.nodes)
                     - 1,  # all but itself listen to /joint_states
                     "stop_time": float(self.duration),
+                    **({"mode": "realtime"} if args.realtime else {}),
                 }
             },
             "controller": {"ros__parameters": {"require_setpoint": True}},

@@ -38,9 +38,9 @@ from arm_msgs_py import names
 from arm_msgs_py.convert import (
     ClockFiller,
     JointStateFiller,
+    MarkersFiller,
     PoseFiller,
     diagnostics_msg,
-    markers_msg,
 )
 from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_params import declare_specs
@@ -90,7 +90,6 @@ class SimulatorNode(Node):
         self.last_command_ns = -1
         self.faults = 0
         self.ticks = 0
-        self.path: deque[tuple[float, float]] = deque(maxlen=max(1, int(self.p["path_length"])))
         self.sent_wall: dict[int, float] = {}  # state stamp [ns] -> wall time it was published
         self.sent_order: deque[int] = deque()  # its keys, oldest first
         self.answered = 0  # states whose own command came back
@@ -99,9 +98,10 @@ class SimulatorNode(Node):
         self.late_ticks = 0  # real-time steps that came more than one period late
         self.rt_next: float | None = None
         self.last_command_wall = time.monotonic()
-        # the world is static: its marker geometry is computed once
-        self._obstacle_lines = obstacles.drawn_lines()
-        self._band_lines = obstacles.band_lines()
+        # the world is static: its markers are built once
+        self.markers_out = MarkersFiller(
+            obstacles.drawn_lines(), obstacles.band_lines(), self.p["path_length"]
+        )
         # wall timers: start-up / fault watch, and the real-time or fault stepping
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)  # not /clock: we publish it
         self.watch = self.create_timer(0.01, self._watch, clock=wall)
@@ -137,16 +137,10 @@ class SimulatorNode(Node):
         if ticks % p["pose_every"] == 0 and self.pub_pose.get_subscription_count():
             self.pub_pose.publish(self.pose_out.fill(stamp_ns, X[0], X[1], X[2]))
         if ticks % p["marker_every"] == 0:
-            self.path.append((float(X[1]), float(X[2])))
+            self.markers_out.add_path_point(X[1], X[2])
             if self.pub_markers.get_subscription_count():
                 self.pub_markers.publish(
-                    markers_msg(
-                        ph.t,
-                        self.arm.joint_positions(ph.q),
-                        self.path,
-                        self._obstacle_lines,
-                        self._band_lines,
-                    )
+                    self.markers_out.fill(stamp_ns, self.arm.joint_positions(ph.q))
                 )
 
     def _step(self, tau) -> None:
