@@ -55,6 +55,8 @@ install/.built: $(VENV)/.deps $(SOURCES) tools/ros2 Makefile
 		command -v ros2 >/dev/null 2>&1; then \
 		echo "setup: a real ros2 is installed; not installing the stand-in"; rm -f $(VENV)/bin/ros2; \
 	else sed '1s|.*|#!$(ROOT)/$(VPY)|' tools/ros2 > $(VENV)/bin/ros2 && chmod +x $(VENV)/bin/ros2; fi
+	@# compile the numeric core once, into its cache (first run: about a minute)
+	@$(VPY) -m arm_control.warm_cache config/scenarios/*.yaml
 	@touch $@
 	@echo "setup: built $(PACKAGES) into install/"
 
@@ -69,8 +71,13 @@ format: setup
 test: setup lint
 	$(ACTIVATE) && python -m pytest
 
-bench: setup
+bench: setup $(VENV)/.bench-deps
 	$(ACTIVATE) && python bench/run.py
+
+# the peer the benchmarks compare against (MuJoCo), for make bench only
+$(VENV)/.bench-deps: bench/requirements.txt $(VENV)/.deps
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r bench/requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
+	@touch $@
 
 # q5 through the ROS graph (separate processes, lockstep), recorded to bags/demo, analysed
 DEMO_SCENARIO ?= config/scenarios/q5_obstacle_avoidance.yaml

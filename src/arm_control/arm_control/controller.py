@@ -159,6 +159,15 @@ class Controller:
             self._holds = {k: v for k, v in self._holds.items() if k in stack.names}
         self.stack = stack
 
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) every kernel of a tick now, on a scratch copy
+        of this controller, so that the first real tick is not the one that pays for it."""
+        scratch = Controller(self.arm, self.stack, self.params, self.world)  # its own holds
+        n = self.arm.n
+        out = scratch.update(0.0, np.full(n, 0.1), np.zeros(n), None)
+        out.result.columns()
+        out.result.levels  # noqa: B018 - builds the level results
+
     def update(self, t: float, q, qd, setpoint: Reference | None = None) -> ControlOutput:
         """Torque for state (q, qd) at time t, tracking ``setpoint`` where it applies.
 

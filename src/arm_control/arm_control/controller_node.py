@@ -42,6 +42,7 @@ class ControllerNode(Node):
         self.reject_log = RejectLog(self.get_logger())
         values = declare_specs(self, CONTROLLER.specs, self._on_params)
         self.controller, self.opts, self.setpoints = CONTROLLER.validate(values)
+        self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = names.joint_names(self.controller.arm.n)
         self.known = names.coordinate_names(self.controller.arm.n)
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)

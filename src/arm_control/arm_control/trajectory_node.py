@@ -36,6 +36,7 @@ from arm_msgs_py.spin import RejectLog, run_nodes
 __all__ = ["CLOCK_DRIVEN_MAX_TICKS", "TrajectoryNode", "main"]
 
 CLOCK_DRIVEN_MAX_TICKS = 100  # /clock at most this many periods apart: driven by /clock
+CLOCK_DRIVEN_AFTER_STEPS = 20  # states seen (for the period) before it is driven by /clock
 
 
 class TrajectoryNode(Node):
@@ -45,6 +46,7 @@ class TrajectoryNode(Node):
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params)
         self.setup = TRAJECTORY.validate(self.p)
         self.generator = SetpointGenerator(self.setup.trajectory, self.setup.start_from_measured)
+        self.setup.trajectory.sample(self.setup.trajectory.t0)  # compiled now, not on the start
         self.stopped = False
         self.joint_names = names.joint_names(int(self.p["num_joints"]))
         coords = self.generator.planned.coordinates
@@ -57,7 +59,9 @@ class TrajectoryNode(Node):
         self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
         self.clock_driven = False
         self.last_clock_ns: int | None = None
-        self.dt_ns: int | None = None
+        self.clock_interval: int | None = None
+        self.dt_ns: int | None = None  # the control period (the smallest state step seen)
+        self.steps_seen = 0
         self.pose_sub = None
         if self.needs_pose:
             self.pose_sub = self.create_subscription(
@@ -148,7 +152,7 @@ class TrajectoryNode(Node):
         if not self.generator.started:
             if self.first_state is None:
                 self.first_state = (stamp_ns, q)
-                self.prev_ns = stamp_ns
+            self._note_period(stamp_ns)
             self._try_start()
             return
         self._advance(stamp_ns)
@@ -164,7 +168,12 @@ class TrajectoryNode(Node):
         dt = self.dt_ns
         if not self.generator.started or dt is None or last is None or now_ns <= last:
             return
-        interval = -(-(now_ns - last) // dt)  # periods between /clock messages
+        if not self.clock_driven and self.steps_seen < CLOCK_DRIVEN_AFTER_STEPS:
+            return  # the period is not yet known well enough
+        # periods between /clock messages: the smallest seen (a /clock this node was too
+        # busy to take is no reason to publish further ahead, which would make it busier)
+        seen = -(-(now_ns - last) // dt)
+        interval = self.clock_interval = min(self.clock_interval or seen, seen)
         if not self.clock_driven:
             if interval > CLOCK_DRIVEN_MAX_TICKS:
                 return  # too far apart to run on: the states drive it
@@ -172,7 +181,8 @@ class TrajectoryNode(Node):
             self.destroy_subscription(self.state_sub)
             self.state_sub = None
             self.get_logger().info(
-                f"/clock every {interval} periods: topping setpoints up on /clock from now on"
+                f"/clock every {interval} periods of {dt / 1e6:g} ms: topping setpoints up on "
+                "/clock from now on"
             )
         ahead = max(int(self.p["lookahead"]), 2 * interval)
         k = max(now_ns, self.published_ns + dt)
@@ -180,17 +190,29 @@ class TrajectoryNode(Node):
             self._publish(k)
             k += dt
 
+    def _note_period(self, stamp_ns: int) -> None:
+        """Learn the control period: the smallest step between consecutive states (a
+        state dropped or delayed only makes a step longer).  When it shrinks, the
+        setpoints are republished on the finer grid from this state on."""
+        if self.prev_ns is not None and stamp_ns > self.prev_ns:
+            step = stamp_ns - self.prev_ns
+            self.steps_seen += 1
+            if self.dt_ns is None or step < self.dt_ns:
+                self.dt_ns = step
+                self.published_ns = min(self.published_ns, stamp_ns - 1)
+        self.prev_ns = stamp_ns
+
     def _advance(self, stamp_ns: int) -> None:
         """Keep the setpoints of the next ``lookahead`` periods published."""
-        if self.prev_ns is not None and stamp_ns > self.prev_ns:
-            dt_ns = self.dt_ns = stamp_ns - self.prev_ns
+        self._note_period(stamp_ns)
+        dt_ns = self.dt_ns
+        if dt_ns is not None:
             ahead = int(self.p["lookahead"])
             if self.published_ns < stamp_ns + dt_ns * max(1, ahead // 2):
                 k = stamp_ns if self.published_ns < stamp_ns else self.published_ns + dt_ns
                 while k <= stamp_ns + dt_ns * ahead:
                     self._publish(k)
                     k += dt_ns
-        self.prev_ns = stamp_ns
 
 
 def main(args=None) -> int:

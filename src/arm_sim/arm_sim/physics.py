@@ -270,6 +270,20 @@ class ArmPhysics:
         v.flags.writeable = False
         return v
 
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) the kernels of the per-tick path now, on a
+        scratch copy, so that the first real step is not the one that pays for it."""
+        scratch = ArmPhysics(
+            self.arm, self.friction, self.torque_limits.tolist(), self.dt, self.substeps
+        )
+        scratch.reset(self._q, self._qd)
+        scratch.advance(np.zeros(self.arm.n))
+        scratch.state()
+        X = np.empty(3)
+        self.arm.end_effector(scratch.q, X)
+        self.arm.joint_positions(scratch.q)
+        self.arm.gravity_torques(scratch.q)
+
     # -------------------------------------------------------------- energy
     def energy(self) -> float:
         """Total mechanical energy ``T + V`` [J] of the current state."""

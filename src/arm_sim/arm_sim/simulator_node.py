@@ -19,6 +19,7 @@ ended at the state's stamp (after actuator saturation).
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import deque
 
@@ -46,6 +47,7 @@ from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
+from arm_sim.deadline import DeadlineLoop
 from arm_sim.node_params import SIMULATOR
 
 __all__ = ["SimulatorNode", "main"]
@@ -64,6 +66,7 @@ class SimulatorNode(Node):
         self.arm = self.physics.arm
         self.joint_names = names.joint_names(self.arm.n)
         self.physics.reset(q0, qd0)
+        self.physics.warm_up()  # compiled before the first step, not on it
         # the per-tick messages, built once and filled in place
         self.state_out = JointStateFiller(self.joint_names)
         self.pose_out = PoseFiller()
@@ -95,8 +98,6 @@ class SimulatorNode(Node):
         self.answered = 0  # states whose own command came back
         self.published = 0  # states published
         self.latencies: deque[float] = deque(maxlen=100_000)  # state -> its command [s]
-        self.late_ticks = 0  # real-time steps that came more than one period late
-        self.rt_next: float | None = None
         self.last_command_wall = time.monotonic()
         # the world is static: its markers are built once
         self.markers_out = MarkersFiller(
@@ -105,8 +106,11 @@ class SimulatorNode(Node):
         # wall timers: start-up / fault watch, and the real-time or fault stepping
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)  # not /clock: we publish it
         self.watch = self.create_timer(0.01, self._watch, clock=wall)
-        self.stepper = self.create_timer(self.physics.dt, self._realtime_step, clock=wall)
-        self.stepper.cancel()
+        # real-time (and fault) stepping: its own thread, on absolute deadlines
+        self.stepper = DeadlineLoop(self.physics.dt, self._realtime_step, "simulator-steps")
+        if not self.lockstep:
+            # a thread waiting for the interpreter lock gets it within this [s]
+            sys.setswitchinterval(min(sys.getswitchinterval(), 0.25 * self.physics.dt))
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(
             f"{self.arm.n}-link arm, dt {self.physics.dt * 1e3:g} ms x {self.physics.substeps} RK4, "
@@ -149,7 +153,7 @@ class SimulatorNode(Node):
             if not self.stopped:
                 self.stopped = True
                 self.stop_wall = time.monotonic()
-                self.stepper.cancel()
+                self.stepper.stop()
                 self.get_logger().info(
                     f"stop_time {stop:g} s reached after {self.ticks} ticks: holding"
                 )
@@ -196,7 +200,7 @@ class SimulatorNode(Node):
             self.fault = False
             self.get_logger().info("controller is back: commands resumed")
             if self.lockstep:
-                self.stepper.cancel()
+                self.stepper.stop()
                 self._step(tau)
             return
         if self.lockstep and self.started:
@@ -227,7 +231,7 @@ class SimulatorNode(Node):
                 self.get_logger().info(f"starting: {subs} subscriber(s) on {names.JOINT_STATES}")
                 self._publish_state()
                 if not self.lockstep:
-                    self.stepper.reset()
+                    self.stepper.start()
             return
         if (
             not self.stopped
@@ -241,19 +245,12 @@ class SimulatorNode(Node):
                 "applying the safe torque (gravity compensation + damping)"
             )
             if self.lockstep:
-                self.stepper.reset()
+                self.stepper.start()
 
     def _realtime_step(self) -> None:
+        """One step on the stepping thread: the latest command held, or the safe torque."""
         if not self.started:
             return
-        now = time.monotonic()
-        dt = self.physics.dt
-        if self.rt_next is None:
-            self.rt_next = now
-        if now - self.rt_next > dt:  # a whole period late: a missed tick
-            self.late_ticks += int((now - self.rt_next) / dt)
-            self.rt_next = now
-        self.rt_next += dt
         if self.fault:
             tau = self._safe_torque()
         else:
@@ -261,6 +258,11 @@ class SimulatorNode(Node):
             if time.monotonic() - self.last_command_wall > self.p["command_timeout"]:
                 return  # the watch timer declares the fault
         self._step(tau)
+
+    @property
+    def late_ticks(self) -> int:
+        """Real-time steps that started more than one period after their deadline."""
+        return self.stepper.late
 
     def _latency(self, pct: float) -> float:
         """Percentile of the state-to-command latency [us] (wall time, this node's view)."""
@@ -271,6 +273,7 @@ class SimulatorNode(Node):
         )
 
     def destroy_node(self) -> None:
+        self.stepper.close()  # no step (and no publish) after this
         self.get_logger().info(
             f"stopping after {self.ticks} ticks: {self._rate():.0f} ticks/s, late ticks {self.late_ticks}, "
             f"state-to-command latency p50 {self._latency(50):.0f} us, p99 {self._latency(99):.0f} us, "
@@ -300,6 +303,7 @@ class SimulatorNode(Node):
             diag.TICKS: self.ticks,
             diag.TICKS_PER_S: f"{self._rate():.1f}",
             diag.LATE_TICKS: self.late_ticks,
+            diag.MAX_LATENESS_US: f"{self.stepper.max_lateness * 1e6:.0f}",
             diag.LATENCY_P50_US: f"{self._latency(50):.0f}",
             diag.LATENCY_P99_US: f"{self._latency(99):.0f}",
             diag.REJECTED_COMMANDS: self.rejected,

@@ -1,0 +1,86 @@
+"""A loop on absolute deadlines, on its own thread (pure: threading and time only).
+
+:class:`DeadlineLoop` calls a function at ``t0 + k * period`` of the monotonic
+clock.  Each deadline is computed from the anchor, never from when the last
+call happened, so the loop does not drift; a call that starts more than one
+period after its deadline is *late*, and whole periods it fell behind are
+*skipped* (counted, not made up in a burst).  The simulator's real-time mode
+steps on it, off the executor thread, so a busy callback (a command arriving,
+a diagnostics message) does not delay a step.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+__all__ = ["DeadlineLoop"]
+
+
+class DeadlineLoop:
+    """Calls ``fn()`` every ``period`` seconds while started (see the module doc).
+
+    :meth:`stop` returns once no call is running and none will start; it may be
+    called from ``fn`` itself.  :meth:`close` ends the thread.
+    """
+
+    def __init__(self, period: float, fn: Callable[[], None], name: str = "deadline-loop") -> None:
+        if not period > 0.0:
+            raise ValueError(f"period: must be > 0 [s], got {period!r}")
+        self.period = float(period)
+        self.fn = fn
+        self.late = 0  # calls that started more than one period after their deadline
+        self.skipped = 0  # whole periods skipped after falling behind
+        self.calls = 0
+        self.max_lateness = 0.0  # [s] the worst start after a deadline
+        self._go = threading.Event()
+        self._closed = False
+        self._lock = threading.RLock()  # held while fn runs
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    @property
+    def running(self) -> bool:
+        return self._go.is_set()
+
+    def start(self) -> None:
+        """Start calling, the first deadline now."""
+        self._go.set()
+
+    def stop(self) -> None:
+        self._go.clear()
+        with self._lock:  # wait for a call in progress (re-entrant from fn itself)
+            pass
+
+    def close(self) -> None:
+        self._closed = True
+        self.stop()
+        self._go.set()  # wake the thread so it sees closed
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+
+    def _run(self) -> None:
+        period = self.period
+        while not self._closed:
+            if not self._go.wait(timeout=0.1):
+                continue
+            deadline = time.monotonic()
+            while not self._closed:
+                now = time.monotonic()
+                if now < deadline:
+                    time.sleep(deadline - now)
+                    now = time.monotonic()
+                behind = now - deadline
+                self.max_lateness = max(self.max_lateness, behind)
+                if behind > period:
+                    self.late += 1
+                    skip = int(behind / period)
+                    self.skipped += skip
+                    deadline += skip * period
+                with self._lock:
+                    if not self._go.is_set() or self._closed:
+                        break
+                    self.fn()
+                    self.calls += 1
+                deadline += period
