@@ -256,3 +256,59 @@ def test_header_stamp_from_the_serialized_message_bytes():
     for junk in (b"", b"\x00\x01\x00", b"\x07" * 16):
         with pytest.raises(MessageError):
             header_stamp_ns(junk)
+
+
+def test_cdr_readers_decode_what_rclpy_serializes(rng):
+    """arm_msgs_py.cdr against rclpy's own serialization: random joint states (any names,
+    lengths, frame ids) and setpoints read back field for field; every truncation of the
+    bytes is a MessageError (never another exception), unless it only drops padding."""
+    from rclpy.serialization import serialize_message
+
+    from arm_msgs_py.cdr import read_joint_state, read_joint_trajectory
+
+    for k in range(40):
+        n = int(rng.integers(0, 6))
+        names = [f"j{i}_{'x' * int(rng.integers(0, 5))}" for i in range(n)]
+        lens = rng.integers(0, 5, size=3)
+        msg = joint_state_msg(
+            float(rng.uniform(0, 1e4)), names, *(rng.normal(size=m).tolist() for m in lens)
+        )
+        msg.header.frame_id = "f" * int(rng.integers(0, 7))
+        view = read_joint_state(serialize_message(msg))
+        assert (view.header.stamp.sec, view.header.stamp.nanosec) == (
+            msg.header.stamp.sec,
+            msg.header.stamp.nanosec,
+        )
+        assert view.header.frame_id == msg.header.frame_id and view.name == list(msg.name)
+        for field in ("position", "velocity", "effort"):
+            np.testing.assert_array_equal(getattr(view, field), np.array(getattr(msg, field)))
+        coords = tuple(COORDS[: 1 + k % len(COORDS)])
+        ref = Reference(coords, *(rng.normal(size=len(coords)) for _ in range(3)))
+        sp = setpoint_msg(float(rng.uniform(0, 100)), ref)
+        tv = read_joint_trajectory(serialize_message(sp))
+        assert tv.joint_names == list(coords) and len(tv.points) == 1
+        np.testing.assert_array_equal(tv.points[0].velocities, ref.velocity)
+        stamp, back = parse_setpoint(tv, COORDS)
+        assert stamp == sp.header.stamp.sec * 1_000_000_000 + sp.header.stamp.nanosec
+        np.testing.assert_array_equal(back.acceleration, ref.acceleration)
+    # a cut that only drops the serializer's trailing padding decodes to the same message
+    data = serialize_message(joint_state_msg(1.0, JOINTS, [1.0] * 3, [2.0] * 3, [3.0] * 3))
+    full = read_joint_state(data)
+    for cut in range(len(data)):
+        try:
+            part = read_joint_state(data[:cut])
+        except MessageError as exc:
+            assert "/joint_states" in str(exc)
+            continue
+        assert cut >= len(data) - 7 and part.name == full.name
+        np.testing.assert_array_equal(part.effort, full.effort)
+    data = serialize_message(setpoint_msg(1.0, Reference.at_rest(("x", "y"), [1.0, 2.0])))
+    full = read_joint_trajectory(data)
+    for cut in range(len(data)):
+        try:
+            part = read_joint_trajectory(data[:cut])
+        except MessageError as exc:
+            assert "/arm/setpoint" in str(exc)
+            continue
+        assert cut >= len(data) - 7 and part.joint_names == full.joint_names
+        np.testing.assert_array_equal(part.points[0].positions, full.points[0].positions)

@@ -22,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 from arm_control.node_params import CONTROLLER, OPTION_NAMES
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
+from arm_msgs_py.cdr import read_joint_state, read_joint_trajectory
 from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_msg
 from arm_msgs_py.parse import MessageError, parse_joint_state, parse_setpoint, time_to_ns
 from arm_msgs_py.qos import QosSpec
@@ -50,8 +51,9 @@ class ControllerNode(Node):
         self._stack_changed()
         self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
+        # both inputs are read raw and decoded by arm_msgs_py.cdr: no rclpy message is built
         self.setpoint_sub = self.create_subscription(
-            JointTrajectory, names.SETPOINT, self._on_setpoint, CONTROL_QOS
+            JointTrajectory, names.SETPOINT, self._on_setpoint_bytes, CONTROL_QOS, raw=True
         )
         # the newest state only: in lockstep one is in flight anyway, and in real-time mode a
         # controller that falls behind answers the newest state instead of a backlog.  With
@@ -98,7 +100,24 @@ class ControllerNode(Node):
         self.errors_out = TaskErrorsFiller([(t.name, t.coordinates) for t in stack.tasks])
 
     # ------------------------------------------------------------------ inputs
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state_bytes(self, data: bytes) -> None:
+        try:
+            msg = read_joint_state(data, names.JOINT_STATES)
+        except MessageError as exc:
+            self._reject(diag.REJECTED_STATES, str(exc))
+            return
+        self._on_state(msg)
+
+    def _on_setpoint_bytes(self, data: bytes) -> None:
+        try:
+            msg = read_joint_trajectory(data, names.SETPOINT)
+        except MessageError as exc:
+            self._reject(diag.REJECTED_SETPOINTS, str(exc))
+            return
+        self._on_setpoint(msg)
+
+    def _on_state(self, msg) -> None:
+        """A state (a JointState or its :mod:`arm_msgs_py.cdr` view)."""
         try:
             t, q, qd, _ = parse_joint_state(msg, self.joint_names)
         except MessageError as exc:
@@ -128,7 +147,8 @@ class ControllerNode(Node):
         self.pending = (stamp_ns, t, q, qd, time.monotonic())
         self._process()
 
-    def _on_setpoint(self, msg: JointTrajectory) -> None:
+    def _on_setpoint(self, msg) -> None:
+        """A setpoint (a JointTrajectory or its :mod:`arm_msgs_py.cdr` view)."""
         try:
             stamp_ns, sp = parse_setpoint(msg, self.known)
         except MessageError as exc:
@@ -187,7 +207,7 @@ class ControllerNode(Node):
         depth = int(self.opts["state_queue_depth"])
         qos = LATEST_QOS if depth == 1 else profile(QosSpec("keep_last", depth))
         self.state_sub = self.create_subscription(
-            JointState, names.JOINT_STATES, self._on_state, qos
+            JointState, names.JOINT_STATES, self._on_state_bytes, qos, raw=True
         )
 
     def _watch(self) -> None:

@@ -70,6 +70,8 @@ def time_to_seconds(stamp: Any) -> float:
 
 
 def _array(topic: str, field: str, values, length: int, required: bool = True) -> np.ndarray | None:
+    if isinstance(values, np.ndarray):  # a view of the bytes (arm_msgs_py.cdr)
+        values = values.tolist()
     if len(values) == length and length and all(-MAX_ABS <= v <= MAX_ABS for v in values):
         return np.array(values, dtype=float)  # the common, valid case (NaN fails the test)
     arr = np.asarray(values, dtype=float)

@@ -36,6 +36,7 @@ from visualization_msgs.msg import MarkerArray
 
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
+from arm_msgs_py.cdr import read_joint_state
 from arm_msgs_py.convert import (
     ClockFiller,
     JointStateFiller,
@@ -78,8 +79,9 @@ class SimulatorNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, CONTROL_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
+        # read raw and decoded by arm_msgs_py.cdr: no rclpy message is built per command
         self.sub_cmd = self.create_subscription(
-            JointState, names.COMMANDS, self._on_command, CONTROL_QOS
+            JointState, names.COMMANDS, self._on_command_bytes, CONTROL_QOS, raw=True
         )
         self.started = False
         self.start_wall: float | None = None
@@ -170,7 +172,16 @@ class SimulatorNode(Node):
     def _state_ns(self) -> int:
         return int(round(self.physics.t * 1e9))  # the state's stamp
 
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command_bytes(self, data: bytes) -> None:
+        try:
+            msg = read_joint_state(data, names.COMMANDS)
+        except MessageError as exc:
+            self._reject(str(exc))
+            return
+        self._on_command(msg)
+
+    def _on_command(self, msg) -> None:
+        """A command (a JointState or its :mod:`arm_msgs_py.cdr` view)."""
         try:
             stamp_ns, tau = parse_command(msg, self.joint_names)
         except MessageError as exc:

@@ -1,0 +1,156 @@
+"""Reading the per-tick messages straight from their serialized (CDR) bytes (pure).
+
+A node that subscribes raw gets the bytes DDS delivered; building the rclpy
+message from them (Header, Time, lists of strings, arrays) costs several
+times what the node then does with it.  These readers decode the few types the
+control loop reads — sensor_msgs/JointState and trajectory_msgs/JointTrajectory
+— into light objects with the same field names, which the validating parsers
+of :mod:`arm_msgs_py.parse` read exactly as they read a message.  Doubles are
+numpy views of the bytes (no copy); the parsers copy what they keep.
+
+CDR (XCDR1, the encoding rmw_fastrtps uses): 4 bytes of encapsulation (byte
+1: 1 little endian, 0 big endian), then the fields in order, each primitive
+aligned to its size relative to the byte after the encapsulation; a string is
+a uint32 length (with its NUL) and the bytes; a sequence is a uint32 count and
+the elements.  Anything short, misaligned or out of range is a MessageError.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from arm_msgs_py.parse import MessageError
+
+__all__ = ["read_joint_state", "read_joint_trajectory"]
+
+_LE = (struct.Struct("<I"), struct.Struct("<iI"), np.dtype("<f8"))
+_BE = (struct.Struct(">I"), struct.Struct(">iI"), np.dtype(">f8"))
+
+
+class Stamp:
+    __slots__ = ("nanosec", "sec")
+
+    def __init__(self, sec: int, nanosec: int) -> None:
+        self.sec, self.nanosec = sec, nanosec
+
+
+class Header:
+    __slots__ = ("frame_id", "stamp")
+
+    def __init__(self, stamp: Stamp, frame_id: str) -> None:
+        self.stamp, self.frame_id = stamp, frame_id
+
+
+class JointStateView:
+    """sensor_msgs/JointState fields: header, name, position, velocity, effort."""
+
+    __slots__ = ("effort", "header", "name", "position", "velocity")
+
+
+class TrajectoryPointView:
+    """trajectory_msgs/JointTrajectoryPoint fields."""
+
+    __slots__ = ("accelerations", "effort", "positions", "time_from_start", "velocities")
+
+
+class JointTrajectoryView:
+    """trajectory_msgs/JointTrajectory fields: header, joint_names, points."""
+
+    __slots__ = ("header", "joint_names", "points")
+
+
+class _Reader:
+    __slots__ = ("data", "f8", "pos", "sec_nsec", "u32")
+
+    def __init__(self, data: bytes, topic: str) -> None:
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise MessageError(f"{topic}: not a CDR message ({len(data)} bytes)")
+        self.data = data
+        self.u32, self.sec_nsec, self.f8 = _LE if data[1] == 1 else _BE
+        self.pos = 4  # absolute; alignment is relative to 4
+
+    def _align(self, n: int) -> None:
+        self.pos += -(self.pos - 4) & (n - 1)
+
+    def uint32(self) -> int:
+        self._align(4)
+        (v,) = self.u32.unpack_from(self.data, self.pos)
+        self.pos += 4
+        return v
+
+    def time(self) -> Stamp:
+        self._align(4)
+        sec, nsec = self.sec_nsec.unpack_from(self.data, self.pos)
+        self.pos += 8
+        return Stamp(sec, nsec)
+
+    def string(self) -> str:
+        n = self.uint32()
+        start = self.pos
+        end = start + n
+        if n == 0 or end > len(self.data) or self.data[end - 1] != 0:
+            raise ValueError("bad string")
+        self.pos = end
+        return self.data[start : end - 1].decode("utf-8")
+
+    def strings(self) -> list[str]:
+        count = self.uint32()
+        if count > len(self.data):
+            raise ValueError("bad sequence length")
+        return [self.string() for _ in range(count)]
+
+    def doubles(self) -> np.ndarray:
+        count = self.uint32()
+        if count:
+            self._align(8)
+        arr = np.frombuffer(self.data, dtype=self.f8, count=count, offset=self.pos)
+        self.pos += 8 * count
+        return arr
+
+    def header(self) -> Header:
+        stamp = self.time()
+        return Header(stamp, self.string())
+
+
+def read_joint_state(data: bytes, topic: str = "/joint_states") -> JointStateView:
+    """The fields of a serialized sensor_msgs/JointState (MessageError if malformed)."""
+    r = _Reader(data, topic)
+    try:
+        msg = JointStateView()
+        msg.header = r.header()
+        msg.name = r.strings()
+        msg.position = r.doubles()
+        msg.velocity = r.doubles()
+        msg.effort = r.doubles()
+    except (struct.error, ValueError, UnicodeDecodeError) as exc:
+        raise MessageError(f"{topic}: malformed JointState ({len(data)} bytes): {exc}") from exc
+    return msg
+
+
+def read_joint_trajectory(data: bytes, topic: str = "/arm/setpoint") -> JointTrajectoryView:
+    """The fields of a serialized trajectory_msgs/JointTrajectory (MessageError if malformed)."""
+    r = _Reader(data, topic)
+    try:
+        msg = JointTrajectoryView()
+        msg.header = r.header()
+        msg.joint_names = r.strings()
+        count = r.uint32()
+        if count > len(data):
+            raise ValueError("bad sequence length")
+        points = []
+        for _ in range(count):
+            pt = TrajectoryPointView()
+            pt.positions = r.doubles()
+            pt.velocities = r.doubles()
+            pt.accelerations = r.doubles()
+            pt.effort = r.doubles()
+            pt.time_from_start = r.time()
+            points.append(pt)
+        msg.points = points
+    except (struct.error, ValueError, UnicodeDecodeError) as exc:
+        raise MessageError(
+            f"{topic}: malformed JointTrajectory ({len(data)} bytes): {exc}"
+        ) from exc
+    return msg
