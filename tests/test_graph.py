@@ -134,7 +134,7 @@ def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
         time.sleep(2.0)
         wall = time.monotonic() - t0
     finally:
-        stop_all(rec, ctrl, sim)
+        stop_all(sim, ctrl, rec)  # the producer first: the recorder takes what it published
     data = read_bag(rec_bag)
     span = data.t[-1] - data.t[0]
     # sim time never runs ahead of the wall clock, and keeps up with most of it

@@ -28,7 +28,9 @@ class QosSpec(NamedTuple):
     durability: str = "volatile"
 
 
-CONTROL = QosSpec("keep_last", 100)
+# a reliable writer keeps this many samples for a reader that has not acknowledged them:
+# 1 s at 1 kHz, so that a recorder a moment behind (on a busy machine) loses nothing
+CONTROL = QosSpec("keep_last", 1000)
 # for a subscriber that acts on the newest message only: in lockstep only one is in flight,
 # and in real-time mode a controller that falls behind skips to the newest state
 LATEST = QosSpec("keep_last", 1)

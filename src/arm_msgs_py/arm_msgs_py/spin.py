@@ -13,7 +13,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["StopFlag", "make_executor", "run_nodes"]
+__all__ = ["StopFlag", "drain", "make_executor", "run_nodes"]
+
+DRAIN_LIMIT_S = 1.0  # the longest a stopping node may keep taking what is still queued
 
 
 class StopFlag:
@@ -72,6 +74,7 @@ def run_nodes(
             executor.add_node(node)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.05)
+        drain(executor, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -83,6 +86,18 @@ def run_nodes(
                 status = 1
         rclpy.try_shutdown()
     return status
+
+
+def drain(executor, nodes: Sequence[Node], limit: float = DRAIN_LIMIT_S) -> None:
+    """Keep spinning, after a stop was asked for, while a node says it still has messages
+    to take (``node.drain_pending()``: the recorder, whose bag must get everything that
+    was published before the graph stopped), at most ``limit`` seconds."""
+    pending = [n for n in nodes if hasattr(n, "drain_pending")]
+    end = time.monotonic() + limit
+    while pending and rclpy.ok() and time.monotonic() < end:
+        if not any(n.drain_pending() for n in pending):
+            return
+        executor.spin_once(timeout_sec=0.02)
 
 
 class RejectLog:

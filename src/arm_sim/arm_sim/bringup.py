@@ -135,7 +135,14 @@ class Run:
 
 
 def _stop(procs: dict[str, subprocess.Popen]) -> None:
-    """SIGINT, then SIGTERM, then SIGKILL, to the processes this run started."""
+    """Stop the processes this run started: the graph first, then the recorder, so that
+    it takes everything the graph published (it drains its queue when it stops)."""
+    _signal_out({k: p for k, p in procs.items() if k != "recorder"})
+    _signal_out({k: p for k, p in procs.items() if k == "recorder"})
+
+
+def _signal_out(procs: dict[str, subprocess.Popen]) -> None:
+    """SIGINT, then SIGTERM, then SIGKILL, each after a grace period."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
         alive = [p for p in procs.values() if p.poll() is None]
         if not alive:
@@ -282,7 +289,7 @@ def _run_in_process(run: Run) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from arm_msgs_py.spin import StopFlag, make_executor
+    from arm_msgs_py.spin import StopFlag, drain, make_executor
 
     flag = StopFlag()
     rclpy.init(args=run.ros_args, signal_handler_options=SignalHandlerOptions.NO)
@@ -312,6 +319,7 @@ def _run_in_process(run: Run) -> int:
         except (KeyboardInterrupt, ExternalShutdownException):
             print("bringup: interrupted", file=sys.stderr)
         wall = time.monotonic() - t0
+        drain(executor, nodes)  # the recorder takes what is still queued
         for node in reversed(nodes):
             try:
                 node.destroy_node()

@@ -6,11 +6,14 @@ call happened, so the loop does not drift; a call that starts more than one
 period after its deadline is *late*, and whole periods it fell behind are
 *skipped* (counted, not made up in a burst).  The simulator's real-time mode
 steps on it, off the executor thread, so a busy callback (a command arriving,
-a diagnostics message) does not delay a step.
+a diagnostics message) does not delay a step; with a ``priority`` the thread
+runs under SCHED_FIFO, as ros2_control's update loop does, so that other
+processes do not delay it either.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -25,11 +28,20 @@ class DeadlineLoop:
     called from ``fn`` itself.  :meth:`close` ends the thread.
     """
 
-    def __init__(self, period: float, fn: Callable[[], None], name: str = "deadline-loop") -> None:
+    def __init__(
+        self,
+        period: float,
+        fn: Callable[[], None],
+        name: str = "deadline-loop",
+        priority: int = 0,
+        on_priority_error: Callable[[str], None] | None = None,
+    ) -> None:
         if not period > 0.0:
             raise ValueError(f"period: must be > 0 [s], got {period!r}")
         self.period = float(period)
         self.fn = fn
+        self.priority = int(priority)  # SCHED_FIFO priority of the thread; 0: normal
+        self._on_priority_error = on_priority_error
         self.late = 0  # calls that started more than one period after their deadline
         self.skipped = 0  # whole periods skipped after falling behind
         self.calls = 0
@@ -60,7 +72,19 @@ class DeadlineLoop:
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
 
+    def _set_priority(self) -> None:
+        """Run this thread under SCHED_FIFO at :attr:`priority` (Linux), if allowed."""
+        if self.priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except (AttributeError, OSError) as exc:  # no permission, or not Linux
+            self.priority = 0
+            if self._on_priority_error is not None:
+                self._on_priority_error(f"SCHED_FIFO priority not set ({exc}): normal scheduling")
+
     def _run(self) -> None:
+        self._set_priority()
         period = self.period
         while not self._closed:
             if not self._go.wait(timeout=0.1):

@@ -176,6 +176,17 @@ _PHYSICS_PARAMS = (
         read_only=True,
     ),
     ParamSpec(
+        "realtime_priority",
+        "integer",
+        50,
+        "SCHED_FIFO priority of the real-time stepping thread (50, as ros2_control's "
+        "controller_manager uses); 0 = the normal scheduler.  Without the permission (root, "
+        "CAP_SYS_NICE or an rtprio limit) it says so once and steps at normal priority",
+        low=0,
+        high=99,
+        read_only=True,
+    ),
+    ParamSpec(
         "command_timeout",
         "double",
         1.0,

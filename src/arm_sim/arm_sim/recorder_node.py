@@ -47,6 +47,7 @@ RECORD_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+DRAIN_QUIET_S = 0.3  # no message for this long [s]: everything queued has been taken
 _UNSTAMPED = {"visualization_msgs/msg/MarkerArray"}
 
 
@@ -73,6 +74,7 @@ class RecorderNode(Node):
         self.counts = dict.fromkeys(topics, 0)
         self.last_ns = 0
         self.closed = False
+        self.last_message_wall = time.monotonic()
         for topic in topics:
             msgtype = names.TOPIC_TYPES[topic]
             conn = self.writer.add_connection(
@@ -89,9 +91,15 @@ class RecorderNode(Node):
             )
         self.get_logger().info(f"recording {len(topics)} topics to {self.path}")
 
+    def drain_pending(self) -> bool:
+        """Messages are still coming (taken within the last DRAIN_QUIET_S): when the graph
+        stops, :func:`arm_msgs_py.spin.drain` keeps taking them before the bag is closed."""
+        return time.monotonic() - self.last_message_wall < DRAIN_QUIET_S
+
     def _on_message(self, topic: str, stamped: bool, data: bytes) -> None:
         if self.closed:
             return
+        self.last_message_wall = time.monotonic()
         t = self.last_ns
         if stamped:
             try:

@@ -109,7 +109,13 @@ class SimulatorNode(Node):
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)  # not /clock: we publish it
         self.watch = self.create_timer(0.01, self._watch, clock=wall)
         # real-time (and fault) stepping: its own thread, on absolute deadlines
-        self.stepper = DeadlineLoop(self.physics.dt, self._realtime_step, "simulator-steps")
+        self.stepper = DeadlineLoop(
+            self.physics.dt,
+            self._realtime_step,
+            "simulator-steps",
+            priority=self.p["realtime_priority"] if not self.lockstep else 0,
+            on_priority_error=self.get_logger().warning,
+        )
         if not self.lockstep:
             # a thread waiting for the interpreter lock gets it within this [s]
             sys.setswitchinterval(min(sys.getswitchinterval(), 0.25 * self.physics.dt))
@@ -244,6 +250,12 @@ class SimulatorNode(Node):
                 if not self.lockstep:
                     self.stepper.start()
             return
+        if self.ticks == 0 and self.last_command_ns < 0:
+            # until the first command: repeat the initial pose, for a trajectory node whose
+            # pose subscription matched after the first state went out (it starts from it)
+            X = self.X
+            self.arm.end_effector(self.physics.q, X)
+            self.pub_pose.publish(self.pose_out.fill(self._state_ns(), X[0], X[1], X[2]))
         if (
             not self.stopped
             and not self.fault
