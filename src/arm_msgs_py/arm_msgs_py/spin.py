@@ -13,7 +13,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["StopFlag", "drain", "make_executor", "run_nodes"]
+__all__ = ["StopFlag", "drain", "flush_publishers", "make_executor", "run_nodes"]
 
 DRAIN_LIMIT_S = 1.0  # the longest a stopping node may keep taking what is still queued
 
@@ -75,6 +75,7 @@ def run_nodes(
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.05)
         drain(executor, nodes)
+        flush_publishers(nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -86,6 +87,29 @@ def run_nodes(
                 status = 1
         rclpy.try_shutdown()
     return status
+
+
+ACK_LIMIT_S = 3.0  # the longest a stopping node waits for its messages to be acknowledged
+
+
+def flush_publishers(nodes: Sequence[Node], limit: float = ACK_LIMIT_S) -> bool:
+    """Wait until every reliable subscriber (the recorder) has acknowledged every message
+    the nodes published, at most ``limit`` seconds in all: a writer that goes away takes
+    the messages it still had to repair with it.  True if all were acknowledged."""
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + limit
+    ok = True
+    for node in nodes:
+        for pub in list(node.publishers):
+            left = end - time.monotonic()
+            if left <= 0.0:
+                return False
+            try:
+                ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+            except Exception:  # a publisher already gone, or an rmw without acks
+                ok = False
+    return ok
 
 
 def drain(executor, nodes: Sequence[Node], limit: float = DRAIN_LIMIT_S) -> None:

@@ -289,7 +289,7 @@ def _run_in_process(run: Run) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from arm_msgs_py.spin import StopFlag, drain, make_executor
+    from arm_msgs_py.spin import StopFlag, drain, flush_publishers, make_executor
 
     flag = StopFlag()
     rclpy.init(args=run.ros_args, signal_handler_options=SignalHandlerOptions.NO)
@@ -319,7 +319,11 @@ def _run_in_process(run: Run) -> int:
         except (KeyboardInterrupt, ExternalShutdownException):
             print("bringup: interrupted", file=sys.stderr)
         wall = time.monotonic() - t0
-        drain(executor, nodes)  # the recorder takes what is still queued
+        # every message acknowledged by the recorder, and taken by it
+        deadline_ack = time.monotonic() + 3.0
+        while time.monotonic() < deadline_ack and not flush_publishers(nodes, 0.05):
+            executor.spin_once(timeout_sec=0.01)
+        drain(executor, nodes)
         for node in reversed(nodes):
             try:
                 node.destroy_node()

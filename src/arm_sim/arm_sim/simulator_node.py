@@ -94,6 +94,7 @@ class SimulatorNode(Node):
         self.stale = 0
         self.last_command_ns = -1
         self.faults = 0
+        self.fault_ns = 0
         self.ticks = 0
         self.sent_wall: dict[int, float] = {}  # state stamp [ns] -> wall time it was published
         self.sent_order: deque[int] = deque()  # its keys, oldest first
@@ -207,6 +208,9 @@ class SimulatorNode(Node):
             self.latencies.append(time.monotonic() - sent)
             if stamp_ns == now_ns:
                 self.answered += 1
+        if self.fault and stamp_ns < self.fault_ns:
+            self.stale += 1  # an answer from before the fault (a dead controller's, queued)
+            return
         if self.lockstep and not self.fault and self.started and stamp_ns != now_ns:
             self.stale += 1  # an answer to an older state (after a fault): already handled
             return
@@ -262,6 +266,7 @@ class SimulatorNode(Node):
             and time.monotonic() - self.last_command_wall > self.p["command_timeout"]
         ):
             self.fault = True
+            self.fault_ns = self._state_ns()  # only an answer to this state or a later one ends it
             self.faults += 1
             self.get_logger().error(
                 f"no command for {self.p['command_timeout']:g} s at t = {self.physics.t:.3f} s: "
