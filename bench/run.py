@@ -174,8 +174,8 @@ def _ring(env, *extra: str) -> float:
     return json.loads(res.stdout.strip().splitlines()[-1])["ticks_per_s"]
 
 
-def _graph(env, *extra: str, record: bool = True) -> float:
-    import re
+def _bringup(env, *extra: str, record: bool = True) -> str:
+    """The output of one q5 run through bringup (recorded to a scratch bag)."""
     import shutil
     import subprocess
     import tempfile
@@ -189,7 +189,6 @@ def _graph(env, *extra: str, record: bool = True) -> float:
                 "arm_sim",
                 "bringup",
                 str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
-                "--quiet",
                 *(["--record", str(bag)] if record else []),
                 *extra,
             ],
@@ -197,11 +196,17 @@ def _graph(env, *extra: str, record: bool = True) -> float:
             text=True,
             timeout=600,
             env=env,
-            check=True,
         )
     finally:
         shutil.rmtree(bag.parent, ignore_errors=True)
-    return float(re.search(r"rate\s+(\d+) ticks/s", res.stdout).group(1))
+    return res.stdout + res.stderr
+
+
+def _graph(env, *extra: str, record: bool = True) -> float:
+    import re
+
+    out = _bringup(env, "--quiet", *extra, record=record)
+    return float(re.search(r"rate\s+(\d+) ticks/s", out).group(1))
 
 
 def bench_graph() -> None:
@@ -295,33 +300,7 @@ def bench_load() -> None:
 
 def _realtime(env, seconds: float = 6.0) -> str:
     """The simulator's closing summary of a recorded real-time run through bringup."""
-    import shutil
-    import subprocess
-    import tempfile
-
-    bag = Path(tempfile.mkdtemp(prefix="arm-bench-")) / "bag"
-    try:
-        res = subprocess.run(
-            [
-                "ros2",
-                "run",
-                "arm_sim",
-                "bringup",
-                str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
-                "--realtime",
-                "--duration",
-                str(seconds),
-                "--record",
-                str(bag),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=300,
-            env=env,
-        )
-    finally:
-        shutil.rmtree(bag.parent, ignore_errors=True)
-    return res.stdout + res.stderr
+    return _bringup(env, "--realtime", "--duration", str(seconds))
 
 
 def bench_startup() -> None:

@@ -91,6 +91,12 @@ class Friction:
         return out
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
 class PhysicsState(NamedTuple):
     """State after a step: time [s], q [rad], qd [rad/s], the torque actually applied
     (after saturation) [N m], the friction torque at the end of the step [N m], and
@@ -165,16 +171,12 @@ class ArmPhysics:
     @property
     def q(self) -> np.ndarray:
         """The joint angles [rad] (a read-only view; it changes with the next step)."""
-        v = self._q.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._q)
 
     @property
     def qd(self) -> np.ndarray:
         """The joint rates [rad/s] (a read-only view; it changes with the next step)."""
-        v = self._qd.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._qd)
 
     def reset(self, q, qd=None, t: float = 0.0) -> PhysicsState:
         """Set the state (qd defaults to zero) and the clock."""
@@ -259,16 +261,12 @@ class ArmPhysics:
     @property
     def tau_applied(self) -> np.ndarray:
         """The torque applied over the last step (after saturation) [N m], read-only view."""
-        v = self._tau.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._tau)
 
     @property
     def saturated(self) -> np.ndarray:
         """Which joints the last step saturated (a read-only bool view)."""
-        v = self._sat.view()
-        v.flags.writeable = False
-        return v
+        return _read_only(self._sat)
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) the kernels of the per-tick path now, on a
