@@ -249,3 +249,47 @@ def test_damped_pinv_matches_numpys_eigendecomposition(m, rng):
         inv, rank = damped_pinv_psd(M, eps)
         np.testing.assert_allclose(inv, expected, atol=1e-6 * max(1.0, np.abs(expected).max()))
         assert rank == int(np.sum(w >= eps))
+
+
+def _round_obstacle(center, radius, segments):
+    a = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    pts = np.column_stack([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a)])
+    return np.concatenate([pts[:-1], pts[1:]], axis=1).ravel().tolist()
+
+
+def test_a_stack_that_cannot_be_evaluated_falls_back_to_the_safe_torque_never_raises():
+    """A round obstacle of 64 segments right by the end effector makes many rows partly
+    active at once, more than the blend takes: update() does not raise (nothing reaches a
+    callback); it commands the documented fallback g(q) - D qd and says why."""
+    q = np.radians([-40.0, 60.0, 30.0])
+    qd = np.array([0.3, -0.2, 0.1])
+    arm_params = {
+        "arm.link_lengths": [1.0, 1.0, 1.0],
+        "arm.link_masses": [1.0, 1.0, 1.0],
+        "arm.com_fractions": [0.5, 0.5, 0.5],
+        "arm.link_inertias": [1.0 / 12.0] * 3,
+    }
+    probe = Controller.from_params(arm_params)
+    ee = probe.arm.forward_kinematics(q)[1:]
+    # the end effector 0.15 m from the circle: inside beta + margin of many segments
+    segs = _round_obstacle(ee + np.array([0.0, 0.45]), 0.3, 64)
+    ctrl = Controller.from_params(
+        {
+            **arm_params,
+            "task_stack": ["obstacle", "operational", "posture"],
+            "tasks.operational.coordinates": ["x", "y"],
+            "obstacles.segments": segs,
+            "obstacles.safety_distance": 0.05,
+            "tasks.obstacle.activation_margin": 0.2,
+            "fallback_damping": 3.0,
+        }
+    )
+    out = ctrl.update(0.0, q, qd, None)
+    h = ctrl.stack.tasks[0].activation(out.state)
+    assert np.sum((h > 0.0) & (h < 1.0)) > 6  # the case really is beyond the blend
+    assert out.fallback is not None and "partly active" in out.fallback
+    assert out.result is None
+    np.testing.assert_allclose(out.tau, ctrl.arm.gravity_torques(q) - 3.0 * qd, atol=1e-12)
+    # away from the obstacle the stack is evaluated as usual
+    far = Controller.from_params({**arm_params, "task_stack": ["posture"]})
+    assert far.update(0.0, q, qd, None).fallback is None

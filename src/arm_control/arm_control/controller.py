@@ -23,11 +23,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from arm_control.errors import StackError
 from arm_control.stack import StackResult, TaskStack
 from arm_control.state import ControlState
 from arm_control.tasks import TASKS, Task, task_class
 from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_msgs_py.reference import Reference
+from arm_sim.kernels import all_finite
 from arm_sim.model import PlanarArm
 from arm_sim.node_params import ARM_PARAMS, arm_from_params
 from arm_sim.world import WORLD_PARAMS, Obstacles
@@ -53,6 +55,15 @@ def control_law_params() -> tuple[ParamSpec, ...]:
             f"tasks in priority order, highest first; known: {sorted(TASKS)}",
         ),
         *(spec for cls in TASKS.values() for spec in cls.parameters()),
+        ParamSpec(
+            "fallback_damping",
+            "double",
+            2.0,
+            "joint damping D of the fallback torque g(q) - D qd, commanded when the stack "
+            "cannot be evaluated for a state [N m s/rad]",
+            low=0.0,
+            high=1e4,
+        ),
         ParamSpec(
             "singularity_threshold",
             "double",
@@ -95,9 +106,10 @@ def build_stack(p: Mapping[str, Any], arm: PlanarArm, world: Obstacles) -> TaskS
 
 class ControlOutput(NamedTuple):
     tau: np.ndarray  # (N,) commanded torque [N m]
-    result: StackResult
+    result: StackResult | None  # None when the fallback torque was commanded
     state: ControlState
     held: tuple[str, ...]  # tasks whose reference is being held
+    fallback: str | None = None  # why the stack could not be evaluated, if it could not
 
 
 class Controller:
@@ -165,8 +177,9 @@ class Controller:
         scratch = Controller(self.arm, self.stack, self.params, self.world)  # its own holds
         n = self.arm.n
         out = scratch.update(0.0, np.full(n, 0.1), np.zeros(n), None)
-        out.result.columns()
-        out.result.levels  # noqa: B018 - builds the level results
+        if out.result is not None:
+            out.result.columns()
+            out.result.levels  # noqa: B018 - builds the level results
 
     def update(self, t: float, q, qd, setpoint: Reference | None = None) -> ControlOutput:
         """Torque for state (q, qd) at time t, tracking ``setpoint`` where it applies.
@@ -188,5 +201,16 @@ class Controller:
             elif holds:
                 holds.pop(task.name, None)
             refs[task.name] = ref
-        result = self.stack.compute(state, refs)
+        try:
+            result = self.stack.compute(state, refs)
+            if not all_finite(result.tau):
+                raise StackError(f"non-finite torque {result.tau.tolist()}")
+        except (StackError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
+            return ControlOutput(self.fallback_torque(state), None, state, held, str(exc))
         return ControlOutput(result.tau, result, state, held)
+
+    def fallback_torque(self, state: ControlState) -> np.ndarray:
+        """``g(q) - D qd``: gravity compensation and joint damping from the model, what the
+        controller commands when the stack cannot be evaluated (``fallback_damping`` D)."""
+        damping = float(self.params.get("fallback_damping", 2.0))
+        return state.terms.gravity - damping * state.qd

@@ -73,6 +73,7 @@ class ControllerNode(Node):
             diag.REJECTED_STATES: 0,
             diag.REJECTED_SETPOINTS: 0,
             diag.SETPOINT_WAITS_TIMED_OUT: 0,
+            diag.STACK_FALLBACKS: 0,
         }
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         # timeouts only (setpoints wake a waiting state themselves): no need to poll fast
@@ -200,6 +201,13 @@ class ControllerNode(Node):
         self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=out.tau))
         ticks = self.counts[diag.TICKS]
         self.counts[diag.TICKS] = ticks + 1
+        if out.fallback is not None:
+            self.counts[diag.STACK_FALLBACKS] += 1
+            self.reject_log(
+                f"t = {t:.6f} s: the stack cannot be evaluated ({out.fallback}): "
+                "commanded the fallback torque g(q) - D qd"
+            )
+            return
         if ticks % self.opts["task_errors_every"] == 0 and self.pub_err.get_subscription_count():
             self.pub_err.publish(self.errors_out.fill(stamp_ns, *out.result.columns()))
 

@@ -5,7 +5,13 @@ from __future__ import annotations
 
 from arm_msgs_py.paramspec import ParamError
 
-__all__ = ["InvalidGain", "ParamError", "UnknownCoordinate", "UnknownTask"]
+__all__ = ["InvalidGain", "ParamError", "StackError", "UnknownCoordinate", "UnknownTask"]
+
+
+class StackError(ArithmeticError):
+    """The stack cannot be evaluated for this state (too many partly active rows to
+    blend, a mass matrix that is not positive definite, a non-finite torque).  The
+    controller then commands its fallback torque instead; it never reaches a callback."""
 
 
 class InvalidGain(ParamError):

@@ -78,7 +78,10 @@ def run_scenario(scenario: Scenario | str | Path, duration: float | None = None)
         # every setpoint that will come has come: waiting longer changes nothing
         found = buffer.lookup(stamp_ns, waited=math.inf)
         out = controller.update(tk, q[k], qd[k], found.reference)
-        out.result.rows_into(errors[k], act[k])
+        if out.result is not None:
+            out.result.rows_into(errors[k], act[k])
+        else:  # the fallback torque: no task rows this tick
+            errors[k] = act[k] = np.nan
         if k < steps:
             physics.advance(out.tau)
             tau[k] = physics.tau_applied

@@ -38,6 +38,7 @@ from typing import NamedTuple
 import numpy as np
 
 from arm_control import kernels
+from arm_control.errors import StackError
 from arm_control.kernels import ERR, H
 from arm_control.state import ControlState
 from arm_control.tasks import Reference, Task
@@ -197,7 +198,7 @@ class TaskStack:
         )  # fmt: skip
         if blended < 0:
             h = ws.rows[:, n + H]
-            raise ValueError(
+            raise StackError(
                 f"{int(((h > 0.0) & (h < 1.0)).sum())} partly active task rows at once; "
                 f"at most {kernels.MAX_BLENDED_ROWS} are blended"
             )

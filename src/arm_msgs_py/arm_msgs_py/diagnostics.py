@@ -43,6 +43,7 @@ ANSWERED = "answered"  # fraction of published states answered by their own comm
 REJECTED_STATES = "rejected_states"
 REJECTED_SETPOINTS = "rejected_setpoints"
 SETPOINT_WAITS_TIMED_OUT = "setpoint_waits_timed_out"
+STACK_FALLBACKS = "stack_fallbacks"  # ticks whose stack could not be evaluated: fallback torque
 SIMULATOR_LOST = "simulator lost"
 
 
