@@ -293,3 +293,49 @@ def test_a_stack_that_cannot_be_evaluated_falls_back_to_the_safe_torque_never_ra
     # away from the obstacle the stack is evaluated as usual
     far = Controller.from_params({**arm_params, "task_stack": ["posture"]})
     assert far.update(0.0, q, qd, None).fallback is None
+
+
+def test_torque_limits_cut_the_lowest_levels_first_and_are_never_exceeded(rng):
+    """With torque_limits the command stays within them; the lowest level gives way
+    first (a higher one is scaled only once everything below is dropped); an out-of-reach
+    target at the singular stretched pose still gives finite torques within the limits."""
+    from arm_control.limits import limit_torque
+
+    for _ in range(200):
+        K, n = int(rng.integers(1, 4)), 3
+        b = rng.normal(scale=2.0, size=n)
+        levels = rng.normal(scale=20.0, size=(K, n))
+        limits = rng.uniform(3.0, 30.0, size=n)
+        out = limit_torque(b, levels, limits)
+        assert np.all(np.abs(out.tau) <= limits + 1e-9)
+        if not out.clipped:
+            np.testing.assert_allclose(out.tau, b + out.scales @ levels, atol=1e-9)
+        # a level is scaled only when every level below it is dropped
+        for k in range(K):
+            if out.scales[k] < 1.0:
+                assert np.all(out.scales[k + 1 :] == 0.0)
+        if np.all(np.abs(b + levels.sum(axis=0)) <= limits):
+            assert np.all(out.scales == 1.0)
+    arm_params = {
+        "arm.link_lengths": [1.0, 1.0, 1.0],
+        "arm.link_masses": [1.0, 1.0, 1.0],
+        "arm.com_fractions": [0.5, 0.5, 0.5],
+        "arm.link_inertias": [1.0 / 12.0] * 3,
+    }
+    ctrl = Controller.from_params(
+        {
+            **arm_params,
+            "task_stack": ["operational", "posture"],
+            "tasks.operational.coordinates": ["x", "y"],
+            "torque_limits": [150.0, 80.0, 40.0],
+        }
+    )
+    from arm_msgs_py.reference import Reference
+
+    far = Reference.at_rest(("x", "y"), [5.0, 0.5])  # out of reach (the arm is 3 m)
+    for q in (np.zeros(3), np.array([0.1, 0.0, 0.0]), np.radians([-40.0, 60.0, 30.0])):
+        out = ctrl.update(0.0, q, np.zeros(3), far)
+        assert np.all(np.isfinite(out.tau))
+        assert np.all(np.abs(out.tau) <= np.array([150.0, 80.0, 40.0]) + 1e-9)
+    with pytest.raises(ParamError, match="torque_limits"):
+        Controller.from_params({**arm_params, "torque_limits": [1.0, -2.0, 3.0]})

@@ -24,6 +24,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from arm_control.errors import StackError
+from arm_control.limits import limit_torque
 from arm_control.stack import StackResult, TaskStack
 from arm_control.state import ControlState
 from arm_control.tasks import TASKS, Task, task_class
@@ -55,6 +56,13 @@ def control_law_params() -> tuple[ParamSpec, ...]:
             f"tasks in priority order, highest first; known: {sorted(TASKS)}",
         ),
         *(spec for cls in TASKS.values() for spec in cls.parameters()),
+        ParamSpec(
+            "torque_limits",
+            "double_array",
+            [],
+            "actuator limits per joint [N m] (> 0); the lowest-priority levels give way first "
+            "when the stack asks for more; [] = unlimited",
+        ),
         ParamSpec(
             "fallback_damping",
             "double",
@@ -104,12 +112,28 @@ def build_stack(p: Mapping[str, Any], arm: PlanarArm, world: Obstacles) -> TaskS
     return TaskStack([build_task(t, p, arm.n, world) for t in names], p["singularity_threshold"])
 
 
+def torque_limits(p: Mapping[str, Any], n: int) -> np.ndarray | None:
+    """The validated ``torque_limits`` of control-law parameters (None: unlimited)."""
+    values = list(p.get("torque_limits", []) or [])
+    if not values:
+        return None
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (n,) or np.any(np.isnan(arr)) or np.any(arr <= 0.0):
+        raise ParamError(
+            f"torque_limits: expected {n} values > 0 [N m] (inf allowed), or [] for none; "
+            f"got {values}"
+        )
+    return arr
+
+
 class ControlOutput(NamedTuple):
     tau: np.ndarray  # (N,) commanded torque [N m]
     result: StackResult | None  # None when the fallback torque was commanded
     state: ControlState
     held: tuple[str, ...]  # tasks whose reference is being held
     fallback: str | None = None  # why the stack could not be evaluated, if it could not
+    # the factor each level's torque got to stay within torque_limits (None: no limits)
+    level_scales: np.ndarray | None = None
 
 
 class Controller:
@@ -133,6 +157,7 @@ class Controller:
         self.world = world if world is not None else Obstacles.from_params({})
         self._holds: dict[str, Reference] = {}
         self._ws = ControlState.workspace(arm)
+        self._limits = torque_limits(self.params, arm.n)
 
     @staticmethod
     def check(values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
@@ -164,7 +189,9 @@ class Controller:
             )
         p = self.check({**self.params, **changes})
         stack = build_stack(p, self.arm, self.world)
+        limits = torque_limits(p, self.arm.n)
         self.params = p
+        self._limits = limits
         if stack.names != self.stack.names:
             self._holds.clear()
         else:  # keep holds of tasks that are still there
@@ -206,8 +233,14 @@ class Controller:
             if not all_finite(result.tau):
                 raise StackError(f"non-finite torque {result.tau.tolist()}")
         except (StackError, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as exc:
-            return ControlOutput(self.fallback_torque(state), None, state, held, str(exc))
-        return ControlOutput(result.tau, result, state, held)
+            tau = self.fallback_torque(state)
+            if self._limits is not None:
+                tau = np.clip(tau, -self._limits, self._limits)
+            return ControlOutput(tau, None, state, held, str(exc))
+        if self._limits is None:
+            return ControlOutput(result.tau, result, state, held)
+        lim = limit_torque(state.terms.b, result.level_torques, self._limits)
+        return ControlOutput(lim.tau, result, state, held, None, lim.scales)
 
     def fallback_torque(self, state: ControlState) -> np.ndarray:
         """``g(q) - D qd``: gravity compensation and joint damping from the model, what the

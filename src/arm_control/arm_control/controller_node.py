@@ -74,7 +74,9 @@ class ControllerNode(Node):
             diag.REJECTED_SETPOINTS: 0,
             diag.SETPOINT_WAITS_TIMED_OUT: 0,
             diag.STACK_FALLBACKS: 0,
+            diag.TORQUE_LIMITED: 0,
         }
+        self.levels_cut: list[str] = []  # the levels the torque limits cut last, with scales
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         # timeouts only (setpoints wake a waiting state themselves): no need to poll fast
         self.create_timer(0.01, self._watch, clock=wall)
@@ -201,6 +203,13 @@ class ControllerNode(Node):
         self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=out.tau))
         ticks = self.counts[diag.TICKS]
         self.counts[diag.TICKS] = ticks + 1
+        scales = out.level_scales
+        if scales is not None and scales.min() < 1.0:  # the limits cut the lowest levels
+            self.counts[diag.TORQUE_LIMITED] += 1
+            names_ = self.controller.stack.names
+            self.levels_cut = [
+                f"{names_[k]}:{scales[k]:.3f}" for k in range(len(names_)) if scales[k] < 1.0
+            ]
         if out.fallback is not None:
             self.counts[diag.STACK_FALLBACKS] += 1
             self.reject_log(
@@ -242,7 +251,7 @@ class ControllerNode(Node):
                 self.get_name(),
                 diag.ERROR if lost else diag.OK,
                 diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names),
-                self.counts,
+                {**self.counts, diag.LEVELS_CUT: " ".join(self.levels_cut) or "none"},
             )
         )
 

@@ -91,6 +91,12 @@ class StackResult:
         self._levels: tuple[LevelResult, ...] | None = None
 
     @property
+    def level_torques(self) -> np.ndarray:
+        """``(K, N)`` each level's torque tau_k (b excluded), a view valid until the next
+        :meth:`TaskStack.compute`."""
+        return self._ws.level_tau
+
+    @property
     def errors(self) -> np.ndarray:
         """``(M,)`` X_des - X of every row, levels in priority order (a copy)."""
         return self._ws.rows[:, self._ws.n + ERR].copy()

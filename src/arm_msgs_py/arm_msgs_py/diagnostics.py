@@ -44,6 +44,8 @@ REJECTED_STATES = "rejected_states"
 REJECTED_SETPOINTS = "rejected_setpoints"
 SETPOINT_WAITS_TIMED_OUT = "setpoint_waits_timed_out"
 STACK_FALLBACKS = "stack_fallbacks"  # ticks whose stack could not be evaluated: fallback torque
+TORQUE_LIMITED = "torque_limited"  # ticks whose torque the controller's torque_limits cut
+LEVELS_CUT = "levels_cut"  # the levels cut last, as name:scale (1: untouched, 0: dropped)
 SIMULATOR_LOST = "simulator lost"
 
 
