@@ -29,6 +29,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
@@ -121,8 +122,6 @@ class ShapedTrajectory(Node):
         self.create_subscription(Clock, names.CLOCK, self.on_clock, CLOCK_QOS, raw=True)
         self.sp = SetpointFiller(["x", "y"])
         z = [0.0, 0.0]
-        import numpy as np
-
         self.ref = Reference(("x", "y"), np.array(z), np.array(z), np.array(z))
         self.published = -1
 

@@ -211,8 +211,9 @@ class Controller:
     def update(self, t: float, q, qd, setpoint: Reference | None = None) -> ControlOutput:
         """Torque for state (q, qd) at time t, tracking ``setpoint`` where it applies.
 
-        ``tau`` is new each call; ``state`` and ``result.levels`` read workspaces that
-        the next call overwrites (read or copy them before it).
+        ``tau`` is new each call and always finite (the fallback torque where the stack
+        cannot be evaluated); ``state`` and ``result`` read workspaces that the next call
+        overwrites (read or copy them before it).
         """
         state = ControlState.compute(self.arm, t, q, qd, self._ws)
         refs: dict[str, Reference] = {}

@@ -29,7 +29,6 @@ from arm_msgs_py.qos import QosSpec
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS, profile
 from arm_msgs_py.spin import RejectLog, run_nodes
-from arm_sim.kernels import all_finite
 
 __all__ = ["ControllerNode", "main"]
 
@@ -193,12 +192,7 @@ class ControllerNode(Node):
                 "holding the last one at rest (or the measured pose) until setpoints come again"
             )
         self.pending = None
-        out = self.controller.update(t, q, qd, found.reference)
-        if not all_finite(out.tau):
-            self.get_logger().error(
-                f"non-finite torque {out.tau.tolist()} at t = {t:.6f} s: not sent"
-            )
-            return
+        out = self.controller.update(t, q, qd, found.reference)  # finite: see update
         # the command first: the simulator waits for it; the rest is off the loop
         self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=out.tau))
         ticks = self.counts[diag.TICKS]

@@ -79,7 +79,7 @@ def run_scenario(scenario: Scenario | str | Path, duration: float | None = None)
         found = buffer.lookup(stamp_ns, waited=math.inf)
         out = controller.update(tk, q[k], qd[k], found.reference)
         if out.result is not None:
-            out.result.rows_into(errors[k], act[k])
+            errors[k], act[k], _ = out.result.columns()
         else:  # the fallback torque: no task rows this tick
             errors[k] = act[k] = np.nan
         if k < steps:

@@ -77,9 +77,10 @@ class LevelResult(NamedTuple):
 class StackResult:
     """The torque of one evaluation and, on demand, each level's part of it.
 
-    ``tau`` is the caller's to keep.  :attr:`errors` and :attr:`levels` read the
-    stack's workspace, which the next :meth:`TaskStack.compute` overwrites: they
-    return copies, so read them before the next tick.
+    ``tau`` is the caller's to keep.  :meth:`columns`, :attr:`level_torques` and
+    :attr:`levels` read the stack's workspace, which the next
+    :meth:`TaskStack.compute` overwrites (``levels`` copies it): read them before
+    the next tick.
     """
 
     __slots__ = ("_levels", "_stack", "_ws", "tau")
@@ -96,24 +97,12 @@ class StackResult:
         :meth:`TaskStack.compute`."""
         return self._ws.level_tau
 
-    @property
-    def errors(self) -> np.ndarray:
-        """``(M,)`` X_des - X of every row, levels in priority order (a copy)."""
-        return self._ws.rows[:, self._ws.n + ERR].copy()
-
     def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Views of every row's error, activation and acceleration asked for (levels in
         priority order), valid until the next :meth:`TaskStack.compute`: to be copied
         at once (into a message, say)."""
         rows, n = self._ws.rows, self._ws.n
         return rows[:, n + ERR], rows[:, n + H], rows[:, n + kernels.ACC]
-
-    def rows_into(self, errors: np.ndarray, activations: np.ndarray) -> None:
-        """Copy every row's error X_des - X and activation (levels in priority order,
-        :meth:`TaskStack.row_slices`) into the caller's (M,) arrays."""
-        rows, n = self._ws.rows, self._ws.n
-        errors[:] = rows[:, n + ERR]
-        activations[:] = rows[:, n + H]
 
     @property
     def levels(self) -> tuple[LevelResult, ...]:

@@ -21,6 +21,7 @@ import struct
 
 import numpy as np
 
+from arm_msgs_py.names import JOINT_STATES, SETPOINT
 from arm_msgs_py.parse import MessageError
 
 __all__ = ["read_joint_state", "read_joint_trajectory"]
@@ -95,11 +96,15 @@ class _Reader:
         self.pos = end
         return self.data[start : end - 1].decode("utf-8")
 
-    def strings(self) -> list[str]:
-        count = self.uint32()
-        if count > len(self.data):
+    def count(self) -> int:
+        """A sequence length (no sequence can hold more elements than there are bytes)."""
+        n = self.uint32()
+        if n > len(self.data):
             raise ValueError("bad sequence length")
-        return [self.string() for _ in range(count)]
+        return n
+
+    def strings(self) -> list[str]:
+        return [self.string() for _ in range(self.count())]
 
     def doubles(self) -> np.ndarray:
         count = self.uint32()
@@ -114,7 +119,7 @@ class _Reader:
         return Header(stamp, self.string())
 
 
-def read_joint_state(data: bytes, topic: str = "/joint_states") -> JointStateView:
+def read_joint_state(data: bytes, topic: str = JOINT_STATES) -> JointStateView:
     """The fields of a serialized sensor_msgs/JointState (MessageError if malformed)."""
     r = _Reader(data, topic)
     try:
@@ -129,18 +134,15 @@ def read_joint_state(data: bytes, topic: str = "/joint_states") -> JointStateVie
     return msg
 
 
-def read_joint_trajectory(data: bytes, topic: str = "/arm/setpoint") -> JointTrajectoryView:
+def read_joint_trajectory(data: bytes, topic: str = SETPOINT) -> JointTrajectoryView:
     """The fields of a serialized trajectory_msgs/JointTrajectory (MessageError if malformed)."""
     r = _Reader(data, topic)
     try:
         msg = JointTrajectoryView()
         msg.header = r.header()
         msg.joint_names = r.strings()
-        count = r.uint32()
-        if count > len(data):
-            raise ValueError("bad sequence length")
         points = []
-        for _ in range(count):
+        for _ in range(r.count()):
             pt = TrajectoryPointView()
             pt.positions = r.doubles()
             pt.velocities = r.doubles()

@@ -44,7 +44,6 @@ class DeadlineLoop:
         self._on_priority_error = on_priority_error
         self.late = 0  # calls that started more than one period after their deadline
         self.skipped = 0  # whole periods skipped after falling behind
-        self.calls = 0
         self.max_lateness = 0.0  # [s] the worst start after a deadline
         self._go = threading.Event()
         self._closed = False
@@ -106,5 +105,4 @@ class DeadlineLoop:
                     if not self._go.is_set() or self._closed:
                         break
                     self.fn()
-                    self.calls += 1
                 deadline += period

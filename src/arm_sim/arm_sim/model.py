@@ -173,7 +173,7 @@ class PlanarArm:
         except (TypeError, ValueError):
             t.q[:] = self._q(q)  # raises with the reason
             t.qd[:] = self._qd(qd)
-        if not (_finite(t.q) and _finite(t.qd)):
+        if not (kernels.all_finite(t.q) and kernels.all_finite(t.qd)):
             self._q(q)  # raises with the reason
             self._qd(qd)
         kernels.compute_terms(
@@ -198,13 +198,11 @@ class PlanarArm:
         kernels.end_effector(self._geom, q, out)
         return out
 
-    def joint_positions(self, q, out: np.ndarray | None = None) -> np.ndarray:
-        """``(N+1, 2)`` positions [m]: the base, each further joint, the end effector.
-        ``out``, if given, is an (N+1, 2) array filled in place (q is then not checked)."""
+    def joint_positions(self, q) -> np.ndarray:
+        """``(N+1, 2)`` positions [m]: the base, each further joint, the end effector."""
         n = self.n
-        if out is None:
-            q = self._q(q)
-            out = np.empty((n + 1, 2))
+        q = self._q(q)
+        out = np.empty((n + 1, 2))
         c, s, cx, cy = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         px, py = np.empty(n + 1), np.empty(n + 1)
         kernels.kinematics(self._geom, q, c, s, px, py, cx, cy)
@@ -257,6 +255,3 @@ class PlanarArm:
         """``V = sum_i m_i g y_i`` [J], with the COM heights ``y_i`` and ``V = 0`` at y = 0."""
         cy = self.com_positions(q)[:, 1]
         return self.gravity * math.fsum((self.link_masses * cy).tolist())
-
-
-_finite = kernels.all_finite

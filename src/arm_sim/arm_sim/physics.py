@@ -202,17 +202,9 @@ class ArmPhysics:
             tuple(self._sat.tolist()),
         )
 
-    def saturate(self, tau) -> tuple[np.ndarray, tuple[bool, ...]]:
-        """Clip a torque command to the actuator limits; report which joints clipped.
-
-        Raises ValueError for a wrong length or a non-finite value (nothing is
-        clipped into range silently: NaN is a fault, not a torque).
-        """
-        values = self._command(tau)
-        out = np.clip(values, -self.torque_limits, self.torque_limits)
-        return out, tuple((out != values).tolist())
-
     def _command(self, tau) -> np.ndarray:
+        """``tau`` as an (N,) finite array, or ValueError with the reason (nothing is
+        clipped into range silently: NaN is a fault, not a torque)."""
         n = self.arm.n
         try:
             values = np.asarray(tau, dtype=float)
