@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arm_control.metrics import compute_metrics
+from arm_control.metrics import clearances, compute_metrics
 from arm_control.offline import main as offline_main
 from arm_control.offline import run_scenario
 from arm_msgs_py.paramspec import ParamError
@@ -68,22 +68,24 @@ def test_q5_keeps_the_safety_distance_tracks_along_the_wall_and_reaches_the_goal
     d = runs["q5_obstacle_avoidance"]
     world = Obstacles.from_params(d.params["simulator"])
     segs = world.segments
-    dist = world.distances(d.ee[:, 1:]).min(axis=1)
+    dist, links = clearances(d, world)
     assert dist.min() > world.safety_distance
-    h = d.activation["obstacle"][:, 0]
-    assert (h > 0.5).sum() > 100  # the repulsion really engaged
-    active = h > 0.0
-    # while held off the wall (closest point inside the segment, not at its end), the
-    # end effector keeps moving parallel to it, along -x at a nearly constant height
-    along = active & (d.ee[:, 1] > segs[0, 0])
-    assert np.ptp(d.ee[along, 1]) > 0.2
-    assert np.ptp(d.ee[along, 2]) < 0.05
+    assert links.min() > world.safety_distance
+    h = d.activation["obstacle"][:, 0]  # the end effector's row against the wall
+    assert (h == 1.0).sum() > 100  # the barrier really engaged
+    active = h == 1.0
+    # while held at the barrier (within 1 cm of beta + margin, the closest point inside
+    # the segment), the end effector slides along the wall, -x at a nearly constant height
+    d_b = world.safety_distance + d.params["controller"]["tasks.obstacle.margin"]
+    along = active & (d.ee[:, 1] > segs[0, 0]) & (dist < d_b + 0.01)
+    assert np.ptp(d.ee[along, 1]) > 0.15
+    assert np.ptp(d.ee[along, 2]) < 0.015
     m = compute_metrics(d)
     assert m["tasks"]["operational"]["final_error"] < 5e-3
 
 
 def test_q5_without_the_obstacle_task_would_hit_the_wall():
-    """The check above can fail: the same run without the repulsion enters the band."""
+    """The check above can fail: the same run without the barrier enters the band."""
     scen = copy.deepcopy(scenario("q5_obstacle_avoidance"))
     scen.sections["controller"]["task_stack"] = ["operational", "posture"]
     d = run_scenario(scen)

@@ -126,47 +126,147 @@ def test_torques_stay_bounded_at_and_near_the_stretched_singularity():
     assert max(peaks) < 2000.0, peaks
 
 
-def test_obstacle_activation_blends_in_without_a_torque_jump():
-    """Walk the end effector towards a wall through the whole activation band: the
-    torque is continuous (its largest change halves when the step halves)."""
+def _barrier_walk(samples, qd):
+    """Walk the end effector up towards a wall at y = 1.9 (beta 0.1, margin 0.02) with a
+    goal beyond it: (torques, rows in the hierarchy, each state's barrier check)."""
     arm = seed_arm()
+    world = Obstacles(np.array([[0.5, 1.9, 3.0, 1.9]]), 0.1)
     tasks = [
-        ObstacleAvoidanceTask(200, 30, Obstacles(np.array([[0.5, 1.9, 3.0, 1.9]]), 0.1), 0.1),
+        ObstacleAvoidanceTask(200, 30, world, 3, 0.02),
         OperationalTask(100, 20, ["x", "y"]),
         JointPostureTask(3, 10, 6),
     ]
     stack = TaskStack(tasks)
-    goal = Reference.at_rest(("x", "y"), [1.6, 2.0])
+    goal = Reference.at_rest(("x", "y"), [1.6, 2.0])  # beyond the wall
     q = np.array([-0.2, 1.0, 0.3])
+    J_dir = np.linalg.pinv(arm.jacobian(q)[1:]) @ np.array([0.0, 1.0])  # the end effector up
+    taus, active, checks = [], [], []
+    for s in np.linspace(0.0, 0.36, samples):
+        state = ControlState.compute(arm, 0.0, q + s * J_dir, qd)
+        refs = {
+            "obstacle": tasks[0].fixed_reference,
+            "operational": goal,
+            "posture": tasks[2].hold_reference(state),
+        }
+        res = stack.compute(state, refs)
+        taus.append(res.tau)
+        level = res.levels[0]
+        terms = tasks[0].evaluate(state, refs["obstacle"])
+        ddot = terms.J @ accelerations(state, res.tau) + terms.Jdot_qd  # the rows' d-ddot
+        active.append(level.activation.copy())
+        checks.append((ddot, level.acceleration.copy(), level.activation.copy()))
+    return np.array(taus), np.array(active), checks
+
+
+def test_barrier_rows_hold_their_bound_engage_only_when_needed_and_without_a_torque_jump():
+    """Walk towards a wall with a goal behind it.  Every barrier row's d-ddot is at least
+    its bound; a row in the hierarchy gets exactly its bound; a row left out is the
+    stack without it (the walk starts with none in); and the torque is continuous as
+    rows engage (its largest change halves when the step halves)."""
     qd = np.array([0.3, -0.2, 0.4])
-    J_dir = np.linalg.pinv(arm.jacobian(q)[1:]) @ np.array([0.0, 1.0])  # move the end effector up
-
-    def walk(samples):
-        taus, hs, strict = [], [], []
-        for s in np.linspace(0.0, 0.36, samples):
-            state = ControlState.compute(arm, 0.0, q + s * J_dir, qd)
-            refs = {
-                "obstacle": tasks[0].hold_reference(state),
-                "operational": goal,
-                "posture": tasks[2].hold_reference(state),
-            }
-            res = stack.compute(state, refs)
-            taus.append(res.tau)
-            hs.append(res.levels[0].activation[0])
-            if hs[-1] == 1.0:  # fully on: the repulsion gets exactly the acceleration it asks
-                terms = tasks[0].evaluate(state, refs["obstacle"])
-                qdd = state.A_inv @ (res.tau - state.terms.b)
-                strict.append(terms.J @ qdd + terms.Jdot_qd - res.levels[0].acceleration)
-        return np.array(taus), np.array(hs), np.array(strict)
-
-    taus, hs, strict = walk(1201)
-    assert hs[0] == 0.0 and hs.max() == 1.0  # the walk crosses the whole band
-    assert len(strict) > 10
-    np.testing.assert_allclose(strict, 0.0, atol=1e-8)
+    taus, active, checks = _barrier_walk(1201, qd)
+    assert active[0].sum() == 0 and active.sum(axis=1).max() >= 1  # rows come in on the way
+    for ddot, bound, h in checks:
+        assert np.all(ddot >= bound - 1e-7 * (1.0 + np.abs(bound)))
+        np.testing.assert_allclose(ddot[h == 1.0], bound[h == 1.0], atol=1e-7)
     coarse = np.abs(np.diff(taus, axis=0)).max()
-    fine = np.abs(np.diff(walk(2401)[0], axis=0)).max()
+    fine = np.abs(np.diff(_barrier_walk(2401, qd)[0], axis=0)).max()
     assert coarse < 2.0, f"largest torque change between neighbouring poses {coarse:.3f} N m"
     assert fine < 0.6 * coarse, (fine, coarse)
+
+
+def test_barrier_rows_leave_the_stack_alone_when_the_arm_moves_away():
+    """Moving away from the wall (d-dot > 0) inside the barrier: no row is needed, and the
+    torque is exactly that of the stack without the obstacle task."""
+    arm = seed_arm()
+    world = Obstacles(np.array([[0.0, 1.5, 3.0, 1.5]]), 0.1)
+    q = np.radians([10.0, 50.0, 40.0])
+    p = arm.forward_kinematics(q)[1:]
+    world = Obstacles(np.array([[0.0, p[1] + 0.11, 3.0, p[1] + 0.11]]), 0.1)
+    J = arm.jacobian(q)[1:]
+    qd = np.linalg.pinv(J) @ np.array([0.0, -0.5])  # away from the wall, inside d_b
+    goal = Reference.at_rest(("x", "y"), p + np.array([0.2, -0.1]))
+    with_obstacle = TaskStack(
+        [ObstacleAvoidanceTask(200, 30, world, 3, 0.02), OperationalTask(100, 20, ["x", "y"])]
+    )
+    without = TaskStack([OperationalTask(100, 20, ["x", "y"])])
+    state = ControlState.compute(arm, 0.0, q, qd)
+    res = with_obstacle.compute(
+        state, {"obstacle": with_obstacle.tasks[0].fixed_reference, "operational": goal}
+    )
+    assert res.levels[0].activation.sum() == 0.0
+    np.testing.assert_allclose(res.tau, without.compute(state, {"operational": goal}).tau)
+
+
+def test_many_barrier_rows_at_once_scale_and_hold():
+    """A round obstacle of 100 segments right by the end effector: 400 barrier rows (the
+    end effector and three links against each), many near their bound at once.  The
+    stack evaluates (no fallback), every row holds its bound, and the active set is
+    small (at most the arm's three degrees of freedom are ever needed)."""
+    q = np.radians([-40.0, 60.0, 30.0])
+    qd = np.array([0.3, 0.5, 0.4])
+    arm_params = {
+        "arm.link_lengths": [1.0, 1.0, 1.0],
+        "arm.link_masses": [1.0, 1.0, 1.0],
+        "arm.com_fractions": [0.5, 0.5, 0.5],
+        "arm.link_inertias": [1.0 / 12.0] * 3,
+    }
+    params = {
+        **arm_params,
+        "task_stack": ["obstacle", "operational", "posture"],
+        "tasks.operational.coordinates": ["x", "y"],
+        "tasks.obstacle.kp": 200.0,
+        "tasks.obstacle.kd": 30.0,
+    }
+    ee = Controller.from_params(arm_params).arm.forward_kinematics(q)[1:]
+    segs = _round_obstacle(ee + np.array([0.0, 0.45]), 0.3, 100)  # 0.15 m from the circle
+    ctrl = Controller.from_params(
+        {**params, "obstacles.segments": segs, "obstacles.safety_distance": 0.05}
+    )
+    goal = Reference.at_rest(("x", "y"), ee + np.array([0.0, 0.8]))  # through the obstacle
+    out = ctrl.update(0.0, q, qd, goal)
+    assert out.fallback is None
+    task = ctrl.stack.tasks[0]
+    assert task.dim == 400
+    terms = task.evaluate(out.state, task.fixed_reference)
+    ddot = terms.J @ accelerations(out.state, out.tau) + terms.Jdot_qd
+    bound = terms.acceleration
+    assert np.sum(bound > 0.0) > 10  # many rows ask for an outward acceleration
+    assert np.all(ddot >= bound - 1e-7 * (1.0 + np.abs(bound)))
+    assert 1 <= out.result.levels[0].activation.sum() <= 3
+
+
+def test_a_lower_level_cannot_move_a_damped_level_near_a_singularity():
+    """The arm nearly stretched with an x, y level asked to reach beyond: the level is
+    damped (rank 1 of 2).  The posture level below changes its acceleration by no more
+    than the bound the stack documents, sqrt(2 eps0) |A^-1/2 tau_posture|, and the x, y
+    level still gets exactly its acceleration along the direction it keeps."""
+    from arm_control.kernels import NULL_FRACTION
+
+    arm = seed_arm()
+    eps = 1e-3
+    xy = OperationalTask(100, 20, ["x", "y"])
+    both = TaskStack([xy, JointPostureTask(3, 25, 10)], eps)
+    alone = TaskStack([xy], eps)
+    goal = Reference.at_rest(("x", "y"), [3.5, 1.2])
+    damped = 0
+    for bend in (1e-1, 1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 0.0):
+        for qd in (np.zeros(3), np.array([0.5, -1.0, 2.0])):
+            q = np.array([0.3, bend, -0.7 * bend])
+            state = ControlState.compute(arm, 0.0, q, qd)
+            rest = {"posture": both.tasks[1].hold_reference(state)}
+            res = both.compute(state, {"operational": goal, **rest})
+            ref = alone.compute(state, {"operational": goal})
+            J = state.terms.J[1:]
+            change = J @ (accelerations(state, res.tau) - accelerations(state, ref.tau))
+            w, V = np.linalg.eigh(state.A_inv)
+            tau_low = res.levels[1].torque
+            bound = np.sqrt(2 * NULL_FRACTION * eps) * np.linalg.norm(
+                (V * np.sqrt(w)) @ V.T @ tau_low
+            )
+            assert np.abs(change).max() <= bound + 1e-9, (bend, change, bound)
+            damped += res.levels[0].rank < 2
+    assert damped >= 8  # the case is really damped
 
 
 def test_damped_pinv_is_exact_away_from_singularity_and_bounded_near_it(rng):
@@ -257,42 +357,39 @@ def _round_obstacle(center, radius, segments):
     return np.concatenate([pts[:-1], pts[1:]], axis=1).ravel().tolist()
 
 
-def test_a_stack_that_cannot_be_evaluated_falls_back_to_the_safe_torque_never_raises():
-    """A round obstacle of 64 segments right by the end effector makes many rows partly
-    active at once, more than the blend takes: update() does not raise (nothing reaches a
+def test_a_stack_that_cannot_be_evaluated_falls_back_to_the_safe_torque_never_raises(
+    monkeypatch,
+):
+    """A task whose rows come out non-finite (a registered Python task with a bug, say)
+    makes the stack's torque non-finite: update() does not raise (nothing reaches a
     callback); it commands the documented fallback g(q) - D qd and says why."""
+    from arm_control.tasks import TASKS
+
+    class Broken(JointTask):
+        name = "broken"
+        summary = "a task that divides by zero"
+
+        @classmethod
+        def from_params(cls, p, n, world):
+            return cls(n, cls.param(p, "kp"), cls.param(p, "kd"))
+
+        def fill(self, state, ref, out):
+            super().fill(state, ref, out)
+            out[0, state.n + 1] = np.nan  # its Xdd_ref
+
+    monkeypatch.setitem(TASKS, "broken", Broken)
     q = np.radians([-40.0, 60.0, 30.0])
     qd = np.array([0.3, -0.2, 0.1])
-    arm_params = {
-        "arm.link_lengths": [1.0, 1.0, 1.0],
-        "arm.link_masses": [1.0, 1.0, 1.0],
-        "arm.com_fractions": [0.5, 0.5, 0.5],
-        "arm.link_inertias": [1.0 / 12.0] * 3,
-    }
-    probe = Controller.from_params(arm_params)
-    ee = probe.arm.forward_kinematics(q)[1:]
-    # the end effector 0.15 m from the circle: inside beta + margin of many segments
-    segs = _round_obstacle(ee + np.array([0.0, 0.45]), 0.3, 64)
     ctrl = Controller.from_params(
-        {
-            **arm_params,
-            "task_stack": ["obstacle", "operational", "posture"],
-            "tasks.operational.coordinates": ["x", "y"],
-            "obstacles.segments": segs,
-            "obstacles.safety_distance": 0.05,
-            "tasks.obstacle.activation_margin": 0.2,
-            "fallback_damping": 3.0,
-        }
+        {"task_stack": ["orientation", "broken"], "fallback_damping": 3.0}, strict=False
     )
     out = ctrl.update(0.0, q, qd, None)
-    h = ctrl.stack.tasks[0].activation(out.state)
-    assert np.sum((h > 0.0) & (h < 1.0)) > 6  # the case really is beyond the blend
-    assert out.fallback is not None and "partly active" in out.fallback
+    assert out.fallback is not None and "non-finite" in out.fallback
     assert out.result is None
     np.testing.assert_allclose(out.tau, ctrl.arm.gravity_torques(q) - 3.0 * qd, atol=1e-12)
-    # away from the obstacle the stack is evaluated as usual
-    far = Controller.from_params({**arm_params, "task_stack": ["posture"]})
-    assert far.update(0.0, q, qd, None).fallback is None
+    # the same stack without the broken task is evaluated as usual
+    ctrl.reconfigure({"task_stack": ["orientation"]})
+    assert ctrl.update(0.001, q, qd, None).fallback is None
 
 
 def test_torque_limits_cut_the_lowest_levels_first_and_are_never_exceeded(rng):

@@ -68,6 +68,7 @@ def test_joint_operational_orientation_posture_derivatives(n, rng):
 
 
 def test_obstacle_derivatives_inside_the_segment_and_at_its_ends(rng):
+    """The end-effector rows (the first row of the task)."""
     arm = random_arm(rng, 3)
     reach = arm.link_lengths.sum()
     checked = {"interior": 0, "end": 0}
@@ -81,49 +82,110 @@ def test_obstacle_derivatives_inside_the_segment_and_at_its_ends(rng):
         if np.linalg.norm(p - closest_point(p, seg)[0]) < 0.02:
             continue
         for infinite in (False, True):
-            task = ObstacleAvoidanceTask(1, 1, Obstacles(seg[None], 0.05 * reach, infinite), 0.1)
+            world = Obstacles(seg[None], 0.05 * reach, infinite)
+            task = ObstacleAvoidanceTask(1, 2, world, whole_arm=False)
             check_task_derivatives(task, arm, q, qd)
         at_end = closest_point(p, seg)[1]
         checked["end" if at_end else "interior"] += 1
     assert checked["interior"] > 5 and checked["end"] > 5, checked
 
 
-def _one_link_below_wall(gap: float, margin: float = 0.2):
+def _point_segment(p, a, b):
+    t = float(np.dot(p - a, b - a) / np.dot(b - a, b - a))
+    return float(np.linalg.norm(p - (a + min(1.0, max(0.0, t)) * (b - a)))), t
+
+
+def _link_pair_kind(a, b, seg):
+    """Which pair is closest between link a-b and an obstacle segment, in plain numpy:
+    0 a link end point against the obstacle's interior, 1 end point to end point,
+    2 the link's interior against an obstacle end point; None where two pairs nearly
+    tie or a pair is near the edge of its region (finite differences would straddle
+    two formulas there), or where they nearly touch."""
+    c, e = seg[:2], seg[2:]
+    cands = []
+    for p in (a, b):
+        d, t = _point_segment(p, c, e)
+        cands.append((d, 0 if 0.0 < t < 1.0 else 1, min(abs(t), abs(t - 1.0))))
+    for p in (c, e):
+        d, t = _point_segment(p, a, b)
+        if 0.0 < t < 1.0:
+            cands.append((d, 2, min(abs(t), abs(t - 1.0))))
+    cands.sort()
+    if cands[0][0] < 0.02 or cands[0][2] < 1e-3 or cands[1][0] - cands[0][0] < 1e-3:
+        return None
+    return cands[0][1]
+
+
+def test_whole_arm_rows_derivatives_for_every_kind_of_closest_pair(rng):
+    """Every link's rows against finite differences, for the three kinds of closest
+    pair of two segments (end point to interior, end point to end point, interior to
+    an obstacle end point: the link slides and turns past it)."""
+    arm = random_arm(rng, 3)
+    kinds = {0: 0, 1: 0, 2: 0}
+    for _ in range(400):
+        q, qd = rng.uniform(-3, 3, 3), rng.uniform(-2, 2, 3)
+        P = arm.joint_positions(q)
+        k = int(rng.integers(0, 3))
+        c = P[k] + rng.uniform(0.0, 1.0) * (P[k + 1] - P[k]) + rng.uniform(-0.4, 0.4, 2)
+        a = rng.normal(size=2)
+        seg = np.concatenate([c - 0.25 * a, c + 0.25 * a])
+        found = [_link_pair_kind(P[j], P[j + 1], seg) for j in range(3)]
+        ee, t = _point_segment(P[3], seg[:2], seg[2:])
+        if None in found or ee < 0.02 or min(abs(t), abs(t - 1.0)) < 1e-3:
+            continue
+        task = ObstacleAvoidanceTask(1, 2, Obstacles(seg[None], 0.05), 3, whole_arm=True)
+        assert task.dim == 4  # the end effector, then links 1..3
+        check_task_derivatives(task, arm, q, qd)
+        for kind in found:
+            kinds[kind] += 1
+    assert min(kinds.values()) > 10, kinds
+
+
+def test_whole_arm_distances_match_the_worlds_independent_geometry(rng):
+    """The task's distances are the world's plain-numpy link distances."""
+    arm = random_arm(rng, 3)
+    for _ in range(50):
+        q = rng.uniform(-3, 3, 3)
+        segs = rng.uniform(-2.0, 2.0, (3, 4))
+        world = Obstacles(segs, 0.05)
+        task = ObstacleAvoidanceTask(1, 2, world, 3)
+        state = ControlState.compute(arm, 0.0, q, np.zeros(3))
+        d = task.value(state)
+        P = arm.joint_positions(q)
+        links = world.link_distances(P[None])[0]  # (N, k)
+        crossing = links == 0.0
+        np.testing.assert_allclose(d[:3], world.distances(P[3][None])[0], atol=1e-12)
+        got = d[3:].reshape(3, 3)
+        np.testing.assert_allclose(got[~crossing], links[~crossing], atol=1e-12)
+
+
+def _one_link_below_wall(gap: float, margin: float = 0.0, qd: float = 0.0):
     """A one-link arm along +x (end effector at (1, 0)) and a wall ``gap`` above it."""
     arm = PlanarArm([1.0], [1.0], [0.5], [0.1], gravity=0.0)
     world = Obstacles(np.array([[0.0, gap, 2.0, gap]]), safety_distance=0.1)
-    task = ObstacleAvoidanceTask(100.0, 10.0, world, activation_margin=margin)
-    return task, ControlState.compute(arm, 0.0, [0.0], [0.0])
+    task = ObstacleAvoidanceTask(100.0, 20.0, world, 1, margin, whole_arm=False)
+    return task, ControlState.compute(arm, 0.0, [0.0], [qd])
 
 
-def test_obstacle_distance_normal_and_activation():
-    """Off beyond beta + margin, smoothly on, fully on at beta + margin / 2 (the task's own
-    evaluation, the one the stack uses)."""
-    for gap, expected in ((0.35, 0.0), (0.3, 0.0), (0.275, 0.15625), (0.25, 0.5), (0.2, 1.0)):
-        task, state = _one_link_below_wall(gap)
-        assert task.value(state)[0] == pytest.approx(gap)
-        terms = task.evaluate(state, task.hold_reference(state))
-        # the normal points away from the wall (-y); raising the link (q up) closes the gap
-        np.testing.assert_allclose(terms.J, [[-1.0]])
-        assert terms.activation[0] == pytest.approx(expected), gap
-        np.testing.assert_allclose(task.activation(state), terms.activation)
-    task, state = _one_link_below_wall(0.15)
-    assert task.activation_distance == pytest.approx(0.3)
-    assert task.evaluate(state, task.fixed_reference).activation[0] == 1.0
+def test_obstacle_barrier_row_is_the_distance_along_the_normal_and_its_bound():
+    """d, J_d = n^T J_p, and the least acceleration -kd d-dot - kp (d - beta - margin)."""
+    task, state = _one_link_below_wall(0.3, margin=0.05, qd=0.5)  # moving up at 0.5 m/s
+    assert task.value(state)[0] == pytest.approx(0.3)
+    t = task.evaluate(state, task.hold_reference(state))
+    # the normal points away from the wall (-y); raising the link (q up) closes the gap
+    np.testing.assert_allclose(t.J, [[-1.0]])
+    assert t.error[0] == pytest.approx(0.15 - 0.3)  # d_b - d: negative outside the barrier
+    ddot = (t.J @ state.qd)[0]
+    assert ddot == pytest.approx(-0.5)  # approaching: the distance shrinks
+    assert t.acceleration[0] == pytest.approx(-20.0 * ddot - 100.0 * (0.3 - 0.15))
 
 
-def test_obstacle_pushes_out_along_the_normal_and_damps():
-    """dd_ref = 2 kp (d* - d) - kd d-dot: positive (away) when inside d*, damping opposes approach."""
-    arm = PlanarArm([1.0], [1.0], [0.5], [0.1], gravity=0.0)
-    # one link along +x, end effector at (1, 0); wall y = 0.2 above it
-    world = Obstacles(np.array([[0.0, 0.2, 2.0, 0.2]]), safety_distance=0.1)
-    task = ObstacleAvoidanceTask(50.0, 5.0, world, activation_margin=0.2)
-    s = ControlState.compute(arm, 0.0, [0.0], [0.5])  # moving up, towards the wall at 0.5 m/s
-    t = task.evaluate(s, task.hold_reference(s))
-    assert t.error[0] == pytest.approx(0.3 - 0.2)
-    ddot = t.J @ s.qd
-    assert ddot[0] == pytest.approx(-0.5)  # approaching: distance shrinking
-    assert t.acceleration[0] == pytest.approx(2 * 50.0 * 0.1 + 5.0 * 0.5)
+@pytest.mark.parametrize(("kp", "kd"), [(100.0, 19.9), (0.0, 10.0), (200.0, 28.0)])
+def test_obstacle_barrier_rejects_underdamped_gains(kp, kd):
+    """An underdamped bound (kd^2 < 4 kp) lets the distance overshoot: rejected."""
+    world = Obstacles(np.array([[0.0, 1.0, 1.0, 1.0]]), 0.1)
+    with pytest.raises(ParamError, match="kd\\^2 >= 4 kp"):
+        ObstacleAvoidanceTask(kp, kd, world)
 
 
 @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf"), 1e9, "fast"])
@@ -149,10 +211,10 @@ def test_bad_gains_are_rejected(bad):
             "safety_distance",
         ),
         (
-            lambda: ObstacleAvoidanceTask(1, 1, Obstacles(np.array([[0, 0, 1, 1.0]])), 0.0),
-            "activation_margin",
+            lambda: ObstacleAvoidanceTask(1, 2, Obstacles(np.array([[0, 0, 1, 1.0]])), 3, -0.1),
+            "margin",
         ),
-        (lambda: ObstacleAvoidanceTask(1, 1, Obstacles(np.zeros((0, 4)))), "obstacles.segments"),
+        (lambda: ObstacleAvoidanceTask(1, 2, Obstacles(np.zeros((0, 4)))), "obstacles.segments"),
     ],
 )
 def test_bad_task_configuration_is_rejected(factory, match):
@@ -201,16 +263,18 @@ def test_each_registered_task_is_built_from_its_parameters():
     for name, cls in TASKS.items():
         p = {s.name: s.default for s in cls.parameters()}
         p[f"tasks.{name}.kp"] = 12.5
-        p[f"tasks.{name}.kd"] = 3.5
+        p[f"tasks.{name}.kd"] = 7.5
         task = cls.from_params(p, 3, world)
-        assert (task.kp, task.kd) == (12.5, 3.5), name
+        assert (task.kp, task.kd) == (12.5, 7.5), name
     obstacle = ObstacleAvoidanceTask.from_params(
         {
             "tasks.obstacle.kp": 1.0,
-            "tasks.obstacle.kd": 1.0,
-            "tasks.obstacle.activation_margin": 0.3,
+            "tasks.obstacle.kd": 2.0,
+            "tasks.obstacle.margin": 0.3,
+            "tasks.obstacle.whole_arm": False,
         },
         3,
         world,
     )
-    assert obstacle.activation_distance == pytest.approx(0.5)
+    assert obstacle.barrier_distance == pytest.approx(0.5)
+    assert obstacle.coordinates == ("obstacle1",)

@@ -48,6 +48,7 @@ controller:
       link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
       gravity: 9.81
     task_stack: [operational]
+    torque_limits: [150.0, 80.0, 40.0]   # [N m] the simulator's: the lowest levels give way first
     tasks:
       operational: {kp: 400.0, kd: 40.0, coordinates: [theta, x, "y"]}   # wn = 20 rad/s
 

@@ -46,6 +46,7 @@ controller:
       link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
       gravity: 9.81
     task_stack: [orientation, posture]
+    torque_limits: [150.0, 80.0, 40.0]   # [N m] the simulator's: the lowest levels give way first
     tasks:
       orientation: {kp: 400.0, kd: 40.0}                         # wn = 20 rad/s, critically damped
       posture: {kp: 25.0, kd: 10.0, target: [0.0, 0.0, 0.0]}   # wn = 5 rad/s, critically damped

@@ -58,8 +58,9 @@ controller:
       link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
       gravity: 9.81
     task_stack: [obstacle, operational, posture]
+    torque_limits: [150.0, 80.0, 40.0]   # [N m] the simulator's: the lowest levels give way first
     tasks:
-      obstacle: {kp: 200.0, kd: 30.0, activation_margin: 0.1}   # 2 kp: wn = 20 rad/s
+      obstacle: {kp: 200.0, kd: 30.0, margin: 0.02}   # barrier rates 10 and 20 /s
       operational: {kp: 100.0, kd: 20.0, coordinates: [x, "y"]}     # wn = 10 rad/s: gentle when it rounds the wall
       posture: {kp: 10.0, kd: 6.0, target: [0.0, 0.0, 0.0]}
 

@@ -15,7 +15,8 @@ and PNG plots into ``DIR`` (default: ``<bag>/analysis``):
   end-effector angle reaching 90 degrees above the joints settling);
 * with obstacles in the world (Q5): ``path.png``, the end-effector path in the
   plane with the obstacle and its safety band, and ``repulsion.png``, the
-  distance to the obstacle and the repulsion's activation over time.
+  distance of the end effector and of each link to the obstacles, and how many
+  barrier rows the hierarchy held, over time.
 
 The tasks are rebuilt from the run's controller parameters through the task
 registry, and each task's coordinates are evaluated by the task itself, so a
@@ -35,9 +36,11 @@ import numpy as np
 from arm_control.bagdata import BagError, read_bag
 from arm_control.controller import Controller
 from arm_control.metrics import (
+    clearances,
     compute_metrics,
     format_table,
     repulsion_tasks,
+    run_joint_positions,
     run_obstacles,
     tracking_tasks,
 )
@@ -187,6 +190,12 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
             lw=1,
             label="desired path",
         )
+    joints = run_joint_positions(data)
+    for i, k in enumerate(np.linspace(0, len(joints) - 1, 9).astype(int)):
+        ax.plot(
+            joints[k, :, 0], joints[k, :, 1], "-o", color="0.55", lw=1, ms=2.5,
+            label="the arm, every 1/8 of the run" if i == 0 else None,
+        )  # fmt: skip
     ax.plot(data.ee[:, 1], data.ee[:, 2], color="tab:blue", lw=2, label="end effector")
     ax.plot(*data.ee[0, 1:], "o", color="tab:green", label="start")
     ax.plot(*data.ee[-1, 1:], "s", color="tab:orange", label="end")
@@ -203,18 +212,19 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     ax.legend(uniq.values(), uniq.keys(), loc="best", fontsize=8)
     paths = [_save(fig, out / "path.png")]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    d = world.distances(data.ee[:, 1:])
-    a1.plot(data.t, d.min(axis=1), label="distance to the obstacle")
+    ee, links = clearances(data, world)
+    a1.plot(data.t, ee, lw=2, label="end effector")
+    for k in range(links.shape[1]):
+        a1.plot(data.t, links[:, k], lw=1, label=f"link {k + 1}")
     a1.axhline(beta, color="firebrick", ls="--", label="safety distance beta")
-    a1.set(ylabel="distance [m]", title="obstacle clearance")
-    a1.legend(loc="best", fontsize=8)
+    a1.set(ylabel="distance [m]", title="obstacle clearance", ylim=(0.0, None))
+    a1.legend(loc="best", fontsize=8, ncol=2)
     for name in repulsion_tasks(data.activation):
-        a2.plot(data.t, np.nanmax(data.activation[name], axis=1), color="firebrick")
+        a2.plot(data.t, np.nansum(data.activation[name], axis=1), color="firebrick")
     a2.set(
         xlabel="time [s]",
-        ylabel="activation h",
-        title="repulsion task activation",
-        ylim=(-0.05, 1.05),
+        ylabel="rows",
+        title="barrier rows in the hierarchy",
     )
     for ax in (a1, a2):
         ax.grid(alpha=0.3)

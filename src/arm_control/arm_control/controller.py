@@ -25,6 +25,7 @@ import numpy as np
 
 from arm_control.errors import StackError
 from arm_control.limits import limit_torque
+from arm_control.observer import MomentumObserver
 from arm_control.stack import StackResult, TaskStack
 from arm_control.state import ControlState
 from arm_control.tasks import TASKS, Task, task_class
@@ -62,6 +63,22 @@ def control_law_params() -> tuple[ParamSpec, ...]:
             [],
             "actuator limits per joint [N m] (> 0); the lowest-priority levels give way first "
             "when the stack asks for more; [] = unlimited",
+        ),
+        ParamSpec(
+            "disturbance_observer.enabled",
+            "bool",
+            False,
+            "estimate the joint torque the model does not know (friction, stiction) with the "
+            "generalized-momentum observer and subtract it from the command",
+        ),
+        ParamSpec(
+            "disturbance_observer.gain",
+            "double",
+            50.0,
+            "bandwidth K_O of the disturbance observer [1/s]: its estimate follows the "
+            "disturbance through a first-order lag of time constant 1/K_O",
+            low=1e-3,
+            high=1e3,
         ),
         ParamSpec(
             "fallback_damping",
@@ -126,6 +143,10 @@ def torque_limits(p: Mapping[str, Any], n: int) -> np.ndarray | None:
     return arr
 
 
+def _copy(a: np.ndarray | None) -> np.ndarray | None:
+    return None if a is None else a.copy()
+
+
 class ControlOutput(NamedTuple):
     tau: np.ndarray  # (N,) commanded torque [N m]
     result: StackResult | None  # None when the fallback torque was commanded
@@ -134,6 +155,8 @@ class ControlOutput(NamedTuple):
     fallback: str | None = None  # why the stack could not be evaluated, if it could not
     # the factor each level's torque got to stay within torque_limits (None: no limits)
     level_scales: np.ndarray | None = None
+    # the disturbance observer's estimate r, subtracted from the command (None: off)
+    disturbance: np.ndarray | None = None
 
 
 class Controller:
@@ -158,6 +181,13 @@ class Controller:
         self._holds: dict[str, Reference] = {}
         self._ws = ControlState.workspace(arm)
         self._limits = torque_limits(self.params, arm.n)
+        self._observer = self._new_observer(self.params)
+        self._last_tau: np.ndarray | None = None
+
+    def _new_observer(self, p: Mapping[str, Any]) -> MomentumObserver | None:
+        if not p.get("disturbance_observer.enabled", False):
+            return None
+        return MomentumObserver(self.arm, p.get("disturbance_observer.gain", 50.0))
 
     @staticmethod
     def check(values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
@@ -190,8 +220,16 @@ class Controller:
         p = self.check({**self.params, **changes})
         stack = build_stack(p, self.arm, self.world)
         limits = torque_limits(p, self.arm.n)
+        obs = self._observer
+        if not p["disturbance_observer.enabled"]:
+            obs = None
+        elif obs is None:
+            obs = self._new_observer(p)
+        else:
+            obs.gain = float(p["disturbance_observer.gain"])
         self.params = p
         self._limits = limits
+        self._observer = obs
         if stack.names != self.stack.names:
             self._holds.clear()
         else:  # keep holds of tasks that are still there
@@ -204,6 +242,9 @@ class Controller:
         scratch = Controller(self.arm, self.stack, self.params, self.world)  # its own holds
         n = self.arm.n
         out = scratch.update(0.0, np.full(n, 0.1), np.zeros(n), None)
+        observer = MomentumObserver(self.arm, 1.0)  # so that switching it on costs no compile
+        observer.update(0.0, out.state.terms, None)
+        observer.update(1e-3, out.state.terms, out.tau)
         if out.result is not None:
             out.result.columns()
             out.result.levels  # noqa: B018 - builds the level results
@@ -229,6 +270,9 @@ class Controller:
             elif holds:
                 holds.pop(task.name, None)
             refs[task.name] = ref
+        r = None
+        if self._observer is not None:
+            r = self._observer.update(float(t), state.terms, self._last_tau)
         try:
             result = self.stack.compute(state, refs)
             if not all_finite(result.tau):
@@ -237,11 +281,16 @@ class Controller:
             tau = self.fallback_torque(state)
             if self._limits is not None:
                 tau = np.clip(tau, -self._limits, self._limits)
-            return ControlOutput(tau, None, state, held, str(exc))
+            self._last_tau = tau
+            return ControlOutput(tau, None, state, held, str(exc), None, _copy(r))
         if self._limits is None:
-            return ControlOutput(result.tau, result, state, held)
-        lim = limit_torque(state.terms.b, result.level_torques, self._limits)
-        return ControlOutput(lim.tau, result, state, held, None, lim.scales)
+            tau = result.tau if r is None else result.tau - r
+            self._last_tau = tau
+            return ControlOutput(tau, result, state, held, None, None, _copy(r))
+        base = state.terms.b if r is None else state.terms.b - r
+        lim = limit_torque(base, result.level_torques, self._limits)
+        self._last_tau = lim.tau
+        return ControlOutput(lim.tau, result, state, held, None, lim.scales, _copy(r))
 
     def fallback_torque(self, state: ControlState) -> np.ndarray:
         """``g(q) - D qd``: gravity compensation and joint damping from the model, what the

@@ -7,7 +7,9 @@ over all levels, N joints) with the columns
 
 (:data:`JDQ`, :data:`ACC`, :data:`ERR`, :data:`H` are the offsets past N), and
 :func:`stack_torque` runs the prioritised recursion of :mod:`arm_control.stack`
-over those rows.  These functions are the one implementation of each formula;
+over those rows.  ``Xdd_ref`` is the acceleration an equality row asks for, or
+the least one an inequality (barrier) row allows; ``h`` is written by the
+stack: 1 for a row in the hierarchy, 0 for a barrier row it left out.  These functions are the one implementation of each formula;
 the task classes and :class:`~arm_control.stack.TaskStack` validate and call
 them.  Only numpy and numba (through :func:`arm_sim.kernels.njit`) are used.
 """
@@ -25,12 +27,13 @@ __all__ = [
     "ERR",
     "H",
     "JDQ",
-    "MAX_BLENDED_ROWS",
+    "NULL_FRACTION",
     "damped_inverse",
     "damped_pinv_psd",
     "joint_rows",
     "obstacle_rows",
     "operational_rows",
+    "projector_inverse",
     "sample_piecewise",
     "smoothstep",
     "stack_torque",
@@ -38,7 +41,7 @@ __all__ = [
 ]
 
 JDQ, ACC, ERR, H = 0, 1, 2, 3  # column offsets after the N Jacobian columns
-MAX_BLENDED_ROWS = 6  # partly active rows blended at once (2^k strict passes)
+NULL_FRACTION = 1e-6  # projector directions below this fraction of eps leave it
 
 
 @njit
@@ -85,49 +88,184 @@ def operational_rows(idx, X, Xd, J, Jdq, pos, vel, acc, kp, kd, out):
 
 
 @njit
-def obstacle_rows(segs, infinite, beta, margin, X, Xd, J, Jdq, qd, pos, kp, kd, out):
-    """One row per segment: the end effector's distance ``d`` along the unit normal
-    ``n`` from the closest obstacle point (see :mod:`arm_control.tasks.obstacle`):
-    ``J_d = n^T J_p``, ``J-dot qd = n^T (J_p-dot qd) + |pd_perp|^2 / d`` at a segment
-    end, ``dd_ref = 2 kp (d* - d) - kd d-dot`` with ``d* = pos``, and the activation
-    ``smoothstep((beta + margin - d) / (margin / 2))``."""
-    n = J.shape[1]
-    p_x = X[1]
-    p_y = X[2]
-    v_x = Xd[1]
-    v_y = Xd[2]
-    far = beta + margin
-    span = 0.5 * margin
-    for r in range(segs.shape[0]):
-        seg = segs[r]
-        cx, cy, at_end = closest_point(p_x, p_y, seg, infinite)
-        wx = p_x - cx
-        wy = p_y - cy
-        d = math.hypot(wx, wy)
-        if d > 1e-12:
-            nx = wx / d
-            ny = wy / d
-        else:  # on the obstacle: push to the left of p1 -> p2
-            ax = seg[2] - seg[0]
-            ay = seg[3] - seg[1]
-            la = math.hypot(ax, ay)
-            nx = -ay / la
-            ny = ax / la
-        dd = 0.0
-        for j in range(n):
-            Jj = nx * J[1, j] + ny * J[2, j]
-            out[r, j] = Jj
-            dd += Jj * qd[j]
-        jdot = nx * Jdq[1] + ny * Jdq[2]
-        if at_end and d > 1e-12:
-            along = nx * v_x + ny * v_y
-            ux = v_x - along * nx
-            uy = v_y - along * ny
+def _body_point(P, qd, k, s, Jrow, jdq):
+    """The point at distance ``s`` along link ``k`` (from joint k, ``P (N+1, 2)`` the joint
+    positions): its position (px, py), Jacobian (2, N) into ``Jrow`` (column j <= k is
+    ``z x (p - P_j)``, 0 beyond) and drift ``J-dot qd`` into ``jdq`` (2,):
+    ``-sum_{i<k} l_i w_i^2 u_i - s w_k^2 u_k`` with ``w_i = qd_1 + .. + qd_i`` and ``u_i``
+    the unit vector along link i.  Returns (px, py)."""
+    n = qd.shape[0]
+    ux = P[k + 1, 0] - P[k, 0]
+    uy = P[k + 1, 1] - P[k, 1]
+    lk = math.hypot(ux, uy)
+    ux /= lk
+    uy /= lk
+    px = P[k, 0] + s * ux
+    py = P[k, 1] + s * uy
+    w = 0.0
+    ax = 0.0
+    ay = 0.0
+    for j in range(n):
+        if j <= k:
+            Jrow[0, j] = P[j, 1] - py
+            Jrow[1, j] = px - P[j, 0]
+            w += qd[j]
+            if j < k:  # the whole link j
+                ax -= w * w * (P[j + 1, 0] - P[j, 0])
+                ay -= w * w * (P[j + 1, 1] - P[j, 1])
+            else:
+                ax -= w * w * s * ux
+                ay -= w * w * s * uy
+        else:
+            Jrow[0, j] = 0.0
+            Jrow[1, j] = 0.0
+    jdq[0] = ax
+    jdq[1] = ay
+    return px, py
+
+
+@njit
+def _segment_param(px, py, x1, y1, x2, y2):
+    """The clamped parameter in [0, 1] of the point of segment (x1, y1)-(x2, y2) closest
+    to (px, py)."""
+    ax = x2 - x1
+    ay = y2 - y1
+    t = (ax * (px - x1) + ay * (py - y1)) / (ax * ax + ay * ay)
+    return min(1.0, max(0.0, t))
+
+
+@njit
+def _closest_pair(P, k, seg, infinite):
+    """The closest pair between link ``k`` (segment P[k] -> P[k+1]) and an obstacle
+    segment (or its line): returns ``(s, cx, cy, kind)`` with ``s`` [m] along the link,
+    ``(cx, cy)`` the obstacle point and ``kind`` 0 = link end point vs the obstacle's
+    interior, 1 = end point vs end point, 2 = link interior vs an obstacle end point.
+    In the plane the closest pair of two segments that do not cross always has an end
+    point of one of them."""
+    x1 = P[k, 0]
+    y1 = P[k, 1]
+    x2 = P[k + 1, 0]
+    y2 = P[k + 1, 1]
+    lk = math.hypot(x2 - x1, y2 - y1)
+    best = math.inf
+    bs = 0.0
+    bcx = 0.0
+    bcy = 0.0
+    bkind = 0
+    for e in range(2):  # the link's end points against the obstacle
+        ex = x1 if e == 0 else x2
+        ey = y1 if e == 0 else y2
+        cx, cy, at_end = closest_point(ex, ey, seg, infinite)
+        d = math.hypot(ex - cx, ey - cy)
+        if d < best:
+            best = d
+            bs = 0.0 if e == 0 else lk
+            bcx = cx
+            bcy = cy
+            bkind = 1 if at_end else 0
+    if not infinite:
+        for e in range(2):  # the obstacle's end points against the link
+            cx = seg[0] if e == 0 else seg[2]
+            cy = seg[1] if e == 0 else seg[3]
+            t = _segment_param(cx, cy, x1, y1, x2, y2)
+            if t <= 0.0 or t >= 1.0:
+                continue  # a link end point: covered above
+            d = math.hypot(x1 + t * (x2 - x1) - cx, y1 + t * (y2 - y1) - cy)
+            if d < best:
+                best = d
+                bs = t * lk
+                bcx = cx
+                bcy = cy
+                bkind = 2
+    return bs, bcx, bcy, bkind
+
+
+@njit
+def _distance_row(P, qd, k, s, cx, cy, kind, seg, beta, kp, kd, out, r, Jrow, jdq):
+    """Row ``r`` of the barrier on the distance ``d`` between the point ``s`` along link
+    ``k`` and the obstacle point ``(cx, cy)`` of the pair ``kind`` (see
+    :func:`_closest_pair`): ``J_d = n^T J_p``, ``J-dot qd`` of ``d``, the least
+    acceleration ``-kd d-dot - kp (d - beta)`` and ``beta - d``
+    (see :mod:`arm_control.tasks.obstacle`)."""
+    n = qd.shape[0]
+    px, py = _body_point(P, qd, k, s, Jrow, jdq)
+    wx = px - cx
+    wy = py - cy
+    d = math.hypot(wx, wy)
+    if d > 1e-12:
+        nx = wx / d
+        ny = wy / d
+    else:  # on the obstacle: push to the left of p1 -> p2
+        ax = seg[2] - seg[0]
+        ay = seg[3] - seg[1]
+        la = math.hypot(ax, ay)
+        nx = -ay / la
+        ny = ax / la
+    dd = 0.0
+    vx = 0.0
+    vy = 0.0
+    for j in range(n):
+        Jj = nx * Jrow[0, j] + ny * Jrow[1, j]
+        out[r, j] = Jj
+        dd += Jj * qd[j]
+        vx += Jrow[0, j] * qd[j]
+        vy += Jrow[1, j] * qd[j]
+    jdot = nx * jdq[0] + ny * jdq[1]
+    if d > 1e-12:
+        if kind == 1:  # point to point: the normal turns with the velocity across it
+            along = nx * vx + ny * vy
+            ux = vx - along * nx
+            uy = vy - along * ny
             jdot += (ux * ux + uy * uy) / d
-        out[r, n + JDQ] = jdot
-        out[r, n + ACC] = 2.0 * kp * (pos[r] - d) - kd * dd
-        out[r, n + ERR] = pos[r] - d
-        out[r, n + H] = smoothstep((far - d) / span)
+        elif kind == 2:  # the link slides and turns past an obstacle end point
+            lx = P[k + 1, 0] - P[k, 0]
+            ly = P[k + 1, 1] - P[k, 1]
+            ll = math.hypot(lx, ly)
+            lx /= ll
+            ly /= ll
+            sigma = ny * lx - nx * ly  # n . u_perp, with u_perp = (-uy, ux)
+            w = 0.0
+            ajx = 0.0  # velocity of joint k
+            ajy = 0.0
+            for j in range(k + 1):
+                w += qd[j]
+            for j in range(k):
+                ajx += (P[j, 1] - P[k, 1]) * qd[j]
+                ajy += (P[k, 0] - P[j, 0]) * qd[j]
+            # n . (J-dot qd of the body point) equals n . (that of joint k): n is normal
+            # to the link
+            jdot += -2.0 * sigma * w * (lx * ajx + ly * ajy) - w * w * d
+    out[r, n + JDQ] = jdot
+    out[r, n + ACC] = -kd * dd - kp * (d - beta)
+    out[r, n + ERR] = beta - d
+    out[r, n + H] = 0.0
+
+
+@njit
+def obstacle_rows(segs, infinite, whole_arm, beta, P, qd, kp, kd, out):
+    """The barrier rows of every obstacle segment (see :mod:`arm_control.tasks.obstacle`):
+    first the end effector against each segment, then, with ``whole_arm``, each link
+    (a segment from joint k to joint k + 1) against each segment, at its closest pair.
+    Each row is the lower bound ``J_d qdd + J-dot qd >= -kd d-dot - kp (d - beta)``."""
+    n = qd.shape[0]
+    S = segs.shape[0]
+    Jrow = np.empty((2, n))
+    jdq = np.empty(2)
+    last = n - 1
+    lend = math.hypot(P[n, 0] - P[last, 0], P[n, 1] - P[last, 1])
+    for i in range(S):
+        seg = segs[i]
+        cx, cy, at_end = closest_point(P[n, 0], P[n, 1], seg, infinite)
+        kind = 1 if at_end else 0
+        _distance_row(P, qd, last, lend, cx, cy, kind, seg, beta, kp, kd, out, i, Jrow, jdq)
+    if whole_arm:
+        r = S
+        for k in range(n):
+            for i in range(S):
+                seg = segs[i]
+                s, cx, cy, kind = _closest_pair(P, k, seg, infinite)
+                _distance_row(P, qd, k, s, cx, cy, kind, seg, beta, kp, kd, out, r, Jrow, jdq)
+                r += 1
 
 
 # --------------------------------------------------------- damped inverses
@@ -195,15 +333,30 @@ def symmetric_eigen(M, w, V):
 
 
 @njit
-def damped_pinv_psd(M, eps, out):
+def projector_inverse(s, eps):
+    """The ``1/s`` the null-space projector uses: exact down to ``2 eps0``
+    (``eps0 = NULL_FRACTION eps``), ramped smoothly to 0 at ``eps0`` and below, so that a
+    direction leaves the projector continuously only where it is numerically gone."""
+    e0 = NULL_FRACTION * eps
+    if s >= 2.0 * e0:
+        return 1.0 / s
+    if s <= e0:
+        return 0.0
+    return smoothstep((s - e0) / e0) / s
+
+
+@njit
+def damped_pinv_psd(M, eps, out, proj):
     """``out`` = the selectively damped pseudo-inverse of a symmetric positive
-    semi-definite ``M``: with ``M = V diag(s) V^T`` each eigenvalue becomes
-    :func:`damped_inverse` ``(s, eps)``.  Returns the numerical rank (eigenvalues
-    >= eps)."""
+    semi-definite ``M`` and ``proj`` the near-exact one: with ``M = V diag(s) V^T`` each
+    eigenvalue becomes :func:`damped_inverse` ``(s, eps)`` in ``out`` (the level's force)
+    and :func:`projector_inverse` ``(s, eps)`` in ``proj`` (its null-space projector).
+    Returns the numerical rank (eigenvalues >= eps)."""
     m = M.shape[0]
     if m == 1:
         s = M[0, 0]
         out[0, 0] = damped_inverse(s, eps)
+        proj[0, 0] = projector_inverse(s, eps)
         return 1 if s >= eps else 0
     if m == 2:  # closed form when well conditioned: the common case of an x, y task
         a = M[0, 0]
@@ -213,25 +366,30 @@ def damped_pinv_psd(M, eps, out):
         root = math.hypot(0.5 * (a - c), b)
         if half_tr - root >= eps:
             det = a * c - b * b
-            out[0, 0] = c / det
-            out[0, 1] = -b / det
-            out[1, 0] = -b / det
-            out[1, 1] = a / det
+            out[0, 0] = proj[0, 0] = c / det
+            out[0, 1] = proj[0, 1] = -b / det
+            out[1, 0] = proj[1, 0] = -b / det
+            out[1, 1] = proj[1, 1] = a / det
             return 2
     w = np.empty(m)
+    wp = np.empty(m)
     V = np.empty((m, m))
     symmetric_eigen(M, w, V)
     rank = 0
     for k in range(m):
         if w[k] >= eps:
             rank += 1
+        wp[k] = projector_inverse(w[k], eps)
         w[k] = damped_inverse(w[k], eps)
     for i in range(m):
         for j in range(m):
             acc = 0.0
+            accp = 0.0
             for k in range(m):
                 acc += V[i, k] * w[k] * V[j, k]
+                accp += V[i, k] * wp[k] * V[j, k]
             out[i, j] = acc
+            proj[i, j] = accp
     return rank
 
 
@@ -280,7 +438,8 @@ def _strict(Ainv, rows, starts, on, eps, level_tau, ranks):
         JpAinv = _matmul(Jp, Ainv)  # (m, N)
         Mm = _matmul(JpAinv, Jp.T)  # J_k|prev A^-1 J_k|prev^T, (m, m)
         Lam = np.empty((m, m))
-        ranks[k] = damped_pinv_psd(Mm, eps, Lam)
+        Pinv = np.empty((m, m))
+        ranks[k] = damped_pinv_psd(Mm, eps, Lam, Pinv)
         # minus what the levels above already do to this task: J_k A^-1 tau_{<k}
         for i in range(n):
             acc = 0.0
@@ -304,67 +463,127 @@ def _strict(Ainv, rows, starts, on, eps, level_tau, ranks):
                 acc += Jp[i, j] * F[i]
             level_tau[k, j] = acc
             tau_tasks[j] += acc
-        if k < levels - 1:  # N_k = N_{k-1} - Jbar_k|prev J_k|prev, Jbar = A^-1 Jp^T Lam
-            Nmat -= _matmul(JpAinv.T, _matmul(Lam, Jp))
+        if k < levels - 1:  # N_k = N_{k-1} - A^-1 Jp^T Pinv Jp (the near-exact inverse)
+            Nmat -= _matmul(JpAinv.T, _matmul(Pinv, Jp))
 
 
 @njit
-def stack_torque(Ainv, b, rows, starts, eps, tau, level_tau, ranks):
-    """The stack's torque ``tau = sum_k tau_k + b`` from the rows of every level
-    (level ``k`` owns rows ``starts[k]:starts[k+1]``): fills ``tau (N,)``,
-    ``level_tau (K, N)`` and ``ranks (K,)`` and returns the number of partly
-    active rows blended, or -1 if there are more than :data:`MAX_BLENDED_ROWS`
-    (nothing is filled then).
+def _row_accelerations(Ainv, rows, level_tau, lower_rows, u, acc):
+    """``acc[r] = J_r qdd + J-dot_r qd`` with ``qdd = A^-1 sum_k tau_k`` (the model's
+    acceleration under the stack's torque) for the rows flagged in ``lower_rows``."""
+    n = Ainv.shape[0]
+    for i in range(n):
+        t = 0.0
+        for j in range(n):
+            s = 0.0
+            for k in range(level_tau.shape[0]):
+                s += level_tau[k, j]
+            t += Ainv[i, j] * s
+        u[i] = t
+    for r in range(rows.shape[0]):
+        if lower_rows[r]:
+            a = rows[r, n + JDQ]
+            for j in range(n):
+                a += rows[r, j] * u[j]
+            acc[r] = a
 
-    Rows with activation 0 are left out and rows with activation 1 are in the
-    strict hierarchy; with partly active rows the torque is the blend
-    ``sum over on/off choices of prod(h or 1 - h) tau(choice)`` of strict torques.
+
+@njit
+def _violation(rows, n, r, acc):
+    """How far row r's acceleration falls short of its bound, less a tolerance of
+    1e-6 (1 + |bound|) (rounding and the damping of near-dependent rows)."""
+    bound = rows[r, n + ACC]
+    return bound - acc[r] - 1e-6 * (1.0 + abs(bound))
+
+
+@njit
+def stack_torque(Ainv, b, rows, starts, lower, eps, tau, level_tau, ranks):
+    """The stack's torque ``tau = sum_k tau_k + b`` from the rows of every level (level
+    ``k`` owns rows ``starts[k]:starts[k+1]``): fills ``tau (N,)``, ``level_tau (K, N)``,
+    ``ranks (K,)`` and each row's activation (column H: 1 in the hierarchy, 0 out of
+    it).  Returns the number of strict solves it took.
+
+    Rows of a level with ``lower[k]`` are inequalities ``J qdd + J-dot qd >= Xdd_ref``
+    (barriers); the others are equalities.  The inequality rows in the hierarchy (the
+    active set W, empty at first) are found in two phases, each step one strict solve:
+
+    1. while a row outside W is violated by the solution, add the most violated one;
+    2. while some row of W can leave with every row outside W still satisfied, remove
+       the one that leaves the most slack.
+
+    Phase 1 ends after at most one addition per row (rows only join), phase 2 after
+    at most |W| removals, and it never makes the solution infeasible again, so the
+    search always settles: its cost grows with the number of rows, never with their
+    combinations.  A row joins exactly when the solution without it would cross its
+    bound, so the torque is continuous as barriers engage and release.
     """
     n = Ainv.shape[0]
     total = rows.shape[0]
     levels = starts.shape[0] - 1
     on = np.empty(total, dtype=np.bool_)
-    partial = np.empty(total, dtype=np.int64)
-    p = 0
-    for r in range(total):
-        h = rows[r, n + H]
-        on[r] = h >= 1.0
-        if 0.0 < h < 1.0:
-            partial[p] = r
-            p += 1
-    if p > MAX_BLENDED_ROWS:
-        return -1
-    if p == 0:
-        _strict(Ainv, rows, starts, on, eps, level_tau, ranks)
-        _total(b, level_tau, tau)
-        return 0
+    lower_rows = np.zeros(total, dtype=np.bool_)
+    any_lower = False
     for k in range(levels):
-        for j in range(n):
-            level_tau[k, j] = 0.0
-    taus = np.empty((levels, n))
-    combo_ranks = np.empty(levels, dtype=np.int64)
-    best = -1.0
-    for combo in range(1 << p):
-        weight = 1.0
-        for bit in range(p):
-            r = partial[bit]
-            h = rows[r, n + H]
-            if (combo >> bit) & 1:
-                on[r] = True
-                weight *= h
-            else:
+        for r in range(starts[k], starts[k + 1]):
+            lower_rows[r] = lower[k]
+            on[r] = not lower[k]
+            if lower[k]:
+                any_lower = True
+    _strict(Ainv, rows, starts, on, eps, level_tau, ranks)
+    solves = 1
+    if any_lower:
+        u = np.empty(n)
+        acc = np.zeros(total)
+        for _add in range(total):  # phase 1: add the most violated row
+            _row_accelerations(Ainv, rows, level_tau, lower_rows, u, acc)
+            worst = -1
+            worst_gap = 0.0
+            for r in range(total):
+                if lower_rows[r] and not on[r]:
+                    gap = _violation(rows, n, r, acc)
+                    if gap > worst_gap:
+                        worst = r
+                        worst_gap = gap
+            if worst < 0:
+                break
+            on[worst] = True
+            _strict(Ainv, rows, starts, on, eps, level_tau, ranks)
+            solves += 1
+        trial_tau = np.empty_like(level_tau)
+        trial_ranks = np.empty_like(ranks)
+        best_tau = np.empty_like(level_tau)
+        best_ranks = np.empty_like(ranks)
+        for _release in range(total):  # phase 2: drop rows that are not needed
+            best = -1
+            best_slack = 0.0
+            for r in range(total):
+                if not (lower_rows[r] and on[r]):
+                    continue
                 on[r] = False
-                weight *= 1.0 - h
-        _strict(Ainv, rows, starts, on, eps, taus, combo_ranks)
-        for k in range(levels):
-            for j in range(n):
-                level_tau[k, j] += weight * taus[k, j]
-        if weight > best:
-            best = weight
-            for k in range(levels):
-                ranks[k] = combo_ranks[k]
+                _strict(Ainv, rows, starts, on, eps, trial_tau, trial_ranks)
+                solves += 1
+                _row_accelerations(Ainv, rows, trial_tau, lower_rows, u, acc)
+                feasible = True
+                for j in range(total):
+                    if lower_rows[j] and not on[j] and _violation(rows, n, j, acc) > 0.0:
+                        feasible = False
+                        break
+                on[r] = True
+                slack = -_violation(rows, n, r, acc)
+                if feasible and slack > best_slack:
+                    best = r
+                    best_slack = slack
+                    best_tau[:, :] = trial_tau
+                    best_ranks[:] = trial_ranks
+            if best < 0:
+                break
+            on[best] = False
+            level_tau[:, :] = best_tau
+            ranks[:] = best_ranks
+    for r in range(total):
+        rows[r, n + H] = 1.0 if on[r] else 0.0
     _total(b, level_tau, tau)
-    return p
+    return solves
 
 
 @njit

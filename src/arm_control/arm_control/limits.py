@@ -55,6 +55,7 @@ def limit_torque(b: np.ndarray, level_tau: np.ndarray, limits: np.ndarray) -> Li
         s = _largest_scale(base, level_tau[k], limits)
         if s is not None:
             scales[k] = s
-            return Limited(base + s * level_tau[k], scales, False)
+            # the clip only removes rounding: s puts every joint within its limit
+            return Limited(np.clip(base + s * level_tau[k], -limits, limits), scales, False)
         scales[k] = 0.0
     return Limited(np.clip(b, -limits, limits), scales, True)

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from arm_control.tasks import TASKS
+from arm_sim.node_params import ARM_PARAMS, arm_from_params
 from arm_sim.world import Obstacles
 
 if TYPE_CHECKING:
@@ -51,6 +52,22 @@ def run_obstacles(data: RunData) -> Obstacles:
     return Obstacles.from_params(data.params.get("simulator", {}))
 
 
+def run_joint_positions(data: RunData) -> np.ndarray:
+    """(K, N+1, 2) the joint positions of a run (base, joints, end effector) from its
+    joint angles and the simulator's arm (the plant's geometry)."""
+    p = {s.name: s.default for s in ARM_PARAMS}
+    p.update({k: v for k, v in data.params.get("simulator", {}).items() if k in p})
+    arm = arm_from_params(p)
+    return np.array([arm.joint_positions(q) for q in data.q]).reshape(len(data.q), arm.n + 1, 2)
+
+
+def clearances(data: RunData, world: Obstacles) -> tuple[np.ndarray, np.ndarray]:
+    """The end effector's (K,) and each link's (K, N) least distance to the obstacles [m]."""
+    ee = world.distances(data.ee[:, 1:]).min(axis=1)
+    links = world.link_distances(run_joint_positions(data)).min(axis=2)
+    return ee, links
+
+
 def compute_metrics(data: RunData) -> dict[str, Any]:
     """JSON-ready metrics: per task RMS/final/max error and settle time, peak torques,
     final joint angles and end-effector pose, minimum obstacle distance."""
@@ -82,12 +99,13 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         }
     world = run_obstacles(data)
     if len(world):
-        d = world.distances(data.ee[:, 1:])
+        ee, links = clearances(data, world)
         beta = world.safety_distance
         entry = {
-            "min_distance_m": float(d.min()),
+            "min_distance_m": float(ee.min()),
+            "min_link_distance_m": links.min(axis=0).round(6).tolist(),
             "safety_distance_m": beta,
-            "inside_safety_distance": bool(d.min() < beta),
+            "inside_safety_distance": bool(min(ee.min(), links.min()) < beta),
         }
         repulsion = repulsion_tasks(data.activation)
         if repulsion:
@@ -118,8 +136,10 @@ def format_table(metrics: dict[str, Any]) -> str:
     )
     if "obstacles" in metrics:
         o = metrics["obstacles"]
+        links = ", ".join(f"{v:.4f}" for v in o["min_link_distance_m"])
         lines.append(
-            f"obstacle: min distance {o['min_distance_m']:.4f} m (safety {o['safety_distance_m']:.3f} m, "
+            f"obstacle: min distance {o['min_distance_m']:.4f} m, links {links} m "
+            f"(safety {o['safety_distance_m']:.3f} m, "
             f"{'VIOLATED' if o['inside_safety_distance'] else 'kept'})"
         )
     return "\n".join(lines)

@@ -13,16 +13,37 @@ For levels k = 1..K (highest priority first) with the projector ``N_0 = I``:
 
 This is the seed's Q4/Q5 law (``tau = J_1^T F_1 + J_2|1^T F_2|1 + b`` with
 ``M_{p/o} = (J_{p/o} A^-1 J_{p/o}^T)^+``, the text's lower-case ``a`` read as
-``A``) written as a recursion of any depth.  Two things the seed leaves out are
-in: ``- J_k A^-1 tau_{<k}`` makes a lower level compensate what the higher
-levels already do to its acceleration (so each level gets exactly its
-``Xdd_ref`` where the hierarchy allows), and task activations ``h`` in [0, 1]
-blend a task in and out continuously.
+``A``) written as a recursion of any depth.  ``- J_k A^-1 tau_{<k}`` (which the
+seed leaves out) makes a lower level compensate what the higher levels already
+do to its acceleration, so each level gets exactly its ``Xdd_ref`` where the
+hierarchy allows.  A one-level joint stack is the seed's Q2 law
+``tau = A qdd_ref + b``; a one-level [theta, x, y] stack on a three-link arm is
+Q3's ``tau = A J^+ (Xdd_ref - Jdot qd) + b``.
 
-Because ``J_j A^-1 N_{k-1}^T = 0`` for every higher level j, a lower level
-never changes a higher level's acceleration.  A one-level joint stack is the
-seed's Q2 law ``tau = A qdd_ref + b``; a one-level [theta, x, y] stack on a
-three-link arm is Q3's ``tau = A J^+ (Xdd_ref - Jdot qd) + b``.
+What the hierarchy guarantees.  With ``M_k = J_k|prev A^-1 J_k|prev^T = V diag(s_i)
+V^T`` (eigenvalues ``s_i`` [1/kg]) and ``eps`` the singularity threshold:
+
+* a **full-rank level** (every ``s_i >= eps``) uses the exact inverse: it gets
+  its ``Xdd_ref`` exactly (where the levels above leave it the freedom), and no
+  lower level changes its acceleration (``J_k A^-1 N_k^T = 0``), to rounding;
+* a **damped level** (some ``s_i < eps``, near a singularity) gets, along each
+  such direction, the force of ``s_i / (s_i^2 + lam_i^2)`` with
+  ``lam_i^2 = (1 - (s_i/eps)^2) eps^2`` instead of ``1 / s_i`` (bounded by
+  ``1 / eps``, so its torque stays finite), and falls short of ``Xdd_ref``
+  there by the factor ``lam_i^2 / (s_i^2 + lam_i^2)``.  Its projector keeps the
+  exact ``1 / s_i`` down to ``s_i = 2 eps0`` (``eps0 = 1e-6 eps``,
+  :data:`~arm_control.kernels.NULL_FRACTION`) and ramps it to 0 at ``eps0``:
+  lower levels cannot act along any direction with ``s_i >= 2 eps0``, and along
+  the others they change the level's acceleration by at most
+  ``sqrt(2 eps0) |A^-1/2 tau_lower|`` (``tau_lower`` their torque).
+
+Inequality levels (barriers, ``Task.inequality``): each row is a lower bound
+``J qdd + J-dot qd >= Xdd_ref``.  The rows in the hierarchy are found by an
+active-set search (:func:`arm_control.kernels.stack_torque`): a row is in only
+where the rest of the stack would cross its bound, and then as an equality at
+its level.  The cost grows with the number of rows, not with their
+combinations; the torque is continuous as rows come and go (a row joins at the
+state where the solution without it just meets its bound).
 
 The recursion itself is compiled (:func:`arm_control.kernels.stack_torque`);
 this class lays out the tasks' rows, asks each task to fill its block and
@@ -38,7 +59,6 @@ from typing import NamedTuple
 import numpy as np
 
 from arm_control import kernels
-from arm_control.errors import StackError
 from arm_control.kernels import ERR, H
 from arm_control.state import ControlState
 from arm_control.tasks import Reference, Task
@@ -58,7 +78,7 @@ def damped_pinv_psd(M: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
     """
     M = np.ascontiguousarray(M, dtype=float)
     out = np.empty_like(M)
-    rank = kernels.damped_pinv_psd(M, float(threshold), out)
+    rank = kernels.damped_pinv_psd(M, float(threshold), out, np.empty_like(M))
     return out, int(rank)
 
 
@@ -69,7 +89,7 @@ class LevelResult(NamedTuple):
     coordinates: tuple[str, ...]
     error: np.ndarray  # (m,) X_des - X
     acceleration: np.ndarray  # (m,) Xdd_ref asked for
-    activation: np.ndarray  # (m,) in [0, 1]
+    activation: np.ndarray  # (m,) 1 in the hierarchy, 0 a barrier row left out
     torque: np.ndarray  # (N,) this level's contribution tau_k
     rank: int  # numerical rank of J_k|prev (0: the level has no freedom left)
 
@@ -98,7 +118,8 @@ class StackResult:
         return self._ws.level_tau
 
     def columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Views of every row's error, activation and acceleration asked for (levels in
+        """Views of every row's error, activation (1 in the hierarchy, 0 a barrier row left
+        out) and acceleration asked for (levels in
         priority order), valid until the next :meth:`TaskStack.compute`: to be copied
         at once (into a message, say)."""
         rows, n = self._ws.rows, self._ws.n
@@ -158,6 +179,7 @@ class TaskStack:
             )
         self.tasks = tuple(tasks)
         self.singularity_threshold = eps
+        self._lower = np.array([bool(t.inequality) for t in self.tasks], dtype=np.bool_)
         self._ws: _Workspace | None = None
 
     @property
@@ -170,16 +192,7 @@ class TaskStack:
         return [slice(a, b) for a, b in zip([0, *ends[:-1]], ends)]
 
     def compute(self, state: ControlState, references: Mapping[str, Reference]) -> StackResult:
-        """Torque for one tick; ``references`` maps each task name to its reference.
-
-        Rows with activation 0 are left out and rows with activation 1 are in
-        the strict hierarchy.  A row with ``0 < h < 1`` is blended: the torque is
-        ``(1 - h) tau(row out) + h tau(row in)``, each a strict-hierarchy torque,
-        recursively over all partly active rows (weights multiply).  This keeps
-        the torque continuous as a task switches on, without the amplification
-        a partly active projector causes in the levels below it (their
-        ``J N`` gains singular values ~h that ``Lambda`` would invert).
-        """
+        """Torque for one tick; ``references`` maps each task name to its reference."""
         ws = self._ws
         n = state.n
         if ws is None or ws.n != n:
@@ -187,14 +200,8 @@ class TaskStack:
         for task, block in zip(self.tasks, ws.blocks):
             task.fill(state, references[task.name], block)
         tau = np.empty(n)
-        blended = kernels.stack_torque(
-            state.A_inv, state.terms.b, ws.rows, ws.starts, self.singularity_threshold,
-            tau, ws.level_tau, ws.ranks,
+        kernels.stack_torque(
+            state.A_inv, state.terms.b, ws.rows, ws.starts, self._lower,
+            self.singularity_threshold, tau, ws.level_tau, ws.ranks,
         )  # fmt: skip
-        if blended < 0:
-            h = ws.rows[:, n + H]
-            raise StackError(
-                f"{int(((h > 0.0) & (h < 1.0)).sum())} partly active task rows at once; "
-                f"at most {kernels.MAX_BLENDED_ROWS} are blended"
-            )
         return StackResult(tau, self, ws)

@@ -34,6 +34,7 @@ __all__ = [
     "forward_dynamics",
     "friction_torques",
     "kinematics",
+    "kinetic_gradient",
     "njit",
     "rk4_step",
     "solve_factored",
@@ -280,6 +281,44 @@ def compute_terms(geom, g, q, qd, P, C, X, Xd, J, Jdq, A, bias, grav):
     Jdq[0] = 0.0
     Jdq[1] = ax
     Jdq[2] = ay
+
+
+@njit
+def kinetic_gradient(geom, q, qd, out):
+    """``out = dT/dq`` with ``T = 1/2 qd^T A(q) qd``: ``sum_k m_k v_k . dv_k/dq_i`` over
+    the links' COM velocities ``v_k = sum_{j<k} l_j w_j u_j' + r_k w_k u_k'`` (``u_j``
+    along link j, ``u_j'`` its normal, ``w_j = qd_1 + .. + qd_j``), with
+    ``dv_k/dq_i = -sum_{j=i..k} rho_j w_j u_j`` (``rho_j = l_j`` below k, ``r_k`` at k);
+    the links' spin energy ``1/2 I_k w_k^2`` does not depend on q."""
+    n = q.shape[0]
+    c = np.empty(n)
+    s = np.empty(n)
+    w = np.empty(n)
+    phi = 0.0
+    acc = 0.0
+    for j in range(n):
+        phi += q[j]
+        acc += qd[j]
+        c[j] = math.cos(phi)
+        s[j] = math.sin(phi)
+        w[j] = acc
+    for i in range(n):
+        out[i] = 0.0
+    for k in range(n):
+        vx = 0.0
+        vy = 0.0
+        for j in range(k + 1):
+            rho = geom[2, k] if j == k else geom[0, j]
+            vx -= rho * w[j] * s[j]
+            vy += rho * w[j] * c[j]
+        m = geom[1, k]
+        gx = 0.0  # dv_k/dq_i, accumulated from j = k down to i
+        gy = 0.0
+        for i in range(k, -1, -1):
+            rho = geom[2, k] if i == k else geom[0, i]
+            gx -= rho * w[i] * c[i]
+            gy -= rho * w[i] * s[i]
+            out[i] += m * (vx * gx + vy * gy)
 
 
 @njit

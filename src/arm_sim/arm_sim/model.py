@@ -251,6 +251,17 @@ class PlanarArm:
         qd_arr = self._qd(qd)
         return 0.5 * float(qd_arr @ self.mass_matrix(q) @ qd_arr)
 
+    def kinetic_energy_gradient(self, q, qd, out: np.ndarray | None = None) -> np.ndarray:
+        """``(N,)`` ``dT/dq = 1/2 qd^T (dA/dq_i) qd``, the term of Lagrange's equations
+        that the generalized momentum ``p = A qd`` needs: ``p-dot = tau + dT/dq - g(q)``.
+        With ``out`` (a float array of N) ``q`` and ``qd`` are taken as valid (the
+        per-tick path)."""
+        if out is None:
+            out = np.empty(self.n)
+            q, qd = self._q(q), self._qd(qd)
+        kernels.kinetic_gradient(self._geom, q, qd, out)
+        return out
+
     def potential_energy(self, q) -> float:
         """``V = sum_i m_i g y_i`` [J], with the COM heights ``y_i`` and ``V = 0`` at y = 0."""
         cy = self.com_positions(q)[:, 1]

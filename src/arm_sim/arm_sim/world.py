@@ -119,6 +119,24 @@ def safety_band_outline(
     return out
 
 
+def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points p to segments a-b (broadcast over leading axes)."""
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.sum(ab * ab, axis=-1), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+def _crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Whether segments a-b cross c-e (proper crossings, broadcast)."""
+
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
+
+    return (orient(a, b, c) * orient(a, b, e) < 0) & (orient(c, e, a) * orient(c, e, b) < 0)
+
+
 @dataclass(frozen=True)
 class Obstacles:
     """The obstacles of the world: ``segments`` (k, 4) [m], ``safety_distance`` beta [m],
@@ -152,6 +170,35 @@ class Obstacles:
                 for p in pts
             ]
         ).reshape(len(pts), len(self.segments))
+
+    def link_distances(self, joints: np.ndarray) -> np.ndarray:
+        """(K, N, k) the distance of each link to each obstacle [m], from the joint
+        positions ``joints`` (K, N+1, 2) (base, joints, end effector): the least
+        distance between the link segment and the obstacle segment (or line), 0 where
+        they cross.  Plain numpy, independent of the controller's kernels."""
+        P = np.asarray(joints, dtype=float)
+        P = P.reshape(-1, P.shape[-2], 2)
+        a, b = P[:, :-1], P[:, 1:]  # (K, N, 2) link ends
+        out = np.empty((P.shape[0], P.shape[1] - 1, len(self.segments)))
+        for i, seg in enumerate(self.segments):
+            c, e = seg[:2], seg[2:]
+            if self.infinite_lines:
+                nrm = np.array([e[1] - c[1], c[0] - e[0]]) / np.linalg.norm(e - c)
+                da, db = (a - c) @ nrm, (b - c) @ nrm
+                d = np.minimum(np.abs(da), np.abs(db))
+                d[np.sign(da) * np.sign(db) <= 0] = 0.0
+            else:
+                d = np.minimum.reduce(
+                    [
+                        _point_segment(a, c, e),
+                        _point_segment(b, c, e),
+                        _point_segment(c, a, b),
+                        _point_segment(e, a, b),
+                    ]
+                )
+                d[_crossing(a, b, c, e)] = 0.0
+            out[:, :, i] = d
+        return out
 
     def drawn_lines(self) -> np.ndarray:
         """(k, 2, 2) the obstacles as drawn: each segment, or a long piece of its line."""

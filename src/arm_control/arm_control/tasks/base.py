@@ -8,8 +8,9 @@ reference.  Its desired acceleration is the seed's
 
 and the stack turns it into torque.  Tasks read the shared
 :class:`~arm_control.state.ControlState` and never keep per-tick state.
-A task may be partly active (``activation`` in [0, 1] per row), which the
-stack blends in without torque jumps.
+A task's rows are equalities (track ``Xdd_ref``) unless the task sets
+``inequality``: then each row is a lower bound ``J qdd + J-dot qd >= Xdd_ref``
+(a barrier), which the stack enforces only where the rest of it would break it.
 
 A task class owns its configuration: :meth:`Task.parameters` declares its ROS
 parameters (``tasks.<name>.*``) and :meth:`Task.from_params` builds it from
@@ -56,7 +57,7 @@ class TaskTerms(NamedTuple):
     Jdot_qd: np.ndarray  # (m,)
     acceleration: np.ndarray  # (m,) Xdd_ref
     error: np.ndarray  # (m,) X_des - X
-    activation: np.ndarray  # (m,) in [0, 1]
+    activation: np.ndarray  # (m,) 1 in the hierarchy, 0 a barrier row left out (set by the stack)
 
 
 class Task(ABC):
@@ -75,6 +76,8 @@ class Task(ABC):
     tracking_error: bool = True
     # it needs obstacles in the world: without them it is not built (and cannot be stacked)
     needs_obstacles: bool = False
+    # its rows are lower bounds J qdd + J-dot qd >= Xdd_ref (barriers), not equalities
+    inequality: bool = False
 
     @classmethod
     def parameters(cls) -> tuple[ParamSpec, ...]:
@@ -135,10 +138,6 @@ class Task(ABC):
     def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
         """``J-dot qd``, (m,)."""
 
-    def activation(self, state: ControlState) -> np.ndarray | None:
-        """Per-row activation in [0, 1]; None means fully active (the common case)."""
-        return None
-
     def hold_reference(self, state: ControlState) -> Reference:
         """The reference that holds the current value (used when none is given)."""
         if self.fixed_reference is not None:
@@ -168,11 +167,12 @@ class Task(ABC):
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
         """Write this task's rows into ``out`` (m, N + 4): ``[J | J-dot qd | Xdd_ref |
-        X_des - X | activation]`` (the layout of :mod:`arm_control.kernels`).
+        X_des - X | activation]`` (the layout of :mod:`arm_control.kernels`; the stack
+        writes the activation).
 
         This generic version calls :meth:`jacobian`, :meth:`jacobian_dot_qdot`,
-        :meth:`acceleration_reference`, :meth:`error` and :meth:`activation`; the
-        built-in tasks override it with their compiled kernel.
+        :meth:`acceleration_reference` and :meth:`error`; the built-in tasks override
+        it with their compiled kernel.
         """
         n = state.n
         J = self.jacobian(state)
@@ -180,8 +180,7 @@ class Task(ABC):
         out[:, n + JDQ] = self.jacobian_dot_qdot(state)
         out[:, n + ACC] = self.acceleration_reference(state, ref, J)
         out[:, n + ERR] = self.error(state, ref)
-        h = self.activation(state)
-        out[:, n + H] = 1.0 if h is None else h
+        out[:, n + H] = 1.0
 
     def evaluate(self, state: ControlState, ref: Reference) -> TaskTerms:
         """All the stack needs, as :meth:`fill` computes it (new arrays)."""

@@ -1,29 +1,53 @@
-"""Obstacle avoidance for the end effector (the seed's Q5, with its math corrected).
+"""Obstacle avoidance for the whole arm: a barrier on every distance to an obstacle.
 
 Obstacles are the world's (:mod:`arm_sim.world`): line segments ``p1 -> p2``
-in the plane.  For the end effector ``p`` the closest obstacle point is
-``p_proj = p1 + clamp(a.b / a.a, 0, 1) a`` with ``a = p2 - p1``, ``b = p - p1``
-(the seed's ``p1 + a a^T b / a^T a``, clamped; :func:`arm_sim.world.closest_point`).
-The task coordinate of each obstacle is the distance ``d = ||p - p_proj||``
-along the unit normal ``n = (p - p_proj) / d``.
+in the plane with the safety distance ``beta``.  The task has one row per pair
+of a body and an obstacle segment: first the end effector against each segment
+(the seed's Q5 task), then, with ``whole_arm``, each link (the segment from
+joint k to joint k + 1) against each segment, at their closest pair of points.
+For a pair at distance ``d`` along the unit normal ``n`` from the obstacle
+point to the arm point:
 
-Corrections to the seed (see DESIGN.md):
+* ``J_d = n^T J_p`` (1, N), with ``J_p`` the Jacobian of the arm point as a
+  point fixed on its link.  (The seed's ``J_obs = R^-1 S R J_p`` has rank one,
+  so its ``(J_obs A^-1 J_obs^T)^-1`` does not exist; ``J_d`` spans the same row
+  space.)
+* ``J-dot qd`` of ``d``: ``n^T (J_p-dot qd)``; plus ``|pd_perp|^2 / d`` when
+  both closest points are end points (``n`` turns with the velocity across
+  it); or, when the closest arm point slides along link k past an obstacle end
+  point, ``- 2 sigma w_k (u_k . v_k) - w_k^2 d`` (``u_k`` along the link,
+  ``sigma = n . u_k_perp``, ``w_k`` its absolute angular velocity, ``v_k`` the
+  velocity of joint k).  Each is checked against finite differences.
 
-* ``J_obs = R^-1 S R J_p`` has rank one, so ``(J_obs A^-1 J_obs^T)^-1`` does
-  not exist.  This task uses the one-row normal-direction Jacobian
-  ``J_d = n^T J_p`` (1, N) per obstacle, which spans the same row space.
-* ``J-dot qd`` of ``d``: ``n^T (J_p-dot qd)`` plus, where the closest point is
-  a segment end (so ``n`` turns), ``|pd_perp|^2 / d`` with ``pd_perp`` the
-  velocity across the normal.
-* With ``V = (d - d*)^2`` the gradient along the normal is ``2 (d - d*)`` (the
-  seed writes ``|| d_obs - beta ||``), and the damping opposes velocity:
-  ``dd_ref = -kp dV/dd - kd d-dot = 2 kp (d* - d) - kd d-dot``.
+The barrier (a second-order control barrier function on ``h = d - d_b``, with
+``d_b = beta + margin``): each row is the inequality
 
-Safety: the end effector must stay outside ``beta`` (the safety distance).  The
-task is active inside the activation distance ``d* = beta + margin`` and
-pushes back towards ``d*``; its activation rises smoothly (C1 smoothstep) from
-0 at ``d*`` to 1 at ``beta + margin / 2``, so switching it on and off never
-makes the torque jump, and it holds strict priority well before ``beta``.
+    d-ddot >= -kd d-dot - kp (d - d_b)
+
+With ``kd^2 >= 4 kp`` the polynomial ``s^2 + kd s + kp`` has real roots
+``-g1 <= -g2 < 0``; whenever ``d-dot >= -g1 (d - d_b)`` holds once with
+``d >= d_b`` (an arm at rest outside ``d_b`` qualifies), every later state has
+``d >= d_b``: the row never lets the distance fall faster than an overdamped
+spring would, whatever the speed of the approach.  It acts only when the rest
+of the stack would break it (the stack's active set), so away from the
+obstacles and when moving away the other tasks are untouched, and it engages
+earlier the faster the arm comes: at a steady approach speed ``v`` it bites at
+``d - d_b = kd v / kp`` and then asks a deceleration that peaks at ``c v``, a
+constant of the gains (``c = 5 /s`` for kp 200, kd 30; ``g / e`` for a double
+root ``g``).
+
+The guarantee holds while the actuators can deliver what the rows ask (the
+controller's ``torque_limits`` cut the lowest levels first and the barrier
+last): the deceleration ``c v`` along ``n`` must be within what the limits
+allow there, or equivalently the arm must be able to stop from ``v`` within
+``kd v / kp``.  ``margin`` covers what the model does not know: an unmodelled
+disturbance of up to ``kp margin`` [m/s^2] along ``n`` (the plant's friction,
+the torque held between ticks) still keeps ``d >= beta``.
+
+The seed's law ``dd_ref = 2 kp (d* - d) - kd d-dot`` (a spring towards
+``d*``, with ``V = (d - d*)^2``) is this bound used as an equality inside
+``d*``: it pulls the arm back to ``d*`` even when it is moving away, and at
+speed it is overrun (its activation ignores the approach velocity).
 """
 
 from __future__ import annotations
@@ -35,78 +59,115 @@ from typing import Any
 import numpy as np
 
 from arm_control import kernels
-from arm_control.kernels import smoothstep
 from arm_control.state import ControlState
 from arm_control.tasks.base import Reference, Task
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.world import Obstacles
 
-__all__ = ["ObstacleAvoidanceTask", "smoothstep"]
+__all__ = ["ObstacleAvoidanceTask", "barrier_rates"]
+
+
+def barrier_rates(kp: float, kd: float) -> tuple[float, float]:
+    """The barrier's two rates ``g1 >= g2 > 0`` [1/s], the roots of ``s^2 + kd s + kp``
+    negated; ParamError unless they are real and positive (``kd^2 >= 4 kp > 0``)."""
+    disc = kd * kd - 4.0 * kp
+    if not (kp > 0.0 and disc >= 0.0):
+        raise ParamError(
+            f"tasks.obstacle: the barrier needs kp > 0 and kd^2 >= 4 kp (an overdamped bound), "
+            f"got kp={kp!r}, kd={kd!r}: kd^2 - 4 kp = {disc:g}"
+        )
+    root = math.sqrt(disc)
+    return 0.5 * (kd + root), 0.5 * (kd - root)
 
 
 class ObstacleAvoidanceTask(Task):
-    """One row per obstacle segment: the end effector's distance to it (see module doc)."""
+    """Barrier rows: the end effector, then every link, against every obstacle segment."""
 
     name = "obstacle"
-    summary = "obstacle repulsion"
-    default_kp, default_kd = 200.0, 30.0
+    summary = "obstacle barrier"
+    default_kp, default_kd = 100.0, 20.0
     tracking_error = False
     needs_obstacles = True
+    inequality = True
 
     @classmethod
     def extra_parameters(cls) -> tuple[ParamSpec, ...]:
         return (
             ParamSpec(
-                f"tasks.{cls.name}.activation_margin",
+                f"tasks.{cls.name}.margin",
                 "double",
-                0.1,
-                "the repulsion acts within safety_distance + margin and is fully on at half the "
-                "margin [m]",
-                low=1e-4,
+                0.02,
+                "the barrier stands at safety_distance + margin; the margin absorbs an "
+                "unmodelled disturbance of up to kp * margin [m/s^2] [m]",
+                low=0.0,
                 high=10.0,
+            ),
+            ParamSpec(
+                f"tasks.{cls.name}.whole_arm",
+                "bool",
+                True,
+                "keep every link off the obstacles (false: only the end effector)",
             ),
         )
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> ObstacleAvoidanceTask:
-        return cls(cls.param(p, "kp"), cls.param(p, "kd"), world, cls.param(p, "activation_margin"))
+        return cls(
+            cls.param(p, "kp"),
+            cls.param(p, "kd"),
+            world,
+            n,
+            cls.param(p, "margin"),
+            cls.param(p, "whole_arm"),
+        )
 
     def __init__(
-        self, kp: float, kd: float, world: Obstacles, activation_margin: float = 0.1
+        self,
+        kp: float,
+        kd: float,
+        world: Obstacles,
+        n: int = 3,
+        margin: float = 0.02,
+        whole_arm: bool = True,
     ) -> None:
         super().__init__(kp, kd)
+        self.rates = barrier_rates(self.kp, self.kd)
         if len(world) == 0:
             raise ParamError(
                 "task_stack: the obstacle task needs obstacles: set obstacles.segments "
                 "(x1 y1 x2 y2 per segment) under /**"
             )
+        margin = float(margin)
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise ParamError(f"tasks.obstacle.margin: must be finite and >= 0 [m], got {margin!r}")
         segs = world.segments
-        beta = world.safety_distance
-        margin = float(activation_margin)
-        if not (math.isfinite(margin) and margin > 0.0):
-            raise ParamError(
-                f"tasks.obstacle.activation_margin: must be finite and > 0 [m], got {activation_margin!r}"
-            )
         self.segments = np.ascontiguousarray(segs, dtype=float)
-        self.safety_distance = beta
-        self.activation_margin = margin
-        self.activation_distance = beta + margin  # d*
+        self.safety_distance = world.safety_distance
+        self.margin = margin
+        self.barrier_distance = world.safety_distance + margin  # d_b
         self.infinite_lines = bool(world.infinite_lines)
-        self.coordinates = tuple(f"obstacle{i + 1}" for i in range(len(segs)))
+        self.whole_arm = bool(whole_arm)
+        self.n = int(n)
+        names = [f"obstacle{i + 1}" for i in range(len(segs))]
+        if self.whole_arm:
+            names += [
+                f"link{k + 1}_obstacle{i + 1}" for k in range(self.n) for i in range(len(segs))
+            ]
+        self.coordinates = tuple(names)
         self.fixed_reference = Reference.at_rest(
-            self.coordinates, np.full(len(segs), self.activation_distance)
+            self.coordinates, np.full(len(names), self.barrier_distance)
         )
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
-        """Distances, normal Jacobians, drifts, activations and ``dd_ref`` in one pass
+        """Distances, normal Jacobians, drifts and the least accelerations of every pair
         (:func:`arm_control.kernels.obstacle_rows`; formulas in the module docstring)."""
-        t = state.terms
         kernels.obstacle_rows(
-            self.segments, self.infinite_lines, self.safety_distance, self.activation_margin,
-            t.X, t.Xd, t.J, t.Jdot_qd, state.qd, ref.position, self.kp, self.kd, out,
+            self.segments, self.infinite_lines, self.whole_arm, self.barrier_distance,
+            state.terms.joint_positions, state.qd, self.kp, self.kd, out,
         )  # fmt: skip
 
     def value(self, state: ControlState) -> np.ndarray:
+        """The distance of each pair [m]."""
         ref = self.fixed_reference
         return ref.position - self.evaluate(state, ref).error
 
@@ -116,11 +177,8 @@ class ObstacleAvoidanceTask(Task):
     def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
         return self.evaluate(state, self.fixed_reference).Jdot_qd
 
-    def activation(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self.fixed_reference).activation
-
     def acceleration_reference(
         self, state: ControlState, ref: Reference, J: np.ndarray
     ) -> np.ndarray:
-        """``dd_ref = 2 kp (d* - d) - kd d-dot`` (the corrected seed law, see module doc)."""
+        """The least ``d-ddot`` each row allows: ``-kd d-dot - kp (d - d_b)``."""
         return self.evaluate(state, ref).acceleration
