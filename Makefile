@@ -94,7 +94,11 @@ plots: setup
 		rm -rf bags/$$s && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/$$s.yaml --record bags/$$s --quiet \
 		&& ros2 run arm_control analyze bags/$$s --out docs/plots/$$s > /dev/null || exit 1; \
 		rm -f docs/plots/$$s/metrics.json.tmp; done
-	@echo "plots: docs/plots/<scenario>/*.png"
+	@for s in q2_joint_space q3_operational_space q4_task_hierarchy; do \
+		rm -rf bags/$${s}_observer && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/$$s.yaml \
+			--params config/observer_on.yaml --record bags/$${s}_observer --quiet \
+		&& ros2 run arm_control analyze bags/$$s --compare bags/$${s}_observer --out docs/plots/observer/$$s > /dev/null || exit 1; done
+	@echo "plots: docs/plots/<scenario>/*.png, docs/plots/observer/<scenario>/compare.png"
 
 clean:
 	rm -rf build install log $(VENV)

@@ -63,6 +63,35 @@ def test_graph_equals_offline_when_the_trajectory_stops_mid_run(tmp_path):
     assert np.abs(unstopped.q - offline.q).max() > 1e-3
 
 
+def test_a_round_obstacle_of_100_segments_through_the_graph(tmp_path):
+    """A polygon of 100 segments on Q5's path (400 barrier rows a tick, in the task
+    errors too): the graph runs it in lockstep as offline does, no body enters beta,
+    and the arm goes around it to the goal."""
+    from arm_control.metrics import clearances
+    from arm_sim.world import Obstacles
+
+    a = np.linspace(0.0, 2.0 * np.pi, 101)
+    pts = np.column_stack([1.65 + 0.25 * np.cos(a), 1.2 + 0.25 * np.sin(a)])
+    segs = np.concatenate([pts[:-1], pts[1:]], axis=1).ravel().tolist()
+    overlay = tmp_path / "polygon.yaml"
+    overlay.write_text(
+        "/**:\n  ros__parameters:\n    obstacles:\n      segments: "
+        + "[" + ", ".join(repr(v) for v in segs) + "]\n"
+    )  # fmt: skip
+    graph, out = recorded(tmp_path, "q5_obstacle_avoidance", "--params", str(overlay))
+    assert "s (reached)" in out, out
+    scen = load_scenario(SCENARIOS / "q5_obstacle_avoidance.yaml", overlay)
+    world = Obstacles.from_params(scen.common)
+    assert len(world) == 100
+    offline = run_scenario(scen)
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    assert graph.task_errors["obstacle"].shape[1] == 400
+    ee, links = clearances(graph, world)
+    assert min(ee.min(), links.min()) >= world.safety_distance
+    np.testing.assert_allclose(graph.ee[-1, 1:], [0.8, 2.0], atol=0.02)
+
+
 def test_two_runs_give_identical_joint_states(tmp_path):
     a, _ = recorded(tmp_path / "a", "q5_obstacle_avoidance", "--duration", "1.5")
     b, _ = recorded(tmp_path / "b", "q5_obstacle_avoidance", "--duration", "1.5")

@@ -265,6 +265,46 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
     return paths
 
 
+def _observer_label(data: RunData) -> str:
+    p = data.params.get("controller", {})
+    if not p.get("disturbance_observer.enabled", False):
+        return "observer off"
+    return f"observer on (K_O {p.get('disturbance_observer.gain', 50.0):g} /s)"
+
+
+def plot_comparison(first: RunData, second: RunData, out: Path) -> Path:
+    """``compare.png``: the tracking error norm of each task of two runs of one scenario
+    (log scale; named by their disturbance observer setting), and their joint angles."""
+    plt = _plt()
+    tasks = [n for n in tracking_tasks(first.task_errors) if n in second.task_errors]
+    fig, axes = plt.subplots(len(tasks) + 1, 1, figsize=(7, 2.6 * (len(tasks) + 1)))
+    runs = ((first, "tab:red"), (second, "tab:blue"))
+    for ax, name in zip(axes, tasks):
+        for data, color in runs:
+            err = np.linalg.norm(data.task_errors[name], axis=1)
+            rms = float(np.sqrt(np.nanmean(err**2)))
+            ax.semilogy(
+                data.t, np.maximum(err, 1e-9), color=color,
+                label=f"{_observer_label(data)}: RMS {rms:.2e}",
+            )  # fmt: skip
+        ax.set(ylabel="|X_des - X|", title=f"{name}: tracking error")
+        ax.legend(loc="best", fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+    ax = axes[-1]
+    for data, color in runs:
+        final = ", ".join(f"{v:.2f}" for v in np.degrees(data.q[-1]))
+        for j in range(data.q.shape[1]):
+            ax.plot(
+                data.t, np.degrees(data.q[:, j]), color=color, lw=1,
+                label=f"{_observer_label(data)}: final {final} deg" if j == 0 else None,
+            )  # fmt: skip
+    ax.set(xlabel="time [s]", ylabel="q [deg]", title="joint angles")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    out.mkdir(parents=True, exist_ok=True)
+    return _save(fig, out / "compare.png")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="analyze", description="Metrics (JSON + table) and PNG plots of a recorded run."
@@ -275,14 +315,26 @@ def main(argv=None) -> int:
         default=None,
         help="directory for metrics.json and the plots (default: <bag>/analysis)",
     )
+    parser.add_argument(
+        "--compare",
+        metavar="BAG",
+        default=None,
+        help="a second run of the same scenario (with the disturbance observer switched, "
+        "say): compare.png puts their tracking errors and joint angles side by side",
+    )
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         data = read_bag(args.bag)
+        other = read_bag(args.compare) if args.compare else None
     except BagError as exc:
         print(f"analyze: {exc}", file=sys.stderr)
         return 2
     bag = Path(args.bag)
     out = Path(args.out) if args.out else (bag if bag.is_dir() else bag.parent) / "analysis"
+    if other is not None:
+        path = plot_comparison(data, other, out)
+        print(f"plots:   {path}")
+        return 0
     metrics = compute_metrics(data)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))

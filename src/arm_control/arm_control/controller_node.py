@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
@@ -74,7 +75,10 @@ class ControllerNode(Node):
             diag.SETPOINT_WAITS_TIMED_OUT: 0,
             diag.STACK_FALLBACKS: 0,
             diag.TORQUE_LIMITED: 0,
+            diag.BARRIER_TICKS: 0,
+            diag.BARRIER_ROWS_MAX: 0,
         }
+        self.disturbance: np.ndarray | None = None
         self.levels_cut: list[str] = []  # the levels the torque limits cut last, with scales
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         # timeouts only (setpoints wake a waiting state themselves): no need to poll fast
@@ -211,8 +215,17 @@ class ControllerNode(Node):
                 "commanded the fallback torque g(q) - D qd"
             )
             return
+        self.disturbance = out.disturbance
+        columns = out.result.columns()
+        stack = self.controller.stack
+        if stack.has_barriers:
+            active = int(round(float(columns[1].sum()))) - stack.equality_rows
+            if active > 0:
+                self.counts[diag.BARRIER_TICKS] += 1
+                if active > self.counts[diag.BARRIER_ROWS_MAX]:
+                    self.counts[diag.BARRIER_ROWS_MAX] = active
         if ticks % self.opts["task_errors_every"] == 0 and self.pub_err.get_subscription_count():
-            self.pub_err.publish(self.errors_out.fill(stamp_ns, *out.result.columns()))
+            self.pub_err.publish(self.errors_out.fill(stamp_ns, *columns))
 
     def _listen_to_states(self) -> None:
         depth = int(self.opts["state_queue_depth"])
@@ -245,7 +258,13 @@ class ControllerNode(Node):
                 self.get_name(),
                 diag.ERROR if lost else diag.OK,
                 diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names),
-                {**self.counts, diag.LEVELS_CUT: " ".join(self.levels_cut) or "none"},
+                {
+                    **self.counts,
+                    diag.LEVELS_CUT: " ".join(self.levels_cut) or "none",
+                    diag.DISTURBANCE: "off"
+                    if self.disturbance is None
+                    else " ".join(f"{v:.4f}" for v in self.disturbance),
+                },
             )
         )
 

@@ -180,6 +180,8 @@ class TaskStack:
         self.tasks = tuple(tasks)
         self.singularity_threshold = eps
         self._lower = np.array([bool(t.inequality) for t in self.tasks], dtype=np.bool_)
+        self.has_barriers = bool(self._lower.any())  # any inequality (barrier) level
+        self.equality_rows = sum(t.dim for t in self.tasks if not t.inequality)
         self._ws: _Workspace | None = None
 
     @property

@@ -46,6 +46,9 @@ SETPOINT_WAITS_TIMED_OUT = "setpoint_waits_timed_out"
 STACK_FALLBACKS = "stack_fallbacks"  # ticks whose stack could not be evaluated: fallback torque
 TORQUE_LIMITED = "torque_limited"  # ticks whose torque the controller's torque_limits cut
 LEVELS_CUT = "levels_cut"  # the levels cut last, as name:scale (1: untouched, 0: dropped)
+BARRIER_TICKS = "barrier_ticks"  # ticks at which an obstacle barrier row was in the hierarchy
+BARRIER_ROWS_MAX = "barrier_rows_max"  # the most barrier rows in the hierarchy at one tick
+DISTURBANCE = "disturbance_estimate_Nm"  # the disturbance observer's last estimate, per joint
 SIMULATOR_LOST = "simulator lost"
 
 
