@@ -120,6 +120,29 @@ def bench_control() -> None:
             "<= 20" if q5 else "",
             us <= 20.0 if q5 else None,
         )
+    # the q5 tick while the barrier holds the arm (the active set searched every tick), and
+    # with the wall replaced by a round obstacle of 100 segments (400 barrier rows)
+    path = ROOT / "config" / "scenarios" / "q5_obstacle_avoidance.yaml"
+    a = np.linspace(0.0, 2.0 * np.pi, 101)
+    pts = np.column_stack([1.65 + 0.25 * np.cos(a), 1.2 + 0.25 * np.sin(a)])
+    polygon = np.concatenate([pts[:-1], pts[1:]], axis=1).ravel().tolist()
+    for label, segments, goal in (("wall", None, 30.0), ("100 segments", polygon, 200.0)):
+        scen = load_scenario(path)
+        if segments is not None:
+            scen.common["obstacles.segments"] = segments
+        data = run_scenario(scen)
+        ctrl = Controller.from_params(scen.params("controller"))
+        engaged = np.flatnonzero(np.nansum(data.activation["obstacle"], axis=1) > 0)
+        k = int(engaged[len(engaged) // 2])
+        coords = tuple(data.setpoint)
+        rows = np.array([data.setpoint[c][k] for c in coords])
+        setpoint = Reference(coords, rows[:, 0], rows[:, 1], rows[:, 2])
+        q, qd = data.q[k], data.qd[k]
+        us = per_call_us(
+            lambda ctrl=ctrl, q=q, qd=qd, sp=setpoint: ctrl.update(0.0, q, qd, sp), 2000
+        )
+        row(f"controller tick: q5, barrier engaged ({label})", us, "us/tick", f"<= {goal:g}",
+            us <= goal)  # fmt: skip
     # closed loop, 30 s of sim time; start-up (scenario check, first tick) excluded
     q5 = load_scenario(ROOT / "config" / "scenarios" / "q5_obstacle_avoidance.yaml")
     t0 = time.perf_counter()

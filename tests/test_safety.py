@@ -169,3 +169,28 @@ def test_q4_settles_at_30_degrees_per_joint_with_the_observer():
     d = run(scen, **OBSERVER)
     assert d.t[-1] == pytest.approx(5.0)
     np.testing.assert_allclose(np.degrees(d.q[-1]), 30.0, atol=0.1)
+
+
+def test_the_observer_estimates_a_known_disturbance_on_the_exact_model(rng):
+    """On a frictionless plant pushed by a known constant joint torque that the
+    controller is not told about, the observer's residual converges to that torque
+    (first-order lag 1/K_O: within 1 % after 5 time constants), whatever the motion."""
+    from arm_control.observer import MomentumObserver
+    from arm_sim.physics import ArmPhysics
+
+    from conftest import random_arm
+
+    arm = random_arm(rng, 3)
+    physics = ArmPhysics(arm, dt=0.001, substeps=2)
+    physics.reset(rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3))
+    push = np.array([0.7, -0.4, 0.25])  # [N m] unknown to the observer
+    gain = 50.0
+    obs = MomentumObserver(arm, gain)
+    tau_prev = None
+    for k in range(int(0.1 / 0.001) + 1):  # 5 time constants
+        terms = arm.terms(physics.q, physics.qd)
+        r = obs.update(k * 0.001, terms, tau_prev)
+        tau = terms.gravity + 2.0 * np.sin(3.0 * k * 0.001) - 1.5 * terms.qd  # some motion
+        physics.advance(tau + push)
+        tau_prev = tau
+    np.testing.assert_allclose(r, push, atol=0.01 * np.abs(push).max())
