@@ -21,16 +21,19 @@ setup(
             "simulator = arm_sim.simulator_node:main",
             "recorder = arm_sim.recorder_node:main",
             "bringup = arm_sim.bringup:main",
+            "foxglove_bridge = arm_sim.foxglove_bridge:main",
         ],
         # the declared registry of the graph's nodes (arm_sim.registry)
         "arm.parameters": [
             "simulator = arm_sim.node_params:SIMULATOR",
             "recorder = arm_sim.node_params:RECORDER",
+            "foxglove_bridge = arm_sim.node_params:FOXGLOVE_BRIDGE",
             "bringup = arm_sim.node_params:BRINGUP",
         ],
         "arm.nodes": [
             "simulator = arm_sim.simulator_node:SimulatorNode",
             "recorder = arm_sim.recorder_node:RecorderNode",
+            "foxglove_bridge = arm_sim.foxglove_bridge:FoxgloveBridge",
         ],
     },
 )

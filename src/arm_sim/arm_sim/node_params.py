@@ -24,6 +24,7 @@ from arm_sim.world import WORLD_PARAMS, Obstacles
 __all__ = [
     "ARM_PARAMS",
     "BRINGUP",
+    "FOXGLOVE_BRIDGE",
     "RECORDER",
     "SIMULATOR",
     "SimulatorSetup",
@@ -352,6 +353,53 @@ RECORDER = NodeParameters(
         ),
     ),
     _check_recorder,
+)
+
+
+def _check_bridge(p: Mapping[str, Any]) -> dict[str, Any]:
+    bad = [t for t in p["topics"] if not t.startswith("/")]
+    if bad:
+        raise ParamError(f"topics: expected absolute topic names (/...), got {bad}")
+    return dict(p)
+
+
+FOXGLOVE_BRIDGE = NodeParameters(
+    "foxglove_bridge",
+    (
+        ParamSpec(
+            "port",
+            "integer",
+            8765,
+            "TCP port of the Foxglove WebSocket server (0: any free port, logged)",
+            low=0,
+            high=65535,
+            read_only=True,
+        ),
+        ParamSpec(
+            "host",
+            "string",
+            "127.0.0.1",
+            "address to listen on (0.0.0.0: every interface)",
+            read_only=True,
+        ),
+        ParamSpec(
+            "topics",
+            "string_array",
+            [],
+            "topics to offer; [] = every topic of the graph, including those that appear later",
+            read_only=True,
+        ),
+        ParamSpec(
+            "discovery_period",
+            "double",
+            0.5,
+            "how often new topics and nodes are looked for [s]",
+            low=0.05,
+            high=60.0,
+            read_only=True,
+        ),
+    ),
+    _check_bridge,
 )
 
 
