@@ -18,7 +18,7 @@ CLIENT_MESSAGE_DATA = 0x01  # client -> server binary opcode
 
 class FoxgloveClient:
     def __init__(self, url: str, timeout: float = 10.0) -> None:
-        self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout)
+        self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, legacy=True)
         self.timeout = timeout
         self.server_info: dict[str, Any] | None = None
         self.channels: dict[str, dict[str, Any]] = {}  # topic -> channel

@@ -26,6 +26,10 @@ def test_layout_panels_and_topics():
     assert any(i.startswith("3D!") for i in ids) and sum(i.startswith("Plot!") for i in ids) >= 3
     three_d = next(v for k, v in layout["configById"].items() if k.startswith("3D!"))
     assert three_d["followTf"] == "world" and three_d["topics"]["/arm/markers"]["visible"]
+    # a click in the 3D panel publishes a point on the goal topic; parameters are a panel
+    assert three_d["publish"]["type"] == "point"
+    assert three_d["publish"]["pointTopic"] == "/arm/goal" in TOPIC_TYPES
+    assert any(i.startswith("Parameters!") for i in ids)
     for pid, cfg in layout["configById"].items():
         for path in [p["value"] for p in cfg.get("paths", [])] + [cfg.get("topicPath", "")]:
             if path:

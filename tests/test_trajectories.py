@@ -95,3 +95,44 @@ def test_invalid_input_raises_a_clear_error(kwargs, match):
 def test_cubic_rejects_tf_not_after_t0():
     with pytest.raises(ValueError, match="tf"):
         cubic_coefficients(1.0, 1.0, 0, 0, 1, 0)
+
+
+def test_a_goal_replans_x_y_from_the_current_reference_and_bad_goals_are_refused():
+    """plan_to_goal: continuous position and velocity at the switch, at rest on the goal,
+    peak speed = goal_speed; out of reach, inside a safety band, or a trajectory
+    without x, y: GoalError with the reason."""
+    from arm_control.goals import GoalError, plan_to_goal
+    from arm_sim.world import Obstacles
+
+    old = Trajectory(["theta", "x", "y"], [0.0, 2.0], [[0.0, 2.0, 0.5], [0.3, 1.0, 2.0]])
+    none = Obstacles(np.zeros((0, 4)))
+    t = 0.7
+    new = plan_to_goal(old, t, (1.5, 1.8), 0.5, [1.0, 1.0, 1.0], none)
+    after = t + 1e-7  # the new cubic leaves the old trajectory at t with its velocity
+    a, b = old.sample(after), new.sample(after)
+    np.testing.assert_allclose(b.position, a.position, atol=1e-9)
+    np.testing.assert_allclose(b.velocity, a.velocity, atol=1e-5)
+    end = new.sample(new.tf)
+    np.testing.assert_allclose(end.position[1:], [1.5, 1.8], atol=1e-12)
+    np.testing.assert_allclose(end.velocity, 0.0, atol=1e-12)
+    assert end.position[0] == pytest.approx(a.position[0])  # theta comes to rest where it is
+    rest = Trajectory(["x", "y"], [0.0, 1.0], [[2.0, 0.5], [2.0, 0.5]])
+    straight = plan_to_goal(rest, 1.0, (1.0, 0.5), 0.4, [1.0, 1.0, 1.0], none)
+    speeds = [abs(straight.sample(s).velocity[0]) for s in np.linspace(1.0, straight.tf, 401)]
+    assert max(speeds) == pytest.approx(0.4, rel=1e-3)
+    wall = Obstacles(np.array([[0.0, 1.0, 2.0, 1.0]]), 0.1)
+    for goal, match in (
+        ((5.0, 0.0), "out of reach"),
+        ((0.0, 0.0), "out of reach"),  # inside the inner radius of a (2, 0.5, 0.5) arm
+        ((1.0, 1.05), "safety band"),
+        ((float("nan"), 1.0), "finite"),
+    ):
+        if goal == (0.0, 0.0):
+            with pytest.raises(GoalError, match=match):
+                plan_to_goal(old, t, goal, 0.5, [2.0, 0.5, 0.5], wall)
+            continue
+        with pytest.raises(GoalError, match=match):
+            plan_to_goal(old, t, goal, 0.5, [1.0, 1.0, 1.0], wall)
+    joints = Trajectory(["joint1"], [0.0, 1.0], [[0.0], [1.0]])
+    with pytest.raises(GoalError, match="needs x and y"):
+        plan_to_goal(joints, 0.5, (1.0, 1.0), 0.5, [1.0, 1.0, 1.0], none)

@@ -16,6 +16,8 @@ from arm_control.setpoint_buffer import SetpointBuffer
 from arm_control.state import coordinate_names
 from arm_control.trajectories import KINDS, Trajectory
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
+from arm_sim.node_params import ARM_PARAMS
+from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
     "CONTROLLER",
@@ -147,6 +149,17 @@ TRAJECTORY_PARAMS = (
         "trajectory, which the controller then holds at rest [s]",
         low=0.0,
     ),
+    ParamSpec(
+        "goal_speed",
+        "double",
+        0.5,
+        "peak end-effector speed of the cubic to a goal on /arm/goal [m/s]",
+        low=1e-3,
+        high=10.0,
+    ),
+    # what a goal is checked against: the arm's reach and the world's obstacles
+    next(s for s in ARM_PARAMS if s.name == "arm.link_lengths"),
+    *WORLD_PARAMS,
 )
 
 
@@ -191,6 +204,7 @@ def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
 
 
 def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
+    Obstacles.from_params(p)  # checked here, used for goals
     return TrajectorySetup(trajectory_from_params(p), p["start_from_measured"], p["stop_time"])
 
 

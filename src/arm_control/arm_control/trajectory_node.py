@@ -11,13 +11,14 @@ trajectory is off the critical path.
 
 from __future__ import annotations
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from arm_control.goals import GoalError, plan_to_goal
 from arm_control.node_params import TRAJECTORY
 from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_msgs_py import names
@@ -32,6 +33,7 @@ from arm_msgs_py.parse import (
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
+from arm_sim.world import Obstacles
 
 __all__ = ["CLOCK_DRIVEN_MAX_TICKS", "TrajectoryNode", "main"]
 
@@ -67,6 +69,8 @@ class TrajectoryNode(Node):
             self.pose_sub = self.create_subscription(
                 PoseStamped, names.EE_POSE, self._on_pose, CONTROL_QOS
             )
+        self.create_subscription(PointStamped, names.GOAL, self._on_goal, 10)
+        self.goals_taken = 0
         self.poses: dict[int, tuple[float, float]] = {}
         self.first_state = None  # (stamp_ns, q) waiting for its pose
         self.prev_ns: int | None = None
@@ -77,14 +81,52 @@ class TrajectoryNode(Node):
         )
 
     def _on_params(self, changes: dict) -> None:
+        if self.generator.started and set(changes) <= {"goal_speed"}:
+            merged = {**self.p, **changes}
+            TRAJECTORY.validate(merged)  # raises with the reason
+            self.p = merged
+            return
         if self.generator.started:
             raise ValueError(
-                "the trajectory is running; its parameters can change before it starts only"
+                "the trajectory is running; its parameters (but goal_speed) can change before "
+                "it starts only"
             )
         merged = {**self.p, **changes}
         setup = TRAJECTORY.validate(merged)  # raises with the reason
         self.p, self.setup = merged, setup
         self.generator = SetpointGenerator(setup.trajectory, setup.start_from_measured)
+
+    def _on_goal(self, msg: PointStamped) -> None:
+        """Re-plan x, y to the point from the last setpoint published
+        (:func:`arm_control.goals.plan_to_goal`); a goal that cannot be taken is logged
+        with the reason and changes nothing."""
+        x, y = float(msg.point.x), float(msg.point.y)
+        try:
+            if msg.header.frame_id not in ("", names.WORLD_FRAME):
+                raise GoalError(
+                    f"frame {msg.header.frame_id!r}: goals are points in {names.WORLD_FRAME!r}"
+                )
+            if not self.generator.started or self.dt_ns is None:
+                raise GoalError("the trajectory has not started yet")
+            # from the last setpoint published on: those before it stay as they are
+            t = max(self.published_ns, self.prev_ns or 0) / 1e9
+            new = plan_to_goal(
+                self.generator.trajectory,
+                t,
+                (x, y),
+                float(self.p["goal_speed"]),
+                self.p["arm.link_lengths"],
+                Obstacles.from_params(self.p),
+            )
+        except GoalError as exc:
+            self.get_logger().warning(f"goal ({x:.3f}, {y:.3f}) rejected: {exc}")
+            return
+        self.generator.trajectory = new
+        self.goals_taken += 1
+        self.get_logger().info(
+            f"goal ({x:.3f}, {y:.3f}) m: x, y re-planned from t = {t:.3f} s, "
+            f"there at t = {new.tf:.3f} s"
+        )
 
     def _publish(self, stamp_ns: int) -> None:
         if stamp_ns <= self.published_ns or self.stopped:

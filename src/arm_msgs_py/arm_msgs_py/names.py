@@ -7,6 +7,7 @@ __all__ = [
     "COMMANDS",
     "DIAGNOSTICS",
     "EE_POSE",
+    "GOAL",
     "JOINT_STATES",
     "MARKERS",
     "OPERATIONAL",
@@ -26,6 +27,7 @@ SETPOINT = "/arm/setpoint"
 COMMANDS = "/arm/joint_commands"
 MARKERS = "/arm/markers"
 EE_POSE = "/arm/ee_pose"
+GOAL = "/arm/goal"  # a clicked point: the trajectory re-plans x, y to it
 TASK_ERRORS = "/arm/task_errors"
 DIAGNOSTICS = "/diagnostics"
 WORLD_FRAME = "world"
@@ -38,6 +40,7 @@ TOPIC_TYPES = {
     COMMANDS: "sensor_msgs/msg/JointState",
     MARKERS: "visualization_msgs/msg/MarkerArray",
     EE_POSE: "geometry_msgs/msg/PoseStamped",
+    GOAL: "geometry_msgs/msg/PointStamped",
     TASK_ERRORS: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }

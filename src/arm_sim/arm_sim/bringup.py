@@ -2,6 +2,7 @@
 
     ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \\
         [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process] [--realtime]
+        [--foxglove [PORT]]
 
 Starts the controller, trajectory, (recorder) and simulator nodes as separate
 processes with the scenario file (and the extra files, later ones override),
@@ -83,6 +84,15 @@ def parse_args(argv):
         "instead of lockstep",
     )
     parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="start the Foxglove bridge with the graph (ws://localhost:PORT, default 8765)",
+    )
+    parser.add_argument(
         "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
     )
     parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
@@ -96,8 +106,12 @@ class Run:
         self.args = args
         files = [Path(args.scenario), *map(Path, args.params)]
         scen = load_scenario(*files)
+        bridge = ["foxglove_bridge"] if args.foxglove is not None else []
         self.nodes = (
-            ["controller", "trajectory"] + (["recorder"] if args.record else []) + ["simulator"]
+            bridge
+            + ["controller", "trajectory"]
+            + (["recorder"] if args.record else [])
+            + ["simulator"]
         )
         # the whole scenario, as the nodes will read it: never skipped
         built = check_scenario(scen, required=(*self.nodes, "bringup"))
@@ -112,14 +126,16 @@ class Run:
         overrides = {
             "simulator": {
                 "ros__parameters": {
-                    "wait_for_subscribers": len(self.nodes)
-                    - 1,  # all but itself listen to /joint_states
+                    # all but itself and the bridge listen to /joint_states
+                    "wait_for_subscribers": len(self.nodes) - 1 - len(bridge),
                     "stop_time": float(self.duration),
                     **({"mode": "realtime"} if args.realtime else {}),
                 }
             },
             "controller": {"ros__parameters": {"require_setpoint": True}},
         }
+        if bridge:
+            overrides["foxglove_bridge"] = {"ros__parameters": {"port": int(args.foxglove)}}
         if args.record:
             overrides["recorder"] = {
                 "ros__parameters": {

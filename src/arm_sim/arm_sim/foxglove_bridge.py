@@ -23,7 +23,7 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
   message with the node's reason.
 
 The SDK calls its listener on its own threads: every piece of work is handed to
-the ROS executor (a queue and a guard condition) and only that thread touches
+the ROS executor (a queue it polls every 5 ms) and only that thread touches
 rclpy.  Bursts beyond the server's backlog are dropped by the SDK for a slow
 client, never queued in front of the graph.
 """
@@ -42,6 +42,8 @@ from rcl_interfaces.msg import Parameter as RosParameter
 from rcl_interfaces.msg import ParameterEvent, ParameterValue
 from rcl_interfaces.msg import ParameterType as RosType
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.typesys import Stores, get_typestore
@@ -67,6 +69,7 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 SERVICE_TIMEOUT_S = 2.0
+WORK_PERIOD_S = 0.005  # the executor takes the clients' requests this often
 _SKIPPED_TOPICS = ("/rosout", "/parameter_events")
 
 
@@ -183,7 +186,10 @@ class FoxgloveBridge(Node):
         self.only = set(p["topics"])
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self._work: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
-        self._wake = self.create_guard_condition(self._run_work)
+        # wall-clock timers (the graph may run on sim time); the work queue is polled, as
+        # the events executor has no guard conditions
+        wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(WORK_PERIOD_S, self._run_work, clock=wall)
         self.channels: dict[str, Channel] = {}
         self.types: dict[str, str] = {}
         self.subscribers: dict[str, int] = {}  # topic -> clients subscribed
@@ -217,7 +223,7 @@ class FoxgloveBridge(Node):
             raw=True,
         )
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event, 100)
-        self.create_timer(float(p["discovery_period"]), self._discover)
+        self.create_timer(float(p["discovery_period"]), self._discover, clock=wall)
         self._discover()
         self.get_logger().info(
             f"Foxglove WebSocket server on ws://{p['host']}:{self.port} "
@@ -226,9 +232,9 @@ class FoxgloveBridge(Node):
 
     # ----------------------------------------------------------- thread hand-off
     def submit(self, fn: Callable[[], None]) -> None:
-        """Run ``fn`` on the executor thread (callable from any thread)."""
+        """Run ``fn`` on the executor thread within WORK_PERIOD_S (callable from any
+        thread)."""
         self._work.put(fn)
-        self._wake.trigger()
 
     def _run_work(self) -> None:
         while True:
@@ -504,8 +510,7 @@ class FoxgloveBridge(Node):
 
 
 def main(args=None) -> int:
-    # the single-threaded executor: the events executor has no guard conditions
-    return run_nodes([FoxgloveBridge], args, executor_kind="single")
+    return run_nodes([FoxgloveBridge], args)
 
 
 if __name__ == "__main__":

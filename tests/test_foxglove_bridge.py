@@ -1,0 +1,230 @@
+"""The Foxglove bridge with a running graph, seen by a WebSocket client that speaks the
+Foxglove protocol with the subprotocol the Foxglove app uses (``foxglove.sdk.v1``):
+channels and schemas (parsed by @foxglove/rosmsg), live frames (decoded by
+@foxglove/rosmsg2-serialization, and byte-identical to what ROS delivers), the server
+time, a stack switch and a rejected value from the client, and a goal published by
+the client and reached by the arm.  Every wait is bounded; the graph has its own
+ROS_DOMAIN_ID and only its own processes are stopped."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import socket
+import subprocess
+import time
+
+import pytest
+from foxglove_client import FoxgloveClient
+
+from arm_msgs_py.names import TOPIC_TYPES
+
+from rosgraph import ROOT, SCENARIOS, Proc, ros_env, stop_all
+
+pytestmark = pytest.mark.ros
+
+DECODER = ROOT / "tools" / "foxglove-check" / "decode-live.mjs"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def connect(url: str, proc: Proc, timeout: float = 60.0) -> FoxgloveClient:
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return FoxgloveClient(url)
+        except OSError:
+            if time.monotonic() > deadline or proc.p.poll() is not None:
+                raise
+            time.sleep(0.2)
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    """q5 in real time for up to 120 s of sim time, with the bridge, and a client."""
+    tmp = tmp_path_factory.mktemp("foxglove")
+    port = free_port()
+    proc = Proc(
+        "ros2", "run", "arm_sim", "bringup",
+        str(SCENARIOS / "q5_obstacle_avoidance.yaml"),
+        "--realtime", "--duration", "120", "--foxglove", str(port),
+        log=tmp / "bringup.log",
+    )  # fmt: skip
+    client = None
+    try:
+        client = connect(f"ws://127.0.0.1:{port}", proc)
+        assert client.wait_for(lambda: set(TOPIC_TYPES) <= set(client.channels), 30.0), (
+            sorted(client.channels),
+            proc.text()[-3000:],
+        )
+        yield client, proc, tmp
+    finally:
+        if client is not None:
+            client.close()
+        stop_all(proc)
+
+
+def decode(tmp, client, messages):
+    session = {
+        "channels": {
+            t: {k: ch.get(k) for k in ("schemaName", "schemaEncoding", "schema", "encoding")}
+            for t, ch in client.channels.items()
+        },
+        "messages": [{"topic": t, "data": base64.b64encode(d).decode()} for t, d in messages],
+    }
+    path = tmp / f"session_{time.monotonic_ns()}.json"
+    path.write_text(json.dumps(session))
+    res = subprocess.run(
+        ["node", str(DECODER), str(path)], capture_output=True, text=True, timeout=120
+    )
+    out = json.loads(res.stdout)
+    assert res.returncode == 0, out["errors"]
+    return out
+
+
+def test_every_topic_is_a_cdr_channel_with_its_ros2msg_schema(live):
+    client, _, tmp = live
+    info = client.server_info
+    assert {"clientPublish", "parameters", "time"} <= set(info["capabilities"])
+    for topic, msgtype in TOPIC_TYPES.items():
+        ch = client.channels[topic]
+        assert (ch["encoding"], ch["schemaName"], ch["schemaEncoding"]) == (
+            "cdr",
+            msgtype,
+            "ros2msg",
+        ), topic
+    out = decode(tmp, client, [])  # every schema parses with @foxglove/rosmsg
+    assert "header" in out["channels"]["/joint_states"]["fields"]
+    assert "clock" in out["channels"]["/clock"]["fields"]
+
+
+def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, monkeypatch):
+    """Frames decode with Foxglove's deserializer, their log time is the header stamp,
+    the server time follows /clock, and each payload equals, byte for byte, what a
+    plain rclpy subscription receives for the same stamp."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from arm_msgs_py.parse import header_stamp_ns
+
+    client, _, tmp = live
+    for k, v in ros_env().items():
+        monkeypatch.setenv(k, v)
+    rclpy.init()
+    try:
+        node = rclpy.create_node("bridge_test_listener")
+        direct: dict[int, bytes] = {}
+        node.create_subscription(
+            JointState,
+            "/joint_states",
+            lambda data: direct.__setitem__(header_stamp_ns(data), data),
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
+            raw=True,
+        )
+        deadline = time.monotonic() + 20.0  # the listener discovers the simulator
+        while node.count_publishers("/joint_states") == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        for _ in range(20):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        subs = {client.subscribe(t): t for t in ("/joint_states", "/arm/ee_pose", "/clock")}
+        t_end = time.monotonic() + 2.0
+        while time.monotonic() < t_end:
+            client.pump(0.02)
+            rclpy.spin_once(node, timeout_sec=0.0)
+        for _ in range(50):
+            rclpy.spin_once(node, timeout_sec=0.01)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+    got = [(subs[s], t, d) for s, t, d in client.messages if s in subs]
+    states = [(t, d) for topic, t, d in got if topic == "/joint_states"]
+    assert len(states) > 200  # about 1 kHz for 2 s, unless the machine is very busy
+    for t, d in states:
+        assert t == header_stamp_ns(d)  # log time = the message's sim time
+    common = [t for t, _ in states if t in direct]
+    assert len(common) > 20  # the listener here takes what it can between frames
+    assert all(dict(states)[t] == direct[t] for t in common)  # relayed exactly
+    assert client.times and max(client.times) >= states[0][0]  # the server time is sim time
+    out = decode(tmp, client, [(topic, d) for topic, _, d in got])
+    for topic in ("/joint_states", "/arm/ee_pose", "/clock"):
+        assert out["channels"][topic]["decoded"] > 0, topic
+    last = out["channels"]["/joint_states"]["last"]
+    assert last["name"] == ["joint1", "joint2", "joint3"] and len(last["position"]) == 3
+    for sub in subs:
+        client.unsubscribe(sub)
+
+
+def test_parameters_from_the_client_switch_the_stack_and_report_rejections(live):
+    client, _, _ = live
+    assert client.wait_for(
+        lambda: "controller.task_stack" in {p["name"] for p in (client.get_parameters([]) or [])},
+        20.0,
+    )
+    params = {p["name"]: p["value"] for p in client.get_parameters([])}
+    assert params["controller.task_stack"] == ["obstacle", "operational", "posture"]
+    assert params["simulator.control_period"] == pytest.approx(0.001)
+    reply = client.set_parameters({"controller.task_stack": ["operational", "posture"]})
+    assert reply == [{"name": "controller.task_stack", "value": ["operational", "posture"]}]
+    reply = client.set_parameters({"controller.task_stack": ["operational", "flying"]})
+    assert reply[0]["value"] == ["operational", "posture"]  # unchanged
+    assert client.wait_for(lambda: any("flying" in s["message"] for s in client.statuses), 5.0)
+    status = next(s for s in client.statuses if "flying" in s["message"])
+    assert "unknown task" in status["message"] and status["level"] == 2
+    reply = client.set_parameters({"controller.tasks.posture.kp": -3.0})
+    assert reply[0]["value"] == pytest.approx(10.0)
+    assert client.wait_for(lambda: any("posture.kp" in s["message"] for s in client.statuses))
+    client.set_parameters({"controller.task_stack": ["obstacle", "operational", "posture"]})
+    params = {p["name"]: p["value"] for p in client.get_parameters(["controller.task_stack"])}
+    assert params["controller.task_stack"] == ["obstacle", "operational", "posture"]
+
+
+def _serialize_point(x: float, y: float, stamp_ns: int, frame: str = "world") -> bytes:
+    from geometry_msgs.msg import PointStamped
+    from rclpy.serialization import serialize_message
+
+    msg = PointStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.point.x, msg.point.y = x, y
+    return serialize_message(msg)
+
+
+def test_a_goal_published_by_the_client_is_reached_and_a_bad_one_is_refused(live):
+    """The 3D panel's clicked point, as the client sends it: the trajectory re-plans and
+    the arm gets there; a point out of reach is logged with the reason and changes
+    nothing."""
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import deserialize_message
+
+    client, proc, _ = live
+    channel = client.advertise("/arm/goal", "geometry_msgs/msg/PointStamped")
+    sub = client.subscribe("/arm/ee_pose")
+
+    def ee():
+        poses = [d for s, _, d in client.messages if s == sub]
+        if not poses:
+            return None
+        p = deserialize_message(poses[-1], PoseStamped).pose.position
+        return p.x, p.y
+
+    assert client.wait_for(lambda: ee() is not None, 10.0)
+    client.pump(0.5)  # the bridge has made the ROS publisher
+    client.publish(channel, _serialize_point(5.0, 0.0, 0))
+    assert proc.wait_for("out of reach", 10.0), proc.text()[-2000:]
+    goal = (1.2, 2.3)
+    client.publish(channel, _serialize_point(*goal, 0))
+    assert proc.wait_for("re-planned", 10.0), proc.text()[-2000:]
+
+    def there():
+        client.messages[:] = client.messages[-50:]
+        p = ee()
+        return p is not None and math.hypot(p[0] - goal[0], p[1] - goal[1]) < 0.01
+
+    assert client.wait_for(there, 30.0), ee()
+    client.unsubscribe(sub)
