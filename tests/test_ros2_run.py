@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from rosgraph import ROOT, SCENARIOS, VENV_BIN, Proc, ros_env
+from rosgraph import ROOT, SCENARIOS, VENV_BIN, Proc, ros_env, stop_all
 
 pytestmark = pytest.mark.ros
 
 EXECUTABLES = {
-    "arm_sim": ["simulator", "recorder", "bringup"],
+    "arm_sim": ["simulator", "recorder", "bringup", "foxglove_bridge"],
     "arm_control": ["trajectory", "controller", "analyze", "offline"],
 }
 
@@ -119,6 +119,7 @@ def test_ros2_standin_says_what_it_is():
             "trajectory of",
         ),
         ("arm_sim", "recorder", ["-p", "output:=RECORD_DIR"], "recording"),
+        ("arm_sim", "foxglove_bridge", ["-p", "port:=0"], "Foxglove WebSocket server on"),
     ],
 )
 def test_ros2_run_starts_each_node_from_the_fresh_build(
@@ -167,3 +168,59 @@ def test_a_node_with_bad_parameters_exits_with_the_reason(tmp_path):
     assert res.returncode == 2
     assert "unknown task" in res.stderr
     assert shutil.which("ros2")
+
+
+def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
+    """ros2 node list, topic list [-t], topic echo --once, topic hz and bag info, as
+    ros2cli prints them, against a graph in real time and the bag it records."""
+    import yaml
+
+    from arm_msgs_py.names import TOPIC_TYPES
+
+    bag = tmp_path / "bag"
+    graph = Proc(
+        "ros2", "run", "arm_sim", "bringup", str(SCENARIOS / "q4_task_hierarchy.yaml"),
+        "--realtime", "--duration", "120", "--record", str(bag),
+        log=tmp_path / "bringup.log",
+    )  # fmt: skip
+
+    def ros2(*args, timeout=60):
+        return subprocess.run(
+            ["ros2", *args], env=ros_env(), capture_output=True, text=True, timeout=timeout
+        )
+
+    try:
+        assert graph.wait_for("started at t", 60), graph.text()[-2000:]
+        nodes = ros2("node", "list").stdout.split()
+        assert {"/controller", "/simulator", "/trajectory", "/recorder"} <= set(nodes), nodes
+        listed = ros2("topic", "list", "-t").stdout.splitlines()
+        for topic, msgtype in TOPIC_TYPES.items():
+            assert f"{topic} [{msgtype}]" in listed, (topic, listed)
+        assert set(TOPIC_TYPES) <= set(ros2("topic", "list").stdout.split())
+        echo = ros2("topic", "echo", "/arm/ee_pose", "--once")
+        assert echo.returncode == 0 and echo.stdout.rstrip().endswith("---"), echo
+        msg = yaml.safe_load(echo.stdout.rstrip()[:-3])
+        assert set(msg) == {"header", "pose"} and msg["header"]["frame_id"] == "world"
+        assert set(msg["pose"]["position"]) == {"x", "y", "z"}
+        field = ros2("topic", "echo", "/joint_states", "--once", "--field", "name")
+        assert yaml.safe_load(field.stdout.rstrip()[:-3]) == ["joint1", "joint2", "joint3"]
+        hz = ros2("topic", "hz", "/joint_states", "--timeout", "3.5")
+        rates = [
+            float(line.split()[-1]) for line in hz.stdout.splitlines() if "average rate" in line
+        ]
+        assert rates and 500.0 < rates[-1] < 1500.0, hz.stdout  # 1 kHz, on a loaded machine too
+        missing = ros2("topic", "echo", "/nothing_here", "--once", timeout=60)
+        assert missing.returncode != 0 and "does not appear to be published" in missing.stdout
+    finally:
+        stop_all(graph)
+    info = ros2("bag", "info", str(bag))
+    assert info.returncode == 0, info.stderr
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        total = reader.message_count
+    assert f"Messages:          {total}" in info.stdout
+    for topic, count in counts.items():
+        assert f"Topic: {topic} | Type: {TOPIC_TYPES[topic]} | Count: {count} |" in info.stdout
+    assert "Storage id:        mcap" in info.stdout
