@@ -321,6 +321,118 @@ def bench_load() -> None:
     run(True)
 
 
+def _client(port: int, stop, subscribed, reads: bool) -> None:
+    """A Foxglove client that subscribes to every channel; then it keeps reading
+    (``reads``) or never reads again (a slow client: its socket fills, and the server
+    must drop for it rather than hold the graph)."""
+    import json as _json
+
+    from websockets.sync.client import connect
+
+    deadline = time.monotonic() + 60.0
+    ws = None
+    while ws is None and time.monotonic() < deadline and not stop.is_set():
+        try:
+            ws = connect(
+                f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], max_queue=4,
+                legacy=True,
+            )  # fmt: skip
+        except OSError:
+            time.sleep(0.05)
+    if ws is None:
+        return
+    channels: dict[str, int] = {}
+    end = time.monotonic() + 3.0
+    while time.monotonic() < end and len(channels) < 8:
+        try:
+            frame = ws.recv(timeout=0.2)
+        except TimeoutError:
+            continue
+        if isinstance(frame, str):
+            msg = _json.loads(frame)
+            if msg.get("op") == "advertise":
+                channels.update({c["topic"]: c["id"] for c in msg["channels"]})
+    subs = [{"id": i + 1, "channelId": cid} for i, cid in enumerate(channels.values())]
+    ws.send(_json.dumps({"op": "subscribe", "subscriptions": subs}))
+    subscribed.set()
+    while reads and not stop.is_set():
+        try:
+            ws.recv(timeout=0.2)
+        except TimeoutError:
+            continue
+        except Exception:
+            break
+    stop.wait(600.0)
+    ws.close()
+
+
+def bench_foxglove() -> None:
+    """Lockstep q5 (20 s of sim time) with the Foxglove bridge: no bridge, the bridge with
+    no client, with a client that subscribes to every topic and reads, and with one that
+    subscribes to every topic and stops reading; then real time at 1 kHz with the slow
+    client.  Best of two each, alternating."""
+    import re
+    import socket
+    import threading
+
+    env = _ros_env(180)  # domains 180-229 (Fast DDS takes up to 232)
+
+    def port() -> int:
+        with socket.socket() as sk:
+            sk.bind(("127.0.0.1", 0))
+            return sk.getsockname()[1]
+
+    def with_client(reads: bool, *extra: str) -> str:
+        p = port()
+        stop, subscribed = threading.Event(), threading.Event()
+        th = threading.Thread(target=_client, args=(p, stop, subscribed, reads), daemon=True)
+        th.start()
+        try:
+            out = _bringup(env, "--quiet", *extra, "--foxglove", str(p), record=False)
+        finally:
+            stop.set()
+            th.join(10.0)
+        return out if subscribed.is_set() else ""
+
+    def rate(out: str) -> float:
+        m = re.search(r"rate\s+(\d+) ticks/s", out)
+        return float(m.group(1)) if m else float("nan")
+
+    runs: dict[str, list[float]] = {"plain": [], "idle": [], "reading": [], "slow": []}
+    for _ in range(2):
+        runs["plain"].append(_graph(env, "--duration", "20", record=False))
+        runs["idle"].append(
+            _graph(env, "--duration", "20", "--foxglove", str(port()), record=False)
+        )
+        runs["reading"].append(rate(with_client(True, "--duration", "20")))
+        runs["slow"].append(rate(with_client(False, "--duration", "20")))
+    base, idle, reading, slow = (max(runs[k]) for k in ("plain", "idle", "reading", "slow"))
+    row("lockstep q5 20 s: no bridge", base, "ticks/s")
+    row("lockstep q5 20 s: bridge, no client", idle, "ticks/s")
+    row("lockstep q5 20 s: a client reading every topic (100 Hz)", reading, "ticks/s")
+    row(
+        "lockstep q5 20 s: a client that stops reading",
+        slow,
+        "ticks/s",
+        f">= 0.95 x a reading client: {slow / reading:.3f}",
+        slow >= 0.95 * reading,
+    )
+    row(
+        "lockstep q5 20 s: a client that stops reading, vs none",
+        slow,
+        "ticks/s",
+        f">= 0.95 x no client: {slow / idle:.3f}",
+        slow >= 0.95 * idle,
+    )
+    out = with_client(False, "--realtime", "--duration", "10")
+    m = re.search(r"stopping after (\d+) ticks: \d+ ticks/s, late ticks (\d+)", out)
+    if m:
+        ticks, late = (int(v) for v in m.groups())
+        pct = 100.0 * late / max(ticks, 1)
+        row("real time 1 kHz 10 s, a client that stops reading: late ticks", pct, "%",
+            "<= 0.5 %", pct <= 0.5)  # fmt: skip
+
+
 def _realtime(env, seconds: float = 6.0) -> str:
     """The simulator's closing summary of a recorded real-time run through bringup."""
     return _bringup(env, "--realtime", "--duration", str(seconds))
@@ -330,7 +442,7 @@ def bench_startup() -> None:
     """Launch to ready for each node, with the compile cache warm (run once before)."""
     import subprocess
 
-    env = _ros_env(200)
+    env = _ros_env(180)  # domains 180-229 (Fast DDS takes up to 232)
     scen = str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml")
     ready = {
         ("arm_sim", "simulator"): "waiting for",
@@ -367,6 +479,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "graph": bench_graph,
     "load": bench_load,
     "startup": bench_startup,
+    "foxglove": bench_foxglove,
 }
 
 

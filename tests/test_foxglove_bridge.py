@@ -13,6 +13,7 @@ import json
 import math
 import socket
 import subprocess
+import threading
 import time
 
 import pytest
@@ -104,9 +105,9 @@ def test_every_topic_is_a_cdr_channel_with_its_ros2msg_schema(live):
 
 
 def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, monkeypatch):
-    """Frames decode with Foxglove's deserializer, their log time is the header stamp,
-    the server time follows /clock, and each payload equals, byte for byte, what a
-    plain rclpy subscription receives for the same stamp."""
+    """Frames decode with Foxglove's deserializer, come at the bridge's max_rate (100 Hz),
+    their log time is the header stamp, the server time follows /clock, and each payload
+    equals, byte for byte, what a plain rclpy subscription receives for the same stamp."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -132,23 +133,28 @@ def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, 
             rclpy.spin_once(node, timeout_sec=0.05)
         for _ in range(20):
             rclpy.spin_once(node, timeout_sec=0.05)
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spinning = threading.Thread(target=executor.spin, daemon=True)
+        spinning.start()  # the listener takes every state while the client reads
         subs = {client.subscribe(t): t for t in ("/joint_states", "/arm/ee_pose", "/clock")}
-        t_end = time.monotonic() + 2.0
-        while time.monotonic() < t_end:
-            client.pump(0.02)
-            rclpy.spin_once(node, timeout_sec=0.0)
-        for _ in range(50):
-            rclpy.spin_once(node, timeout_sec=0.01)
+        client.pump(2.0)
+        time.sleep(0.2)
+        executor.shutdown()
+        spinning.join(5.0)
         node.destroy_node()
     finally:
         rclpy.shutdown()
     got = [(subs[s], t, d) for s, t, d in client.messages if s in subs]
     states = [(t, d) for topic, t, d in got if topic == "/joint_states"]
-    assert len(states) > 200  # about 1 kHz for 2 s, unless the machine is very busy
+    # the newest state 100 times a second (max_rate), for 2 s
+    assert 60 < len(states) <= 2.0 * 100 * 1.2 + 5, len(states)
     for t, d in states:
         assert t == header_stamp_ns(d)  # log time = the message's sim time
     common = [t for t, _ in states if t in direct]
-    assert len(common) > 20  # the listener here takes what it can between frames
+    assert len(common) > 0.8 * len(states), (len(common), len(states))
     assert all(dict(states)[t] == direct[t] for t in common)  # relayed exactly
     assert client.times and max(client.times) >= states[0][0]  # the server time is sim time
     out = decode(tmp, client, [(topic, d) for topic, _, d in got])

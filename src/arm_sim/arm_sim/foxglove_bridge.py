@@ -10,6 +10,12 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
   client subscribes to its channel, best effort (it never makes a publisher
   wait or resend), and relays the bytes exactly as received.  A message's log
   time is its header stamp (sim time), otherwise the latest ``/clock``.
+* **Rate.**  A viewer needs tens of frames a second, the graph publishes a
+  thousand: the bridge takes each topic's newest message ``max_rate`` times a
+  second (100 Hz by default) from a depth-1 reader, so the messages in between
+  never reach Python (taking every message of a 1 kHz graph costs a quarter of
+  a core on this machine, which a CPU-bound lockstep graph feels).
+  ``max_rate: 0`` relays every message.
 * **Time.**  ``/clock`` is broadcast (capability ``Time``), so Foxglove's timeline
   follows sim time.
 * **Client publish.**  A channel a client advertises (``cdr`` with a ROS schema
@@ -56,18 +62,13 @@ from arm_sim.node_params import FOXGLOVE_BRIDGE
 
 __all__ = ["FoxgloveBridge", "main", "ros_value", "to_ros_value"]
 
-RELAY_QOS = QoSProfile(
+CLOCK_RELAY_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+EVERY_MESSAGE_DEPTH = 1000  # max_rate 0: what the reader holds between two takes
 SERVICE_TIMEOUT_S = 2.0
 WORK_PERIOD_S = 0.005  # the executor takes the clients' requests this often
 _SKIPPED_TOPICS = ("/rosout", "/parameter_events")
@@ -193,7 +194,13 @@ class FoxgloveBridge(Node):
         self.channels: dict[str, Channel] = {}
         self.types: dict[str, str] = {}
         self.subscribers: dict[str, int] = {}  # topic -> clients subscribed
-        self.subscriptions_: dict[str, Any] = {}
+        self.subscriptions_: dict[str, Any] = {}  # on the relay node, taken by a timer
+        # the relay's readers live on a node no executor waits on: the relay timer takes
+        # their messages, so a message it does not relay never wakes Python
+        self._relay_node = Node(
+            "foxglove_bridge_relay", context=self.context, start_parameter_services=False
+        )
+        self.max_rate = float(p["max_rate"])
         self.client_pubs: dict[tuple[int, int], Any] = {}
         self.last_clock_ns = 0
         self.relayed = 0
@@ -219,9 +226,11 @@ class FoxgloveBridge(Node):
             _message_class("rosgraph_msgs/msg/Clock"),
             names.CLOCK,
             self._on_clock,
-            RELAY_QOS,
+            CLOCK_RELAY_QOS,
             raw=True,
         )
+        period = 1.0 / self.max_rate if self.max_rate > 0.0 else WORK_PERIOD_S
+        self.create_timer(period, self._take_relayed, clock=wall)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event, 100)
         self.create_timer(float(p["discovery_period"]), self._discover, clock=wall)
         self._discover()
@@ -271,23 +280,40 @@ class FoxgloveBridge(Node):
         count = self.subscribers.get(topic, 0) + delta
         self.subscribers[topic] = max(count, 0)
         if count > 0 and topic not in self.subscriptions_ and topic in self.types:
-            self.subscriptions_[topic] = self.create_subscription(
+            self.subscriptions_[topic] = self._relay_node.create_subscription(
                 _message_class(self.types[topic]),
                 topic,
-                lambda data, topic=topic: self._relay(topic, data),
+                lambda data: None,  # never called: the relay timer takes the messages
                 self._qos_for(topic),
                 raw=True,
             )
         elif count <= 0 and topic in self.subscriptions_:
-            self.destroy_subscription(self.subscriptions_.pop(topic))
+            self._relay_node.destroy_subscription(self.subscriptions_.pop(topic))
 
     def _qos_for(self, topic: str) -> QoSProfile:
+        """Best effort, volatile (transient local where every publisher is), depth 1 at a
+        capped rate or enough for every message between two takes."""
         infos = self.get_publishers_info_by_topic(topic)
-        if infos and all(
+        latched = bool(infos) and all(
             i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
-        ):
-            return LATCHED_QOS
-        return RELAY_QOS
+        )
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1 if self.max_rate > 0.0 else EVERY_MESSAGE_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE if latched else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
+
+    def _take_relayed(self) -> None:
+        """Take what the relay's readers hold (the newest message of each, at a capped
+        rate) and relay it."""
+        for topic, sub in self.subscriptions_.items():
+            while True:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, True)
+                if got is None:
+                    break
+                self._relay(topic, got[0])
 
     def _relay(self, topic: str, data: bytes) -> None:
         t = self.last_clock_ns
@@ -506,6 +532,7 @@ class FoxgloveBridge(Node):
         self.server.stop()
         for ch in self.channels.values():
             ch.close()
+        self._relay_node.destroy_node()
         super().destroy_node()
 
 

@@ -390,6 +390,17 @@ FOXGLOVE_BRIDGE = NodeParameters(
             read_only=True,
         ),
         ParamSpec(
+            "max_rate",
+            "double",
+            100.0,
+            "relay each topic's newest message this often [Hz] (0: every message; a viewer "
+            "needs tens a second, and taking every message of a 1 kHz graph costs CPU the "
+            "graph needs)",
+            low=0.0,
+            high=10000.0,
+            read_only=True,
+        ),
+        ParamSpec(
             "discovery_period",
             "double",
             0.5,
