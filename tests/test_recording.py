@@ -14,7 +14,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from arm_msgs_py.names import TOPIC_TYPES
+from arm_msgs_py.names import INPUT_TOPICS, TOPIC_TYPES
 from arm_sim.bagtools import recover
 
 from rosgraph import ROOT, SCENARIOS, recorder, scenario_node, stop_all
@@ -80,7 +80,7 @@ def test_every_message_reads_back_with_rosbags_and_log_times_are_sim_time(q5_bag
     counts = read_all(q5_bag)
     assert counts["/joint_states"] == 6001
     assert counts["/arm/joint_commands"] == 6001
-    assert set(counts) == set(TOPIC_TYPES)
+    assert set(counts) == set(TOPIC_TYPES) - INPUT_TOPICS  # no goal was sent in this run
     # the bare .mcap reads too
     assert read_all(next(q5_bag.glob("*.mcap"))) == counts
 
@@ -99,7 +99,8 @@ def test_foxglove_parsers_decode_every_message(q5_bag):
     assert set(out["channels"]) == set(TOPIC_TYPES)
     for topic, ch in out["channels"].items():
         assert ch["encoding"] == "ros2msg" and ch["messageEncoding"] == "cdr", topic
-        assert ch["messages"] > 0 and ch["decoded"] == ch["messages"], (topic, ch)
+        assert ch["decoded"] == ch["messages"], (topic, ch)
+        assert ch["messages"] > 0 or topic in INPUT_TOPICS, (topic, ch)
         assert ch["qos"], topic
 
 

@@ -31,7 +31,7 @@ from arm_msgs_py.parse import (
     time_to_ns,
 )
 from arm_msgs_py.ros_params import declare_specs
-from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS
+from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
 from arm_sim.world import Obstacles
 
@@ -69,7 +69,7 @@ class TrajectoryNode(Node):
             self.pose_sub = self.create_subscription(
                 PoseStamped, names.EE_POSE, self._on_pose, CONTROL_QOS
             )
-        self.create_subscription(PointStamped, names.GOAL, self._on_goal, 10)
+        self.create_subscription(PointStamped, names.GOAL, self._on_goal, TOPIC_QOS[names.GOAL])
         self.goals_taken = 0
         self.poses: dict[int, tuple[float, float]] = {}
         self.first_state = None  # (stamp_ns, q) waiting for its pose

@@ -8,6 +8,7 @@ __all__ = [
     "DIAGNOSTICS",
     "EE_POSE",
     "GOAL",
+    "INPUT_TOPICS",
     "JOINT_STATES",
     "MARKERS",
     "OPERATIONAL",
@@ -44,6 +45,8 @@ TOPIC_TYPES = {
     TASK_ERRORS: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
+# topics the graph reads from outside it (a user's goals): a run may have none
+INPUT_TOPICS = frozenset({GOAL})
 
 OPERATIONAL = ("theta", "x", "y")
 

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 from arm_msgs_py import names
 
-__all__ = ["CLOCK", "CONTROL", "LATEST", "TOPIC_QOS", "VIEW", "QosSpec"]
+__all__ = ["CLOCK", "CONTROL", "GOAL", "LATEST", "TOPIC_QOS", "VIEW", "QosSpec"]
 
 
 class QosSpec(NamedTuple):
@@ -38,6 +38,9 @@ CLOCK = QosSpec("keep_last", 1)
 VIEW = QosSpec("keep_last", 10)
 
 # the QoS each topic is published with
+# goals from a user (Foxglove's 3D panel): few, each one matters
+GOAL = QosSpec("keep_last", 10)
+
 TOPIC_QOS: dict[str, QosSpec] = {
     names.CLOCK: CLOCK,
     names.JOINT_STATES: CONTROL,
@@ -47,4 +50,5 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.EE_POSE: CONTROL,
     names.MARKERS: VIEW,
     names.DIAGNOSTICS: VIEW,
+    names.GOAL: GOAL,
 }
