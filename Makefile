@@ -11,7 +11,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
 
-.PHONY: setup build demo plots test lint format bench clean
+.PHONY: setup build demo plots test lint format bench multihost clean
 
 FOXGLOVE := tools/foxglove-check
 setup: $(VENV)/.deps build $(FOXGLOVE)/node_modules/.installed
@@ -73,6 +73,12 @@ test: setup lint
 
 bench: setup $(VENV)/.bench-deps
 	$(ACTIVATE) && python bench/run.py
+
+# the graph across three hosts (network namespaces; skips without root): figures in
+# bags/multihost.json and printed
+multihost: setup
+	$(ACTIVATE) && python -m pytest tests/test_multihost.py -v -p no:cacheprovider
+	@$(VPY) -c "import json; d = json.load(open('bags/multihost.json')); [print(f'{k:45s} {v}') for k, v in d.items()]" 2>/dev/null || true
 
 # the peer the benchmarks compare against (MuJoCo), for make bench only
 $(VENV)/.bench-deps: bench/requirements.txt $(VENV)/.deps

@@ -17,10 +17,10 @@ import threading
 import time
 
 import pytest
-from foxglove_client import FoxgloveClient
 
 from arm_msgs_py.names import TOPIC_TYPES
 
+from foxglove_client import FoxgloveClient
 from rosgraph import ROOT, SCENARIOS, Proc, ros_env, stop_all
 
 pytestmark = pytest.mark.ros
