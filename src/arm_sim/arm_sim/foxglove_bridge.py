@@ -29,7 +29,7 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
   message with the node's reason.
 
 The SDK calls its listener on its own threads: every piece of work is handed to
-the ROS executor (a queue it polls every 5 ms) and only that thread touches
+the ROS executor (a queue it polls every 20 ms) and only that thread touches
 rclpy.  Bursts beyond the server's backlog are dropped by the SDK for a slow
 client, never queued in front of the graph.
 """
@@ -70,7 +70,7 @@ CLOCK_RELAY_QOS = QoSProfile(
 )
 EVERY_MESSAGE_DEPTH = 1000  # max_rate 0: what the reader holds between two takes
 SERVICE_TIMEOUT_S = 2.0
-WORK_PERIOD_S = 0.005  # the executor takes the clients' requests this often
+WORK_PERIOD_S = 0.02  # the executor takes the clients' requests this often
 _SKIPPED_TOPICS = ("/rosout", "/parameter_events")
 
 
@@ -229,8 +229,10 @@ class FoxgloveBridge(Node):
             CLOCK_RELAY_QOS,
             raw=True,
         )
-        period = 1.0 / self.max_rate if self.max_rate > 0.0 else WORK_PERIOD_S
-        self.create_timer(period, self._take_relayed, clock=wall)
+        period = 1.0 / self.max_rate if self.max_rate > 0.0 else 0.005
+        # runs only while a client subscribes to something (an idle bridge stays asleep)
+        self._relay_timer = self.create_timer(period, self._take_relayed, clock=wall)
+        self._relay_timer.cancel()
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event, 100)
         self.create_timer(float(p["discovery_period"]), self._discover, clock=wall)
         self._discover()
@@ -289,6 +291,10 @@ class FoxgloveBridge(Node):
             )
         elif count <= 0 and topic in self.subscriptions_:
             self._relay_node.destroy_subscription(self.subscriptions_.pop(topic))
+        if self.subscriptions_ and self._relay_timer.is_canceled():
+            self._relay_timer.reset()
+        elif not self.subscriptions_ and not self._relay_timer.is_canceled():
+            self._relay_timer.cancel()
 
     def _qos_for(self, topic: str) -> QoSProfile:
         """Best effort, volatile (transient local where every publisher is), depth 1 at a
