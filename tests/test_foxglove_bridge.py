@@ -139,7 +139,8 @@ def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, 
         executor.add_node(node)
         spinning = threading.Thread(target=executor.spin, daemon=True)
         spinning.start()  # the listener takes every state while the client reads
-        subs = {client.subscribe(t): t for t in ("/joint_states", "/arm/ee_pose", "/clock")}
+        topics = ("/joint_states", "/arm/ee_pose", "/clock", "/arm/markers")
+        subs = {client.subscribe(t): t for t in topics}
         client.pump(2.0)
         time.sleep(0.2)
         executor.shutdown()
@@ -157,6 +158,9 @@ def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, 
     assert len(common) > 0.8 * len(states), (len(common), len(states))
     assert all(dict(states)[t] == direct[t] for t in common)  # relayed exactly
     assert client.times and max(client.times) >= states[0][0]  # the server time is sim time
+    # a MarkerArray has no stamp: its log time is the latest sim time, never its first bytes
+    marks = [t for topic, t, _ in got if topic == "/arm/markers"]
+    assert marks and all(states[0][0] - 1e9 <= t <= states[-1][0] + 1e9 for t in marks)
     out = decode(tmp, client, [(topic, d) for topic, _, d in got])
     for topic in ("/joint_states", "/arm/ee_pose", "/clock"):
         assert out["channels"][topic]["decoded"] > 0, topic

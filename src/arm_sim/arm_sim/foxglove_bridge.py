@@ -36,7 +36,6 @@ client, never queued in front of the graph.
 
 from __future__ import annotations
 
-import importlib
 import queue
 import threading
 from collections.abc import Callable
@@ -58,6 +57,7 @@ from arm_msgs_py import names
 from arm_msgs_py.parse import MessageError, header_stamp_ns
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
+from arm_sim.msgtypes import message_class, starts_with_stamp
 from arm_sim.node_params import FOXGLOVE_BRIDGE
 
 __all__ = ["FoxgloveBridge", "main", "ros_value", "to_ros_value"]
@@ -72,11 +72,6 @@ EVERY_MESSAGE_DEPTH = 1000  # max_rate 0: what the reader holds between two take
 SERVICE_TIMEOUT_S = 2.0
 WORK_PERIOD_S = 0.02  # the executor takes the clients' requests this often
 _SKIPPED_TOPICS = ("/rosout", "/parameter_events")
-
-
-def _message_class(msgtype: str):
-    pkg, _, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 def ros_value(v: ParameterValue) -> Any:
@@ -193,6 +188,7 @@ class FoxgloveBridge(Node):
         self.create_timer(WORK_PERIOD_S, self._run_work, clock=wall)
         self.channels: dict[str, Channel] = {}
         self.types: dict[str, str] = {}
+        self.stamped: dict[str, bool] = {}  # topic -> its messages start with a stamp
         self.subscribers: dict[str, int] = {}  # topic -> clients subscribed
         self.subscriptions_: dict[str, Any] = {}  # on the relay node, taken by a timer
         # the relay's readers live on a node no executor waits on: the relay timer takes
@@ -223,7 +219,7 @@ class FoxgloveBridge(Node):
         )
         self.port = self.server.port
         self.create_subscription(
-            _message_class("rosgraph_msgs/msg/Clock"),
+            message_class("rosgraph_msgs/msg/Clock"),
             names.CLOCK,
             self._on_clock,
             CLOCK_RELAY_QOS,
@@ -271,6 +267,7 @@ class FoxgloveBridge(Node):
             except Exception:
                 continue
             self.types[topic] = msgtype
+            self.stamped[topic] = starts_with_stamp(self.typestore, msgtype)
             self.channels[topic] = Channel(
                 topic,
                 message_encoding="cdr",
@@ -283,7 +280,7 @@ class FoxgloveBridge(Node):
         self.subscribers[topic] = max(count, 0)
         if count > 0 and topic not in self.subscriptions_ and topic in self.types:
             self.subscriptions_[topic] = self._relay_node.create_subscription(
-                _message_class(self.types[topic]),
+                message_class(self.types[topic]),
                 topic,
                 lambda data: None,  # never called: the relay timer takes the messages
                 self._qos_for(topic),
@@ -322,12 +319,12 @@ class FoxgloveBridge(Node):
                 self._relay(topic, got[0])
 
     def _relay(self, topic: str, data: bytes) -> None:
-        t = self.last_clock_ns
-        if topic not in (names.CLOCK,):
+        t = self.last_clock_ns  # no stamp (a MarkerArray) or a bad one: the latest sim time
+        if self.stamped[topic]:
             try:
                 t = header_stamp_ns(data, topic)
             except MessageError:
-                pass  # no header (a MarkerArray): the latest sim time
+                pass
         self.channels[topic].log(data, log_time=t)
         self.relayed += 1
 
@@ -337,17 +334,12 @@ class FoxgloveBridge(Node):
         except MessageError:
             return
         self.last_clock_ns = t
-        self.server.broadcast_time(t)
-        if names.CLOCK in self.subscriptions_:
-            return  # relayed by its own subscription
-        ch = self.channels.get(names.CLOCK)
-        if ch is not None and self.subscribers.get(names.CLOCK, 0) > 0:
-            ch.log(data, log_time=t)
+        self.server.broadcast_time(t)  # a client that subscribes /clock gets it relayed
 
     # ---------------------------------------------------------- client publish
     def client_advertised(self, key: tuple[int, int], topic: str, schema: str) -> None:
         try:
-            cls = _message_class(schema)
+            cls = message_class(schema)
         except (ValueError, ImportError, AttributeError):
             self.server.publish_status(
                 f"{topic}: cannot publish messages of type {schema!r} into ROS",
@@ -481,7 +473,6 @@ class FoxgloveBridge(Node):
 
     def _set_parameters(self, parameters, answer: list, done: threading.Event) -> None:
         by_node: dict[str, list[RosParameter]] = {}
-        keys: dict[str, list[str]] = {}
         for p in parameters:
             node, _, name = p.name.partition(".")
             with self._params_lock:
@@ -495,27 +486,25 @@ class FoxgloveBridge(Node):
                 self._status(f"{p.name}: {exc}")
                 continue
             by_node.setdefault(node, []).append(RosParameter(name=name, value=value))
-            keys.setdefault(node, []).append(p.name)
         pending = set(by_node)
-        if not pending:
+
+        def finish() -> None:  # every node has answered (or was not there)
             answer.extend(self.cached_parameters([p.name for p in parameters]))
             done.set()
-            return
 
         def finished(node: str, fut) -> None:
             res = fut.result()
             if res is not None:
-                for key, r in zip(keys[node], res.results):
+                for ros, r in zip(by_node[node], res.results):
+                    key = f"{node}.{ros.name}"
                     if not r.successful:
                         self._status(f"{key}: rejected by {node}: {r.reason}")
                     else:
                         with self._params_lock:
-                            ros = next(x for x in by_node[node] if f"{node}.{x.name}" == key)
                             self._params[key] = (ros_value(ros.value), ros.value.type)
             pending.discard(node)
             if not pending:
-                answer.extend(self.cached_parameters([p.name for p in parameters]))
-                done.set()
+                finish()
 
         for node, params in by_node.items():
             _, _, setter = self._node_clients(node)
@@ -526,9 +515,8 @@ class FoxgloveBridge(Node):
             setter.call_async(SetParameters.Request(parameters=params)).add_done_callback(
                 lambda fut, node=node: finished(node, fut)
             )
-        if not pending:
-            answer.extend(self.cached_parameters([p.name for p in parameters]))
-            done.set()
+        if not pending:  # nothing was sent: the answers above are all there is
+            finish()
 
     def _status(self, message: str) -> None:
         self.get_logger().warning(message)

@@ -20,7 +20,6 @@ and writes a valid bag beside it.
 
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 from pathlib import Path
@@ -36,6 +35,7 @@ from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
 from arm_sim.bagwriter import offered_qos, open_writer
+from arm_sim.msgtypes import message_class, starts_with_stamp
 from arm_sim.node_params import RECORDER
 from arm_sim.scenario import load_scenario
 
@@ -48,7 +48,6 @@ RECORD_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 DRAIN_QUIET_S = 0.3  # no message for this long [s]: everything queued has been taken
-_UNSTAMPED = {"visualization_msgs/msg/MarkerArray"}
 
 
 class RecorderNode(Node):
@@ -81,9 +80,9 @@ class RecorderNode(Node):
                 topic, msgtype, typestore=self.typestore, offered_qos_profiles=offered_qos(topic)
             )
             self.connections[topic] = conn
-            stamped = msgtype not in _UNSTAMPED
+            stamped = starts_with_stamp(self.typestore, msgtype)
             self.create_subscription(
-                _message_class(msgtype),
+                message_class(msgtype),
                 topic,
                 lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
                 RECORD_QOS,
@@ -121,11 +120,6 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
-
-
-def _message_class(msgtype: str):
-    pkg, _, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 def main(args=None) -> int:
