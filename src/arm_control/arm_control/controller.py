@@ -32,7 +32,7 @@ from arm_control.tasks import TASKS, Task, task_class
 from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_msgs_py.reference import Reference
 from arm_sim.kernels import all_finite
-from arm_sim.model import PlanarArm
+from arm_sim.model import PlanarArm, safe_torque
 from arm_sim.node_params import ARM_PARAMS, arm_from_params
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
@@ -131,7 +131,7 @@ def build_stack(p: Mapping[str, Any], arm: PlanarArm, world: Obstacles) -> TaskS
 
 def torque_limits(p: Mapping[str, Any], n: int) -> np.ndarray | None:
     """The validated ``torque_limits`` of control-law parameters (None: unlimited)."""
-    values = list(p.get("torque_limits", []) or [])
+    values = list(p["torque_limits"] or [])
     if not values:
         return None
     arr = np.asarray(values, dtype=float)
@@ -176,7 +176,7 @@ class Controller:
     ) -> None:
         self.arm = arm
         self.stack = stack
-        self.params = dict(params or {})
+        self.params = self.check(params or {}, strict=False)  # every default from the table
         self.world = world if world is not None else Obstacles.from_params({})
         self._holds: dict[str, Reference] = {}
         self._ws = ControlState.workspace(arm)
@@ -185,9 +185,9 @@ class Controller:
         self._last_tau: np.ndarray | None = None
 
     def _new_observer(self, p: Mapping[str, Any]) -> MomentumObserver | None:
-        if not p.get("disturbance_observer.enabled", False):
+        if not p["disturbance_observer.enabled"]:
             return None
-        return MomentumObserver(self.arm, p.get("disturbance_observer.gain", 50.0))
+        return MomentumObserver(self.arm, p["disturbance_observer.gain"])
 
     @staticmethod
     def check(values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
@@ -295,5 +295,4 @@ class Controller:
     def fallback_torque(self, state: ControlState) -> np.ndarray:
         """``g(q) - D qd``: gravity compensation and joint damping from the model, what the
         controller commands when the stack cannot be evaluated (``fallback_damping`` D)."""
-        damping = float(self.params.get("fallback_damping", 2.0))
-        return state.terms.gravity - damping * state.qd
+        return safe_torque(state.terms.gravity, state.qd, self.params["fallback_damping"])

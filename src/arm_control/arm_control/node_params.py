@@ -10,11 +10,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
+from arm_control.control_loop import ControlLoop, LoopOutputs
 from arm_control.controller import CONTROL_LAW_PARAMS, Controller
 from arm_control.errors import UnknownCoordinate
+from arm_control.schedule import ScheduleOutputs, SetpointSchedule
 from arm_control.setpoint_buffer import SetpointBuffer
+from arm_control.setpoints import SetpointGenerator
 from arm_control.state import coordinate_names
 from arm_control.trajectories import KINDS, Trajectory
+from arm_msgs_py.names import OPERATIONAL
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 from arm_sim.node_params import ARM_PARAMS
 from arm_sim.world import WORLD_PARAMS, Obstacles
@@ -80,6 +84,13 @@ class ControllerSetup(NamedTuple):
     controller: Controller
     options: dict[str, Any]  # the node options above
     buffer: SetpointBuffer
+
+    def loop(self, out: LoopOutputs, **kwargs) -> ControlLoop:
+        """The state/setpoint handshake of this controller, answering into ``out``
+        (``kwargs``: ``expected``, ``clock``; see :class:`ControlLoop`)."""
+        return ControlLoop(
+            self.controller, self.buffer, out, state_timeout=self.options["state_timeout"], **kwargs
+        )
 
 
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
@@ -167,10 +178,24 @@ class TrajectorySetup(NamedTuple):
     trajectory: Trajectory
     start_from_measured: bool
     stop_time: float  # [s], 0 = never
+    lookahead: int  # periods of setpoints kept published ahead
 
-    def publishes_at(self, t: float) -> bool:
-        """Whether a setpoint for time ``t`` is published (``stop_time``)."""
-        return self.stop_time <= 0.0 or t <= self.stop_time + 1e-12
+    @property
+    def needs_pose(self) -> bool:
+        """The start waits for the end-effector pose (x or y start where the arm is)."""
+        return self.start_from_measured and any(
+            c in OPERATIONAL[1:] for c in self.trajectory.coordinates
+        )
+
+    def schedule(self, out: ScheduleOutputs) -> SetpointSchedule:
+        """The publishing schedule of this trajectory, publishing into ``out``."""
+        return SetpointSchedule(
+            SetpointGenerator(self.trajectory, self.start_from_measured),
+            out,
+            lookahead=self.lookahead,
+            stop_time=self.stop_time,
+            needs_pose=self.needs_pose,
+        )
 
 
 def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
@@ -205,7 +230,9 @@ def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
 
 def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
     Obstacles.from_params(p)  # checked here, used for goals
-    return TrajectorySetup(trajectory_from_params(p), p["start_from_measured"], p["stop_time"])
+    return TrajectorySetup(
+        trajectory_from_params(p), p["start_from_measured"], p["stop_time"], int(p["lookahead"])
+    )
 
 
 TRAJECTORY = NodeParameters(

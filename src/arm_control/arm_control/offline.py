@@ -1,9 +1,14 @@
-"""Offline closed loop: physics + trajectory + controller, without ROS.
+"""Offline closed loop: the graph's three protocol cores, without ROS.
 
-The same objects the nodes use, in the same order as the lockstep graph: the
-simulator publishes the state for t_k, the trajectory (started from the state
-at t_0) gives the setpoint for t_k, the controller answers with a torque, and
-the physics integrates one control period with that torque held.
+The simulator's :class:`~arm_sim.stepping.SteppingCore`, the trajectory's
+:class:`~arm_control.schedule.SetpointSchedule` and the controller's
+:class:`~arm_control.control_loop.ControlLoop` are the objects the nodes drive;
+here an in-memory transport (:class:`Bus`) carries their messages in the order
+the lockstep graph does, on a virtual wall clock that advances only while
+nothing is in flight (so a wait times out exactly as a node's would, and
+otherwise never).  The graph and the offline loop therefore step alike by
+construction.  A :class:`ControllerOutage` replays a controller that stops
+answering (the simulator's fault) and comes back.
 
     python -m arm_control.offline config/scenarios/q5_obstacle_avoidance.yaml
 
@@ -14,90 +19,195 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
+from collections import deque
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from arm_control.metrics import compute_metrics, format_table
 from arm_control.rundata import RunData
-from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_sim.scenario import Scenario, check_scenario, load_scenario
+from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
 
-__all__ = ["RunData", "run_scenario"]
+__all__ = ["Bus", "ControllerOutage", "RunData", "run_scenario"]
 
 # the nodes the closed loop runs
 NODES = ("simulator", "controller", "trajectory")
 
 
-def run_scenario(scenario: Scenario | str | Path, duration: float | None = None) -> RunData:
+class ControllerOutage(NamedTuple):
+    """A controller that stops answering and comes back (a drill of the simulator's
+    fault): it takes no state stamped ``silent_from_ns`` or later until the simulator
+    has published ``resume_ns``; then it answers the state ``answer_ns`` (one it had
+    received, ``silent_from_ns <= answer_ns <= resume_ns``) and is live again."""
+
+    silent_from_ns: int
+    answer_ns: int
+    resume_ns: int
+
+
+class Bus:
+    """The in-memory transport of one run: messages between the cores, first in, first
+    out, and the virtual wall clock :attr:`now` [s]."""
+
+    def __init__(self, n: int, steps: int, dt: float, coords, rows: int) -> None:
+        K = steps + 1
+        self.now = 0.0
+        self.dt = dt
+        self.queue: deque = deque()
+        self.t = np.full(K, np.nan)
+        self.q = np.full((K, n), np.nan)
+        self.qd = np.full((K, n), np.nan)
+        self.tau = np.zeros((K, n))
+        self.ee = np.full((K, 3), np.nan)
+        self.sp = {c: np.full((K, 3), np.nan) for c in coords}
+        self.errors = np.full((K, rows), np.nan)
+        self.act = np.full((K, rows), np.nan)
+        self.coords = tuple(coords)
+        self.stepping_on = False
+        self.outage: ControllerOutage | None = None
+        self.held_state = None  # the outage's answer state, kept for the comeback
+        self.sim: SteppingCore | None = None
+        self.schedule = None
+        self.loop = None
+        self.clock_every = 1
+        self.log_lines: list[tuple[str, str]] = []
+
+    def clock(self) -> float:
+        return self.now
+
+    def index(self, stamp_ns: int) -> int:
+        return int(round(stamp_ns * 1e-9 / self.dt))
+
+    # --------------------------------------------------- the simulator's outputs
+    def state(self, stamp_ns: int, ticks: int) -> None:
+        ph = self.sim.physics
+        k = self.index(stamp_ns)
+        if k >= len(self.t):
+            return
+        q, qd = ph.q.copy(), ph.qd.copy()
+        self.t[k], self.q[k], self.qd[k] = ph.t, q, qd
+        if ticks > 0:
+            self.tau[k - 1] = ph.tau_applied
+        X = ph.arm.forward_kinematics(q)
+        self.ee[k] = X
+        # as the graph delivers them: the trajectory's inputs, then the controller's
+        self.queue.append(lambda: self.schedule.state(stamp_ns, q))
+        self.queue.append(lambda: self.schedule.pose(stamp_ns, X[1], X[2]))
+        if ticks % self.clock_every == 0:
+            self.queue.append(lambda: self.schedule.clock(stamp_ns))
+        self.queue.append(lambda: self._to_controller(stamp_ns, q, qd))
+
+    def stepping(self, on: bool) -> None:
+        self.stepping_on = on
+
+    def log(self, level: str, message: str, every_tick: bool = False) -> None:
+        self.log_lines.append((level, message))
+
+    # ---------------------------------------------------- the trajectory's output
+    def setpoint(self, stamp_ns: int, ref) -> None:
+        k = self.index(stamp_ns)
+        if k < len(self.t):
+            for i, c in enumerate(ref.coordinates):
+                if c in self.sp:
+                    self.sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
+        self.queue.append(lambda: self.loop.setpoint(stamp_ns, ref))
+
+    # ---------------------------------------------------- the controller's output
+    def command(self, stamp_ns: int, out, tick: int) -> None:
+        k = self.index(stamp_ns)
+        if out.result is not None:
+            errors, act, _ = out.result.columns()
+            self.errors[k], self.act[k] = errors, act
+        tau = out.tau.copy()
+        self.queue.append(lambda: self.sim.command(stamp_ns, tau))
+
+    def _to_controller(self, stamp_ns: int, q, qd) -> None:
+        o = self.outage
+        if o is not None and stamp_ns >= o.silent_from_ns:
+            if stamp_ns == o.answer_ns:
+                self.held_state = (stamp_ns, q, qd)
+            if stamp_ns < o.resume_ns:
+                return  # silent
+            self.outage = None  # back: the state it had first, then this one
+            held, self.held_state = self.held_state, None
+            if held is not None and held[0] != stamp_ns:
+                self.loop.state(*held, clock_ns=held[0])
+        self.loop.state(stamp_ns, q, qd, clock_ns=stamp_ns)
+
+    @property
+    def controller_live(self) -> bool:
+        o = self.outage
+        return o is None or self.sim.stamp_ns < o.silent_from_ns
+
+    # ---------------------------------------------------------------- the run
+    def run(self) -> None:
+        """Start the simulator, then deliver until it stops: while nothing is in flight,
+        the virtual wall clock advances one period, the watches run, and in real-time
+        stepping (a fault) the simulator steps."""
+        sim = self.sim
+        sim.watch(ready=True)
+        idle = 0
+        while not sim.stopped:
+            if self.queue:
+                self.queue.popleft()()
+                idle = 0
+                continue
+            self.now += self.dt
+            idle += 1
+            if idle > 10**7:
+                raise RuntimeError("offline: the loop stalled (nothing in flight, no step)")
+            sim.watch(ready=True)
+            if self.controller_live:
+                self.loop.watch()
+            if self.stepping_on:
+                sim.realtime_tick()
+
+
+def run_scenario(
+    scenario: Scenario | str | Path,
+    duration: float | None = None,
+    outage: ControllerOutage | None = None,
+) -> RunData:
     """Run a scenario (a file path or a loaded :class:`Scenario`) closed loop, offline.
 
-    The scenario is validated as a whole, as bringup does.  The controller's
-    :class:`~arm_control.setpoint_buffer.SetpointBuffer` decides which setpoint
-    each state gets, as in the node: after the trajectory's ``stop_time`` it
-    holds the last setpoint at rest.
+    The scenario is validated as a whole, as bringup does; the run ends at
+    ``duration`` (default: the scenario's), as bringup's does, with the state at
+    that time.  ``outage``: a controller fault drill (see :class:`ControllerOutage`).
     """
     scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     built = check_scenario(scen, required=NODES)
     sim, ctl, traj = (built[n] for n in NODES)
-    physics, controller, buffer = sim.physics, ctl.controller, ctl.buffer
-    generator = SetpointGenerator(traj.trajectory, traj.start_from_measured)
+    physics, controller = sim.physics, ctl.controller
     T = scen.duration() if duration is None else float(duration)
     dt = physics.dt
     steps = int(round(T / dt))
-    n = physics.arm.n
     physics.reset(sim.q0, sim.qd0)
-    truth = physics.arm
-
-    K = steps + 1
-    t = np.empty(K)
-    q = np.empty((K, n))
-    qd = np.empty((K, n))
-    tau = np.zeros((K, n))
-    ee = np.empty((K, 3))
-    coords = generator.planned.coordinates
-    sp = {c: np.full((K, 3), np.nan) for c in coords}
     rows = controller.stack.row_slices()
-    total = rows[-1].stop if rows else 0
-    errors = np.empty((K, total))
-    act = np.empty((K, total))
-    for k in range(K):
-        tk = t[k] = physics.t
-        q[k], qd[k] = physics.q, physics.qd
-        stamp_ns = int(round(tk * 1e9))
-        ee[k] = truth.forward_kinematics(q[k])
-        if not generator.started:
-            generator.start(measured_start(q[k], ee[k, 1:]))
-        if traj.publishes_at(tk):
-            ref = generator.sample(tk)
-            buffer.add(stamp_ns, ref)
-            for i, c in enumerate(coords):
-                sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
-        # every setpoint that will come has come: waiting longer changes nothing
-        found = buffer.lookup(stamp_ns, waited=math.inf)
-        out = controller.update(tk, q[k], qd[k], found.reference)
-        if out.result is not None:
-            errors[k], act[k], _ = out.result.columns()
-        else:  # the fallback torque: no task rows this tick
-            errors[k] = act[k] = np.nan
-        if k < steps:
-            physics.advance(out.tau)
-            tau[k] = physics.tau_applied
+    bus = Bus(physics.arm.n, steps, dt, traj.trajectory.coordinates, rows[-1].stop if rows else 0)
+    bus.clock_every = int(sim.params["clock_every"])
+    protocol = {k: sim.params[k] for k in PROTOCOL_PARAMS}
+    protocol.update(start_delay=0.0, stop_time=steps * dt)
+    bus.sim = SteppingCore(physics, bus, lockstep=True, clock=bus.clock, **protocol)
+    bus.schedule = traj.schedule(bus)
+    bus.loop = ctl.loop(bus, expected=lambda: True, clock=bus.clock)
+    bus.outage = outage
+    bus.run()
     if steps:
-        tau[-1] = tau[-2]
+        bus.tau[-1] = bus.tau[-2]
     names = controller.stack.names
     return RunData(
-        t=t,
-        q=q,
-        qd=qd,
-        tau=tau,
-        ee=ee,
-        setpoint=sp,
-        task_errors={name: errors[:, r] for name, r in zip(names, rows)},
-        activation={name: act[:, r] for name, r in zip(names, rows)},
-        task_stack=controller.stack.names,
+        t=bus.t,
+        q=bus.q,
+        qd=bus.qd,
+        tau=bus.tau,
+        ee=bus.ee,
+        setpoint=bus.sp,
+        task_errors={name: bus.errors[:, r] for name, r in zip(names, rows)},
+        activation={name: bus.act[:, r] for name, r in zip(names, rows)},
+        task_stack=names,
         params={node: scen.params(node) for node in built},
     )
 

@@ -188,6 +188,10 @@ class TaskStack:
     def names(self) -> tuple[str, ...]:
         return tuple(t.name for t in self.tasks)
 
+    def active_barrier_rows(self, result: StackResult) -> int:
+        """The barrier (inequality) rows that ``result`` kept in the hierarchy."""
+        return int(round(float(result.columns()[1].sum()))) - self.equality_rows
+
     def row_slices(self) -> list[slice]:
         """Each level's rows in the stacked (M,) row order of a result."""
         ends = np.cumsum([t.dim for t in self.tasks]).tolist()

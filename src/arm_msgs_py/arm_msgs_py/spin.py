@@ -13,8 +13,21 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["StopFlag", "drain", "flush_publishers", "make_executor", "run_nodes"]
+__all__ = [
+    "REALTIME_SWITCH_INTERVAL",
+    "StopFlag",
+    "destroy_nodes",
+    "log_at",
+    "stop_nodes",
+    "drain",
+    "flush_publishers",
+    "make_executor",
+    "run_nodes",
+]
 
+# the interpreter's switch interval [s] for a process with a real-time thread: a thread
+# waiting for the interpreter lock gets it within a quarter of a 1 ms period
+REALTIME_SWITCH_INTERVAL = 2.5e-4
 DRAIN_LIMIT_S = 1.0  # the longest a stopping node may keep taking what is still queued
 
 
@@ -49,12 +62,18 @@ def run_nodes(
     args: Sequence[str] | None = None,
     executor_kind: str = "events",
     until: Callable[[], bool] | None = None,
+    switch_interval: float | None = None,
 ) -> int:
     """Init rclpy, build the nodes, spin until shutdown (or ``until()``), clean up.
 
     A node whose construction fails (bad parameters) prints the reason and the
-    process exits with status 2.
+    process exits with status 2.  ``switch_interval``: the interpreter's thread
+    switch interval for this process (:data:`REALTIME_SWITCH_INTERVAL` where a node
+    runs a real-time thread); a process-wide setting, so it is the process's
+    ``main`` that asks for it, never a node.
     """
+    if switch_interval is not None:
+        sys.setswitchinterval(min(sys.getswitchinterval(), switch_interval))
     flag = StopFlag()
     rclpy.init(
         args=list(args) if args is not None else sys.argv,
@@ -74,17 +93,11 @@ def run_nodes(
             executor.add_node(node)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             executor.spin_once(timeout_sec=0.05)
-        drain(executor, nodes)
-        flush_publishers(nodes)
+        status = stop_nodes(executor, nodes, destroy=False)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in reversed(nodes):
-            try:
-                node.destroy_node()
-            except Exception as exc:  # keep destroying the others
-                print(f"error while stopping {node.get_name()}: {exc}", file=sys.stderr)
-                status = 1
+        status = max(status, destroy_nodes(nodes))
         rclpy.try_shutdown()
     return status
 
@@ -112,6 +125,32 @@ def flush_publishers(nodes: Sequence[Node], limit: float = ACK_LIMIT_S) -> bool:
     return ok
 
 
+def stop_nodes(executor, nodes: Sequence[Node], destroy: bool = True) -> int:
+    """The one shutdown sequence of a process's nodes: wait (bounded) until the recorder
+    has acknowledged every message, spinning so that a recorder in this process can;
+    let the recorder take what is still queued; destroy the nodes, the last built first.
+    Returns 1 if a node failed to stop, else 0."""
+    end = time.monotonic() + ACK_LIMIT_S
+    while time.monotonic() < end and not flush_publishers(nodes, 0.05):
+        executor.spin_once(timeout_sec=0.01)
+    drain(executor, nodes)
+    return destroy_nodes(nodes) if destroy else 0
+
+
+def destroy_nodes(nodes: list[Node]) -> int:
+    """Destroy the nodes, the last built first (each once: the list is emptied); 1 if one
+    raised (the others are still destroyed), else 0."""
+    status = 0
+    while nodes:
+        node = nodes.pop()
+        try:
+            node.destroy_node()
+        except Exception as exc:  # keep destroying the others
+            print(f"error while stopping {node.get_name()}: {exc}", file=sys.stderr)
+            status = 1
+    return status
+
+
 def drain(executor, nodes: Sequence[Node], limit: float = DRAIN_LIMIT_S) -> None:
     """Keep spinning, after a stop was asked for, while a node says it still has messages
     to take (``node.drain_pending()``: the recorder, whose bag must get everything that
@@ -122,6 +161,17 @@ def drain(executor, nodes: Sequence[Node], limit: float = DRAIN_LIMIT_S) -> None
         if not any(n.drain_pending() for n in pending):
             return
         executor.spin_once(timeout_sec=0.02)
+
+
+def log_at(logger, level: str, message: str) -> None:
+    """Log ``message`` at ``level`` (``info``, ``warning``, ``error``), as a pure core asks.
+    One call site per severity: rclpy refuses a call site whose severity changes."""
+    if level == "error":
+        logger.error(message)
+    elif level == "warning":
+        logger.warning(message)
+    else:
+        logger.info(message)
 
 
 class RejectLog:

@@ -236,7 +236,7 @@ def _summary(
     print(
         f"  sim time   {watcher.sim_time:.3f} s of {run.duration:g} s ({'reached' if reached else 'NOT reached'})"
     )
-    print(f"  wall time  {wall:.2f} s in all (start-up included), {ticks} ticks")
+    print(f"  wall time  {wall:.2f} s in all (start-up and shutdown included), {ticks} ticks")
     print(
         f"  rate       {watcher.rate:.0f} ticks/s once running, {watcher.rate * run.dt:.2f}x real time"
     )
@@ -290,8 +290,8 @@ def _run_processes(run: Run) -> int:
     except KeyboardInterrupt:
         print("bringup: interrupted", file=sys.stderr)
     finally:
-        wall = time.monotonic() - t0
         _stop(procs)
+        wall = time.monotonic() - t0  # shutdown and the bag's finishing included
         watcher.close()
         rclpy.try_shutdown()
     statuses = {n: p.returncode for n, p in procs.items()}
@@ -305,8 +305,10 @@ def _run_in_process(run: Run) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from arm_msgs_py.spin import StopFlag, drain, flush_publishers, make_executor
+    from arm_msgs_py.spin import REALTIME_SWITCH_INTERVAL, StopFlag, make_executor, stop_nodes
 
+    if run.args.realtime:  # the process's setting, as the simulator's main makes it
+        sys.setswitchinterval(min(sys.getswitchinterval(), REALTIME_SWITCH_INTERVAL))
     flag = StopFlag()
     rclpy.init(args=run.ros_args, signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
@@ -334,18 +336,8 @@ def _run_in_process(run: Run) -> int:
                     break
         except (KeyboardInterrupt, ExternalShutdownException):
             print("bringup: interrupted", file=sys.stderr)
+        status = stop_nodes(executor, nodes)
         wall = time.monotonic() - t0
-        # every message acknowledged by the recorder, and taken by it
-        deadline_ack = time.monotonic() + 3.0
-        while time.monotonic() < deadline_ack and not flush_publishers(nodes, 0.05):
-            executor.spin_once(timeout_sec=0.01)
-        drain(executor, nodes)
-        for node in reversed(nodes):
-            try:
-                node.destroy_node()
-            except Exception as exc:
-                print(f"bringup: error stopping {node.get_name()}: {exc}", file=sys.stderr)
-                status = 1
         _summary(run, watcher, wall, {n: status for n in run.nodes}, reached)
         watcher.node.destroy_node()
     finally:

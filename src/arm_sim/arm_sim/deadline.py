@@ -59,6 +59,10 @@ class DeadlineLoop:
         """Start calling, the first deadline now."""
         self._go.set()
 
+    def pause(self) -> None:
+        """Stop calling, without waiting for a call in progress (it may still finish)."""
+        self._go.clear()
+
     def stop(self) -> None:
         self._go.clear()
         with self._lock:  # wait for a call in progress (re-entrant from fn itself)

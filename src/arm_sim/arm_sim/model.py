@@ -30,7 +30,15 @@ import numpy as np
 
 from arm_sim import kernels
 
-__all__ = ["ArmTerms", "PlanarArm", "check_vector"]
+__all__ = ["ArmTerms", "PlanarArm", "check_vector", "safe_torque"]
+
+
+def safe_torque(gravity: np.ndarray, qd: np.ndarray, damping: float) -> np.ndarray:
+    """``g(q) - D qd``: gravity compensation and joint damping, the torque that holds
+    the arm still without a task (the simulator's safe torque when no command comes,
+    ``safe_damping`` D; the controller's fallback when its stack cannot be evaluated,
+    ``fallback_damping`` D).  ``gravity`` is ``g(q)`` of the model at hand."""
+    return gravity - damping * qd
 
 
 def check_vector(name: str, value, length: int | None = None) -> np.ndarray:

@@ -18,7 +18,7 @@ import numpy as np
 from arm_msgs_py import names
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 from arm_sim.model import PlanarArm
-from arm_sim.physics import ArmPhysics, Friction
+from arm_sim.physics import STICTION_VELOCITY, STRIBECK_VELOCITY, ArmPhysics, Friction
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
@@ -122,7 +122,7 @@ _PHYSICS_PARAMS = (
     ParamSpec(
         "friction.stribeck_velocity",
         "double",
-        0.1,
+        STRIBECK_VELOCITY,
         "Stribeck velocity v_s [rad/s]",
         low=1e-6,
         read_only=True,
@@ -130,7 +130,7 @@ _PHYSICS_PARAMS = (
     ParamSpec(
         "friction.stiction_velocity",
         "double",
-        0.02,
+        STICTION_VELOCITY,
         "width of the smooth stiction region v_eps [rad/s]",
         low=1e-6,
         read_only=True,
@@ -268,11 +268,12 @@ class SimulatorSetup(NamedTuple):
     q0: np.ndarray  # (N,) [rad]
     qd0: np.ndarray  # (N,) [rad/s]
     obstacles: Obstacles
+    params: Mapping[str, Any]  # every simulator parameter, checked
 
 
 def _build_simulator(p: Mapping[str, Any]) -> SimulatorSetup:
     physics, q0, qd0 = physics_from_params(p)
-    return SimulatorSetup(physics, q0, qd0, Obstacles.from_params(p))
+    return SimulatorSetup(physics, q0, qd0, Obstacles.from_params(p), dict(p))
 
 
 def _arm_joints(p: Mapping[str, Any]) -> int:

@@ -33,7 +33,10 @@ import numpy as np
 from arm_sim import kernels
 from arm_sim.model import PlanarArm, check_vector
 
-__all__ = ["ArmPhysics", "Friction", "PhysicsState"]
+__all__ = ["STICTION_VELOCITY", "STRIBECK_VELOCITY", "ArmPhysics", "Friction", "PhysicsState"]
+
+STRIBECK_VELOCITY = 0.1  # v_s [rad/s], the default
+STICTION_VELOCITY = 0.02  # v_eps [rad/s], the default
 
 
 @dataclass(frozen=True)
@@ -43,8 +46,8 @@ class Friction:
     viscous: tuple[float, ...]  # F_v [N m s/rad]
     coulomb: tuple[float, ...]  # F_c [N m]
     static: tuple[float, ...]  # F_s [N m], >= coulomb
-    stribeck_velocity: float = 0.1  # v_s [rad/s]
-    stiction_velocity: float = 0.01  # v_eps [rad/s]
+    stribeck_velocity: float = STRIBECK_VELOCITY  # v_s [rad/s]
+    stiction_velocity: float = STICTION_VELOCITY  # v_eps [rad/s]
 
     @classmethod
     def create(
@@ -53,8 +56,8 @@ class Friction:
         viscous: Sequence[float] | float = 0.0,
         coulomb: Sequence[float] | float = 0.0,
         static: Sequence[float] | float | None = None,
-        stribeck_velocity: float = 0.1,
-        stiction_velocity: float = 0.01,
+        stribeck_velocity: float = STRIBECK_VELOCITY,
+        stiction_velocity: float = STICTION_VELOCITY,
     ) -> Friction:
         """Validated friction for ``n`` joints; scalars apply to every joint."""
 

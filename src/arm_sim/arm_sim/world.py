@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_sim import kernels
 
 __all__ = [
@@ -149,11 +149,9 @@ class Obstacles:
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> Obstacles:
         """From the ``obstacles.*`` parameters (defaults where absent); ParamError if bad."""
-        segs = parse_segments(p.get("obstacles.segments", []))
-        beta = float(p.get("obstacles.safety_distance", 0.1))
-        if not (math.isfinite(beta) and beta > 0.0):
-            raise ParamError(f"obstacles.safety_distance: must be finite and > 0 [m], got {beta!r}")
-        return cls(segs, beta, bool(p.get("obstacles.infinite_lines", False)))
+        v = check_params(WORLD_PARAMS, {k: p[k] for k in WORLD_NAMES if k in p})
+        segs = parse_segments(v["obstacles.segments"])
+        return cls(segs, float(v["obstacles.safety_distance"]), bool(v["obstacles.infinite_lines"]))
 
     def __len__(self) -> int:
         return len(self.segments)

@@ -1,0 +1,187 @@
+"""The controller's state/setpoint handshake, pure (no ROS).
+
+:class:`ControlLoop` is what the controller node does with the states and
+setpoints it hears, and what the offline runner drives through its in-memory
+transport:
+
+* A state (t_k) is checked: its stamp must be after the last state's and not
+  from the future (more than ``FUTURE_TOLERANCE_NS`` past the clock).  It becomes
+  the *pending* state; a newer state replaces a pending one, which is then
+  answered at once with what is there (a controller that falls behind answers
+  the newest state, not a backlog).
+* The pending state is answered with the setpoint stamped t_k
+  (:class:`~arm_control.setpoint_buffer.SetpointBuffer`): if it is not there and
+  setpoints are expected, the state waits (a setpoint of its stamp, or
+  :meth:`ControlLoop.watch`, resumes it) up to the buffer's timeout, then the
+  latest setpoint is held at rest.
+* The answer is :meth:`Controller.update`'s torque (always finite), handed to
+  :meth:`LoopOutputs.command`; the loop counts ticks, fallbacks, torque-limited
+  ticks and barrier ticks for the diagnostics.
+* No state for ``state_timeout``: the simulator is *lost* (reported once, and
+  again when states come back).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from arm_control.controller import Controller, ControlOutput
+from arm_control.setpoint_buffer import SetpointBuffer
+from arm_msgs_py import diagnostics as diag
+from arm_msgs_py.reference import Reference
+
+__all__ = ["FUTURE_TOLERANCE_NS", "ControlLoop", "LoopOutputs"]
+
+# a state may arrive a little before the /clock message of its own time
+FUTURE_TOLERANCE_NS = 100_000_000
+
+
+class LoopOutputs(Protocol):
+    def command(self, stamp_ns: int, out: ControlOutput, tick: int) -> None:
+        """Publish the torque answering the state stamped ``stamp_ns`` (the ``tick``-th
+        answer; ``out.result`` has the task rows, None for the fallback torque)."""
+
+    def log(self, level: str, message: str, every_tick: bool = False) -> None:
+        """``level``: ``info``, ``warning`` or ``error``; ``every_tick``: a message that
+        may come on every tick (to be throttled)."""
+
+
+class ControlLoop:
+    """The handshake around one :class:`Controller` (see the module doc).
+
+    ``expected()``: whether setpoints are expected now (a setpoint publisher
+    exists, or they are required); ``clock()``: wall time [s], for the waits.
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        setpoints: SetpointBuffer,
+        out: LoopOutputs,
+        *,
+        state_timeout: float = 1.0,
+        expected: Callable[[], bool] = lambda: True,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.controller = controller
+        self.setpoints = setpoints
+        self.out = out
+        self.state_timeout = float(state_timeout)
+        self.expected = expected
+        self.clock = clock
+        self.pending: tuple[int, float, np.ndarray, np.ndarray, float] | None = None
+        self.last_state_ns = -1
+        self.last_state_wall: float | None = None
+        self.simulator_lost = False
+        self.counts = {
+            diag.TICKS: 0,
+            diag.REJECTED_STATES: 0,
+            diag.REJECTED_SETPOINTS: 0,
+            diag.SETPOINT_WAITS_TIMED_OUT: 0,
+            diag.STACK_FALLBACKS: 0,
+            diag.TORQUE_LIMITED: 0,
+            diag.BARRIER_TICKS: 0,
+            diag.BARRIER_ROWS_MAX: 0,
+        }
+        self.levels_cut: list[str] = []  # the levels the torque limits cut last, with scales
+        self.disturbance: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ inputs
+    def state(self, stamp_ns: int, q, qd, clock_ns: int | None = None) -> str | None:
+        """A parsed state stamped ``stamp_ns`` (``clock_ns``: the sim time now, None when
+        no clock is known).  Returns the reason if it is rejected (counted), else None."""
+        t = stamp_ns / 1e9
+        if stamp_ns <= self.last_state_ns:
+            return self.reject(diag.REJECTED_STATES, f"stamp {t:.9f} s is not after the last state")
+        if clock_ns is not None and stamp_ns > clock_ns + FUTURE_TOLERANCE_NS:
+            return self.reject(
+                diag.REJECTED_STATES,
+                f"stamp {t:.9f} s is from the future (clock at {clock_ns / 1e9:.9f} s)",
+            )
+        self.last_state_ns = stamp_ns
+        now = self.clock()
+        self.last_state_wall = now
+        if self.simulator_lost:
+            self.simulator_lost = False
+            self.out.log("info", "states are back: commanding again")
+        if self.pending is not None:  # a newer state replaces one still waiting
+            self._process(give_up=True)
+        self.pending = (stamp_ns, t, q, qd, now)
+        self._process()
+        return None
+
+    def setpoint(self, stamp_ns: int, ref: Reference) -> None:
+        """A parsed setpoint for the state stamped ``stamp_ns``."""
+        if self.setpoints.add(stamp_ns, ref):
+            self.out.log("info", "setpoints are back")
+        if self.pending is not None and self.pending[0] == stamp_ns:
+            self._process()
+
+    def reject(self, counter: str, reason: str) -> str:
+        """Count a rejected input under ``counter``; returns the reason."""
+        self.counts[counter] += 1
+        return reason
+
+    def watch(self) -> None:
+        """The wall-clock watch: a waiting state whose time is up, the state timeout."""
+        if self.pending is not None:
+            self._process()
+        if (
+            self.last_state_wall is not None
+            and not self.simulator_lost
+            and self.clock() - self.last_state_wall > self.state_timeout
+        ):
+            self.simulator_lost = True
+            self.out.log(
+                "error",
+                f"no state for {self.state_timeout:g} s: simulator lost, not commanding until it is back",
+            )
+
+    # ------------------------------------------------------------------ control
+    def _process(self, give_up: bool = False) -> None:
+        stamp_ns, t, q, qd, arrived = self.pending
+        found = self.setpoints.lookup(
+            stamp_ns, self.clock() - arrived, expected=self.expected(), give_up=give_up
+        )
+        if found.wait:
+            return  # the watch or the setpoint itself resumes
+        if found.timed_out:
+            self.counts[diag.SETPOINT_WAITS_TIMED_OUT] += 1
+            self.out.log(
+                "warning",
+                f"no setpoint for t = {t:.6f} s within {self.setpoints.timeout:g} s: "
+                "holding the last one at rest (or the measured pose) until setpoints come again",
+            )
+        self.pending = None
+        out = self.controller.update(t, q, qd, found.reference)  # finite: see update
+        counts = self.counts
+        tick = counts[diag.TICKS]
+        self.out.command(stamp_ns, out, tick)  # the command first: the simulator waits for it
+        counts[diag.TICKS] = tick + 1
+        scales = out.level_scales
+        if scales is not None and scales.min() < 1.0:  # the limits cut the lowest levels
+            counts[diag.TORQUE_LIMITED] += 1
+            names_ = self.controller.stack.names
+            self.levels_cut = [
+                f"{names_[k]}:{scales[k]:.3f}" for k in range(len(names_)) if scales[k] < 1.0
+            ]
+        if out.fallback is not None:
+            counts[diag.STACK_FALLBACKS] += 1
+            self.out.log(
+                "warning",
+                f"t = {t:.6f} s: the stack cannot be evaluated ({out.fallback}): "
+                "commanded the fallback torque g(q) - D qd",
+                every_tick=True,
+            )
+            return
+        self.disturbance = out.disturbance
+        stack = self.controller.stack
+        if stack.has_barriers:
+            active = stack.active_barrier_rows(out.result)
+            if active > 0:
+                counts[diag.BARRIER_TICKS] += 1
+                counts[diag.BARRIER_ROWS_MAX] = max(counts[diag.BARRIER_ROWS_MAX], active)

@@ -1,0 +1,190 @@
+"""The trajectory's publishing schedule, pure (no ROS): when each setpoint goes out.
+
+:class:`SetpointSchedule` is what the trajectory node does with what it hears,
+and what the offline runner drives through its in-memory transport:
+
+* **Start.**  The first state (its joint angles, and with ``x``/``y`` among the
+  coordinates the end-effector pose of the same stamp) starts the trajectory
+  from the measured values (:func:`~arm_control.setpoints.measured_start`), and
+  the setpoint for that state goes out at once.
+* **Period.**  The control period is learned as the smallest step between two
+  consecutive states (a dropped or late state only makes a step longer); when
+  it shrinks, the setpoints are republished on the finer grid.
+* **Ahead, on states.**  It keeps the setpoints of the next ``lookahead``
+  periods published, topped up in bursts of half that, so in lockstep the
+  setpoint a controller needs is out before the state it answers.
+* **Ahead, on /clock.**  Once the period is known (``CLOCK_DRIVEN_AFTER_STEPS``
+  states) and /clock comes at most ``CLOCK_DRIVEN_MAX_TICKS`` periods apart, it
+  tops up on /clock instead (:attr:`SetpointSchedule.clock_driven`: the node then
+  stops listening to states).  The interval is the smallest seen: a /clock
+  message it was too busy to take never makes it publish further ahead.
+* **Stop.**  Past ``stop_time`` nothing more is published.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from arm_control.setpoints import SetpointGenerator, measured_start
+from arm_msgs_py.reference import Reference
+
+__all__ = [
+    "CLOCK_DRIVEN_AFTER_STEPS",
+    "CLOCK_DRIVEN_MAX_TICKS",
+    "ScheduleOutputs",
+    "SetpointSchedule",
+]
+
+CLOCK_DRIVEN_MAX_TICKS = 100  # /clock at most this many periods apart: driven by /clock
+CLOCK_DRIVEN_AFTER_STEPS = 20  # states seen (for the period) before it is driven by /clock
+
+
+class ScheduleOutputs(Protocol):
+    def setpoint(self, stamp_ns: int, ref: Reference) -> None:
+        """Publish the setpoint for the state stamped ``stamp_ns``."""
+
+    def log(self, level: str, message: str) -> None:
+        """``level``: ``info``, ``warning`` or ``error``."""
+
+
+class SetpointSchedule:
+    """When the setpoints of a :class:`SetpointGenerator` go out (see the module doc).
+
+    ``stop_time`` [s]: no setpoint for a later time is published (0: never stops);
+    ``lookahead``: periods kept published ahead;
+    ``needs_pose``: the start waits for the end-effector pose of the first state.
+    """
+
+    def __init__(
+        self,
+        generator: SetpointGenerator,
+        out: ScheduleOutputs,
+        *,
+        lookahead: int,
+        stop_time: float = 0.0,
+        needs_pose: bool = False,
+    ) -> None:
+        self.generator = generator
+        self.out = out
+        self.lookahead = int(lookahead)
+        self.stop_time = float(stop_time)
+        self.needs_pose = needs_pose
+        self.stopped = False
+        self.clock_driven = False
+        self.dt_ns: int | None = None  # the control period (the smallest state step seen)
+        self.steps_seen = 0
+        self.prev_ns: int | None = None
+        self.published_ns = -1
+        self.last_clock_ns: int | None = None
+        self.clock_interval: int | None = None
+        self._first: tuple[int, np.ndarray] | None = None  # (stamp_ns, q) waiting for its pose
+        self._poses: dict[int, tuple[float, float]] = {}
+
+    @property
+    def started(self) -> bool:
+        return self.generator.started
+
+    @property
+    def wants_states(self) -> bool:
+        """States still drive it (before the start they must carry joint angles)."""
+        return not self.clock_driven
+
+    # ------------------------------------------------------------------ events
+    def state(self, stamp_ns: int, q: np.ndarray | None = None) -> None:
+        """A state stamped ``stamp_ns``; its joint angles ``q`` are needed until the start."""
+        if not self.started:
+            if q is None:
+                raise ValueError("the first state must carry the joint angles")
+            if self._first is None:
+                self._first = (stamp_ns, np.array(q, dtype=float))
+            self._note_period(stamp_ns)
+            self._try_start()
+            return
+        self._note_period(stamp_ns)
+        dt_ns = self.dt_ns
+        if dt_ns is not None:
+            ahead = self.lookahead
+            if self.published_ns < stamp_ns + dt_ns * max(1, ahead // 2):
+                k = stamp_ns if self.published_ns < stamp_ns else self.published_ns + dt_ns
+                while k <= stamp_ns + dt_ns * ahead:
+                    self._publish(k)
+                    k += dt_ns
+
+    def pose(self, stamp_ns: int, x: float, y: float) -> None:
+        """The end-effector pose of the state stamped ``stamp_ns`` (used for the start)."""
+        if self.started:
+            return
+        self._poses[stamp_ns] = (x, y)
+        self._try_start()
+
+    def clock(self, now_ns: int) -> None:
+        """A /clock message."""
+        last, self.last_clock_ns = self.last_clock_ns, now_ns
+        dt = self.dt_ns
+        if not self.started or dt is None or last is None or now_ns <= last:
+            return
+        if not self.clock_driven and self.steps_seen < CLOCK_DRIVEN_AFTER_STEPS:
+            return  # the period is not yet known well enough
+        seen = -(-(now_ns - last) // dt)  # periods between the two, rounded up
+        interval = self.clock_interval = min(self.clock_interval or seen, seen)
+        if not self.clock_driven:
+            if interval > CLOCK_DRIVEN_MAX_TICKS:
+                return  # too far apart to run on: the states drive it
+            self.clock_driven = True
+            self.out.log(
+                "info",
+                f"/clock every {interval} periods of {dt / 1e6:g} ms: topping setpoints up on "
+                "/clock from now on",
+            )
+        ahead = max(self.lookahead, 2 * interval)
+        k = max(now_ns, self.published_ns + dt)
+        while k <= now_ns + dt * ahead and not self.stopped:
+            self._publish(k)
+            k += dt
+
+    def publishes_at(self, t: float) -> bool:
+        """Whether a setpoint for time ``t`` [s] is published (``stop_time``)."""
+        return self.stop_time <= 0.0 or t <= self.stop_time + 1e-12
+
+    def replan_from(self) -> float:
+        """The time [s] a re-plan starts from: the last setpoint published (those before
+        it stay as they are)."""
+        return max(self.published_ns, self.prev_ns or 0) / 1e9
+
+    # ------------------------------------------------------------------ internals
+    def _try_start(self) -> None:
+        if self._first is None:
+            return
+        stamp_ns, q = self._first
+        xy = (0.0, 0.0)
+        if self.needs_pose:
+            if stamp_ns not in self._poses:
+                return
+            xy = self._poses[stamp_ns]
+        self.generator.start(measured_start(q, xy))
+        self._poses.clear()
+        self._first = None
+        self.out.log("info", f"started at t = {stamp_ns / 1e9:.6f} s from the measured state")
+        self._publish(stamp_ns)
+
+    def _note_period(self, stamp_ns: int) -> None:
+        if self.prev_ns is not None and stamp_ns > self.prev_ns:
+            step = stamp_ns - self.prev_ns
+            self.steps_seen += 1
+            if self.dt_ns is None or step < self.dt_ns:
+                self.dt_ns = step
+                self.published_ns = min(self.published_ns, stamp_ns - 1)
+        self.prev_ns = stamp_ns
+
+    def _publish(self, stamp_ns: int) -> None:
+        if stamp_ns <= self.published_ns or self.stopped:
+            return
+        t = stamp_ns / 1e9
+        if not self.publishes_at(t):
+            self.stopped = True
+            self.out.log("warning", f"stop_time {self.stop_time:g} s: publishing no more setpoints")
+            return
+        self.out.setpoint(stamp_ns, self.generator.sample(t))
+        self.published_ns = stamp_ns

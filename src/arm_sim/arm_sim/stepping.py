@@ -1,0 +1,281 @@
+"""The simulator's stepping protocol, pure (no ROS): start, lockstep, fault, resume.
+
+:class:`SteppingCore` owns the physics and decides, for every event, whether the
+arm steps and with which torque.  The simulator node and the offline runner
+drive the same core, so the graph and the offline loop step alike by
+construction; the node only turns messages into calls and the core's outputs
+(:class:`StepOutputs`) into messages.
+
+The protocol:
+
+* **Start.**  :meth:`SteppingCore.watch` is told whether the graph is ready (the
+  subscribers there); ready for ``start_delay`` seconds, it publishes the state
+  for t_0 and, in real time, starts the stepping.
+* **Lockstep.**  The state for t_k is out; the command stamped t_k steps the arm
+  one control period with that torque, and the state for t_k+1 goes out.
+* **Real time.**  :meth:`SteppingCore.realtime_tick` (every period of the wall
+  clock) steps with the latest command held.
+* **Fault.**  No command for ``command_timeout`` of wall time: the safe torque
+  ``g(q) - D qd`` (:func:`arm_sim.model.safe_torque`), stepping in real time,
+  until a command answers a state from the fault on (an answer to an older one
+  is a dead controller's, still queued: *stale*).  In lockstep that command
+  steps at once and lockstep resumes.
+* **Rejected** commands (ahead of the state, older than the last command) are
+  counted with their reason and change nothing; an answer to an older state in
+  lockstep (after a fault) is *stale*: counted, not applied.
+* **Stop.**  At ``stop_time`` the arm holds: no more steps.
+
+Threads: in real time the stepping thread calls :meth:`realtime_tick` while the
+executor thread calls :meth:`command` and :meth:`watch`.  Every entry point
+takes :attr:`SteppingCore.lock`, the one hand-off between them: the core's state
+(physics, fault, latest torque, counters) is only read or changed under it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from arm_sim.model import safe_torque
+from arm_sim.physics import ArmPhysics
+
+__all__ = ["PROTOCOL_PARAMS", "StepOutputs", "SteppingCore", "SteppingStats"]
+
+# the simulator parameters the core takes (each may change while it runs)
+PROTOCOL_PARAMS = ("command_timeout", "start_delay", "stop_time", "safe_damping")
+
+SENT_KEPT = 1000  # published states whose send time is kept, for the latency
+
+
+class StepOutputs(Protocol):
+    """What the core asks of its transport (the node, or the offline bus)."""
+
+    def state(self, stamp_ns: int, ticks: int) -> None:
+        """Publish the physics' current state, stamped ``stamp_ns`` (after ``ticks`` steps)."""
+
+    def stepping(self, on: bool) -> None:
+        """Start (or stop) calling :meth:`SteppingCore.realtime_tick` every period.  A
+        tick that still comes after ``False`` does nothing: the core checks."""
+
+    def log(self, level: str, message: str) -> None:
+        """``level``: ``info``, ``warning`` or ``error``."""
+
+
+class SteppingStats:
+    """The counters the simulator reports (read under the lock, or after the run)."""
+
+    def __init__(self) -> None:
+        self.ticks = 0  # steps integrated
+        self.published = 0  # states published
+        self.answered = 0  # states answered by their own command while still current
+        self.rejected = 0  # commands that could not be used
+        self.stale = 0  # commands for a state already handled (or from before a fault)
+        self.faults = 0  # command timeouts
+        self.latencies: deque[float] = deque(maxlen=100_000)  # state -> its command [s]
+
+
+class SteppingCore:
+    """The simulator's protocol around one :class:`ArmPhysics` (see the module doc)."""
+
+    def __init__(
+        self,
+        physics: ArmPhysics,
+        out: StepOutputs,
+        *,
+        lockstep: bool = True,
+        command_timeout: float = 1.0,
+        start_delay: float = 0.0,
+        stop_time: float = 0.0,
+        safe_damping: float = 2.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.physics = physics
+        self.out = out
+        self.lockstep = lockstep
+        self.command_timeout = float(command_timeout)
+        self.start_delay = float(start_delay)
+        self.stop_time = float(stop_time)
+        self.safe_damping = float(safe_damping)
+        self.clock = clock
+        self.lock = threading.RLock()
+        self.stats = SteppingStats()
+        self.started = False
+        self.stopped = False
+        self.fault = False
+        self.fault_ns = 0  # the state current when the fault began
+        self.start_wall: float | None = None
+        self.stop_wall: float | None = None
+        self._ready_since: float | None = None
+        self.latest_tau = np.zeros(physics.arm.n)
+        self.last_command_ns = -1
+        self.last_command_wall = clock()
+        self._sent: dict[int, float] = {}  # state stamp [ns] -> wall time it was published
+        self._sent_order: deque[int] = deque()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def stamp_ns(self) -> int:
+        """The current state's stamp [ns]."""
+        return int(round(self.physics.t * 1e9))
+
+    @property
+    def awaiting_first_command(self) -> bool:
+        return self.started and self.stats.ticks == 0 and self.last_command_ns < 0
+
+    def set(self, **changes) -> None:
+        """Change the protocol's settings (``command_timeout``, ``start_delay``,
+        ``stop_time``, ``safe_damping``) while it runs."""
+        with self.lock:
+            for name, value in changes.items():
+                if name not in PROTOCOL_PARAMS:
+                    raise KeyError(name)
+                setattr(self, name, float(value))
+
+    # ------------------------------------------------------------------ events
+    def watch(self, ready: bool = True) -> None:
+        """The wall-clock watch (every few ms): the start once ``ready`` has held for
+        ``start_delay``, and the command timeout."""
+        with self.lock:
+            if self.stopped:
+                return
+            now = self.clock()
+            if not self.started:
+                if not ready:
+                    self._ready_since = None
+                    return
+                if self._ready_since is None:
+                    self._ready_since = now
+                if now - self._ready_since >= self.start_delay:
+                    self.started = True
+                    self.start_wall = self.last_command_wall = now
+                    self._publish()
+                    if not self.lockstep:
+                        self.out.stepping(True)
+                return
+            if not self.fault and now - self.last_command_wall > self.command_timeout:
+                self.fault = True
+                self.fault_ns = self.stamp_ns  # only an answer to this state or a later one ends it
+                self.stats.faults += 1
+                self.out.log(
+                    "error",
+                    f"no command for {self.command_timeout:g} s at t = {self.physics.t:.3f} s: "
+                    "applying the safe torque (gravity compensation + damping)",
+                )
+                if self.lockstep:
+                    self.out.stepping(True)
+
+    def command(self, stamp_ns: int, tau: np.ndarray) -> str | None:
+        """A parsed command (finite, one torque per joint) answering the state stamped
+        ``stamp_ns``.  Returns the reason if it is rejected (counted), else None."""
+        with self.lock:
+            now_ns = self.stamp_ns
+            if stamp_ns > now_ns:
+                self.stats.rejected += 1
+                return f"stamp {stamp_ns} ns is ahead of the state ({now_ns} ns)"
+            if stamp_ns < self.last_command_ns:
+                self.stats.rejected += 1
+                return f"stamp {stamp_ns} ns is older than the last command's"
+            now = self.clock()
+            sent = self._sent.pop(stamp_ns, None)
+            if sent is not None:
+                self.stats.latencies.append(now - sent)
+                if stamp_ns == now_ns:
+                    self.stats.answered += 1
+            if self.fault and stamp_ns < self.fault_ns:
+                self.stats.stale += 1  # a dead controller's answer, still queued
+                return None
+            if self.lockstep and not self.fault and self.started and stamp_ns != now_ns:
+                self.stats.stale += 1  # an answer to an older state (after a fault)
+                return None
+            self.last_command_ns = stamp_ns
+            self.last_command_wall = now
+            self.latest_tau = tau
+            if self.fault:
+                self.fault = False
+                self.out.log("info", "controller is back: commands resumed")
+                if self.lockstep:
+                    self.out.stepping(False)
+                    self._step(tau)
+                return None
+            if self.lockstep and self.started:
+                self._step(tau)
+            return None
+
+    def reject(self) -> None:
+        """Count a command that could not even be parsed."""
+        with self.lock:
+            self.stats.rejected += 1
+
+    def realtime_tick(self) -> None:
+        """One wall-clock period: the latest command held, or the safe torque in a
+        fault.  Does nothing where no real-time step is due (lockstep without a fault,
+        before the start, after the stop)."""
+        with self.lock:
+            if not self.started or self.stopped:
+                return
+            if self.fault:
+                ph = self.physics
+                tau = safe_torque(ph.arm.gravity_torques(ph.q), ph.qd, self.safe_damping)
+            elif self.lockstep:
+                return  # a tick that raced the resume: lockstep steps on commands
+            else:
+                if self.clock() - self.last_command_wall > self.command_timeout:
+                    return  # the watch declares the fault
+                tau = self.latest_tau
+            self._step(tau)
+
+    # ------------------------------------------------------------------ internals
+    def _step(self, tau) -> None:
+        ph = self.physics
+        if self.stop_time > 0.0 and ph.t >= self.stop_time - 0.5 * ph.dt:
+            if not self.stopped:
+                self.stopped = True
+                self.stop_wall = self.clock()
+                self.out.stepping(False)
+                self.out.log(
+                    "info",
+                    f"stop_time {self.stop_time:g} s reached after {self.stats.ticks} ticks: holding",
+                )
+            return
+        ph.advance(tau)
+        self.stats.ticks += 1
+        self._publish()
+
+    def _publish(self) -> None:
+        stamp = self.stamp_ns
+        self.out.state(stamp, self.stats.ticks)
+        self.stats.published += 1
+        self._sent[stamp] = self.clock()
+        self._sent_order.append(stamp)
+        if len(self._sent_order) > SENT_KEPT:
+            self._sent.pop(self._sent_order.popleft(), None)
+
+    # ------------------------------------------------------------------ figures
+    def rate(self) -> float:
+        """Ticks per wall second since the start (to the stop, once stopped)."""
+        if self.start_wall is None:
+            return 0.0
+        end = self.stop_wall if self.stop_wall is not None else self.clock()
+        return self.stats.ticks / max(end - self.start_wall, 1e-9)
+
+    def latency(self, pct: float) -> float:
+        """Percentile of the state-to-command latency [us] (wall time)."""
+        lat = self.stats.latencies
+        return float(np.percentile(np.array(lat), pct) * 1e6) if lat else float("nan")
+
+    def answered(self) -> float:
+        """The fraction of published states that their own command answered."""
+        s = self.stats
+        return s.answered / s.published if s.published else float("nan")
+
+    def status(self) -> str:
+        if self.stopped:
+            return "stopped"
+        if self.fault:
+            return "fault"
+        return "running" if self.started else "waiting"
