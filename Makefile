@@ -11,7 +11,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
 
-.PHONY: setup build demo plots test lint format bench multihost clean
+.PHONY: setup build demo plots test lint format bench multihost clean clean-cache
 
 FOXGLOVE := tools/foxglove-check
 setup: $(VENV)/.deps build $(FOXGLOVE)/node_modules/.installed
@@ -108,3 +108,7 @@ plots: setup
 
 clean:
 	rm -rf build install log $(VENV)
+
+# the compiled kernels (arm_sim.jit: keyed by their sources, so never stale; this frees the space)
+clean-cache:
+	rm -rf "$${ARM_KERNEL_CACHE:-$${XDG_CACHE_HOME:-$$HOME/.cache}/arm/kernels}"

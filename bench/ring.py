@@ -39,6 +39,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_msgs_py import names
+from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.convert import (
     ClockFiller,
     JointStateFiller,
@@ -46,7 +47,6 @@ from arm_msgs_py.convert import (
     SetpointFiller,
     TaskErrorsFiller,
 )
-from arm_msgs_py.parse import header_stamp_ns
 from arm_msgs_py.reference import Reference
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, LATEST_QOS
 from arm_msgs_py.spin import StopFlag, make_executor

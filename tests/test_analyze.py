@@ -24,7 +24,7 @@ def test_analyze_a_recorded_q5_run(q5_bag, tmp_path, capsys):
     assert metrics["obstacles"]["inside_safety_distance"] is False
     assert metrics["obstacles"]["min_distance_m"] > metrics["obstacles"]["safety_distance_m"]
     assert metrics["tasks"]["operational"]["final_error"] < 5e-3
-    for name in ("torques", "task_errors", "operational", "path", "repulsion"):
+    for name in ("torques", "task_errors", "operational", "path", "clearance"):
         png = out / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
@@ -37,7 +37,7 @@ def test_analyze_a_recorded_q5_run(q5_bag, tmp_path, capsys):
         ("q4_task_hierarchy", {"orientation", "hierarchy", "torques", "task_errors"}),
         (
             "q5_obstacle_avoidance",
-            {"operational", "hierarchy", "path", "repulsion", "torques", "task_errors"},
+            {"operational", "hierarchy", "path", "clearance", "torques", "task_errors"},
         ),
     ],
 )

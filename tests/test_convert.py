@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.convert import (
     JointStateFiller,
     SetpointFiller,
@@ -28,7 +29,6 @@ from arm_msgs_py.convert import (
 from arm_msgs_py.names import coordinate_names, joint_names
 from arm_msgs_py.parse import (
     MessageError,
-    header_stamp_ns,
     parse_command,
     parse_joint_state,
     parse_markers,

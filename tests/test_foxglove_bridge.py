@@ -112,7 +112,7 @@ def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from arm_msgs_py.parse import header_stamp_ns
+    from arm_msgs_py.cdr import header_stamp_ns
 
     client, _, tmp = live
     for k, v in ros_env().items():

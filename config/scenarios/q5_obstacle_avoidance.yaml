@@ -1,9 +1,10 @@
 # Q5: obstacle avoidance. Three levels, highest priority first:
-#   1. obstacle: repulsion along the normal of each segment, active within
-#      safety_distance + activation_margin, blended in smoothly;
+#   1. obstacle: a second-order barrier on the distance of the end effector and
+#      of every link to each segment, d'' >= -kd d' - kp (d - beta - margin),
+#      enforced only where it binds (an active-set search), at any speed;
 #   2. operational: the end-effector x, y on a cubic from the start to the goal,
-#      projected into the null space of the repulsion, so it keeps tracking
-#      parallel to the obstacle while the repulsion holds it off;
+#      projected into the null space of the active barrier rows, so it keeps
+#      tracking along the obstacle while the barrier holds it off;
 #   3. posture: zero joint angles in what freedom is left (the third joint
 #      would otherwise drift: x, y leave one degree of freedom unregulated).
 # The straight path from the start (2.35, 0.47) m to the goal (0.8, 2.0) m

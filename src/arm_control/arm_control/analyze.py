@@ -14,7 +14,7 @@ and PNG plots into ``DIR`` (default: ``<bag>/analysis``):
   level from the highest, its coordinates and their reference (Q4: the
   end-effector angle reaching 90 degrees above the joints settling);
 * with obstacles in the world (Q5): ``path.png``, the end-effector path in the
-  plane with the obstacle and its safety band, and ``repulsion.png``, the
+  plane with the obstacle and its safety band, and ``clearance.png``, the
   distance of the end effector and of each link to the obstacles, and how many
   barrier rows the hierarchy held, over time.
 
@@ -36,10 +36,10 @@ import numpy as np
 from arm_control.bagdata import BagError, read_bag
 from arm_control.controller import Controller
 from arm_control.metrics import (
+    barrier_tasks,
     clearances,
     compute_metrics,
     format_table,
-    repulsion_tasks,
     run_joint_positions,
     run_obstacles,
     tracking_tasks,
@@ -219,7 +219,7 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     a1.axhline(beta, color="firebrick", ls="--", label="safety distance beta")
     a1.set(ylabel="distance [m]", title="obstacle clearance", ylim=(0.0, None))
     a1.legend(loc="best", fontsize=8, ncol=2)
-    for name in repulsion_tasks(data.activation):
+    for name in barrier_tasks(data.activation):
         a2.plot(data.t, np.nansum(data.activation[name], axis=1), color="firebrick")
     a2.set(
         xlabel="time [s]",
@@ -228,7 +228,7 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     )
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
-    paths.append(_save(fig, out / "repulsion.png"))
+    paths.append(_save(fig, out / "clearance.png"))
     return paths
 
 

@@ -9,8 +9,8 @@ __all__ = ["InvalidGain", "ParamError", "StackError", "UnknownCoordinate", "Unkn
 
 
 class StackError(ArithmeticError):
-    """The stack cannot be evaluated for this state (too many partly active rows to
-    blend, a mass matrix that is not positive definite, a non-finite torque).  The
+    """The stack cannot be evaluated for this state (a mass matrix that is not
+    positive definite, a non-finite torque).  The
     controller then commands its fallback torque instead; it never reaches a callback."""
 
 

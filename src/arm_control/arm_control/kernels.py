@@ -20,7 +20,12 @@ import math
 
 import numpy as np
 
-from arm_sim.kernels import closest_point, njit
+from arm_sim import jit
+from arm_sim import kernels as sim_kernels
+from arm_sim.kernels import closest_point, njit, segment_parameter
+
+# cached under the key of this file and of the arm_sim kernels it inlines
+jit.register(__file__, depends=(sim_kernels.__file__,))
 
 __all__ = [
     "ACC",
@@ -42,6 +47,10 @@ __all__ = [
 ]
 
 JDQ, ACC, ERR, H = 0, 1, 2, 3  # column offsets after the N Jacobian columns
+# the kinds of closest pair between a body and an obstacle segment (see _closest_pair)
+POINT_TO_INTERIOR = 0  # a body end point against the obstacle's interior
+POINT_TO_POINT = 1  # a body end point against an obstacle end point
+INTERIOR_TO_POINT = 2  # the link's interior against an obstacle end point
 NULL_FRACTION = 1e-6  # projector directions below this fraction of eps leave it
 
 
@@ -126,21 +135,11 @@ def _body_point(P, qd, k, s, Jrow, jdq):
 
 
 @njit
-def _segment_param(px, py, x1, y1, x2, y2):
-    """The clamped parameter in [0, 1] of the point of segment (x1, y1)-(x2, y2) closest
-    to (px, py)."""
-    ax = x2 - x1
-    ay = y2 - y1
-    t = (ax * (px - x1) + ay * (py - y1)) / (ax * ax + ay * ay)
-    return min(1.0, max(0.0, t))
-
-
-@njit
 def _closest_pair(P, k, seg, infinite):
     """The closest pair between link ``k`` (segment P[k] -> P[k+1]) and an obstacle
     segment (or its line): returns ``(s, cx, cy, kind)`` with ``s`` [m] along the link,
-    ``(cx, cy)`` the obstacle point and ``kind`` 0 = link end point vs the obstacle's
-    interior, 1 = end point vs end point, 2 = link interior vs an obstacle end point.
+    ``(cx, cy)`` the obstacle point and ``kind`` one of :data:`POINT_TO_INTERIOR`,
+    :data:`POINT_TO_POINT`, :data:`INTERIOR_TO_POINT`.
     In the plane the closest pair of two segments that do not cross always has an end
     point of one of them."""
     x1 = P[k, 0]
@@ -152,7 +151,7 @@ def _closest_pair(P, k, seg, infinite):
     bs = 0.0
     bcx = 0.0
     bcy = 0.0
-    bkind = 0
+    bkind = POINT_TO_INTERIOR
     for e in range(2):  # the link's end points against the obstacle
         ex = x1 if e == 0 else x2
         ey = y1 if e == 0 else y2
@@ -163,12 +162,12 @@ def _closest_pair(P, k, seg, infinite):
             bs = 0.0 if e == 0 else lk
             bcx = cx
             bcy = cy
-            bkind = 1 if at_end else 0
+            bkind = POINT_TO_POINT if at_end else POINT_TO_INTERIOR
     if not infinite:
         for e in range(2):  # the obstacle's end points against the link
             cx = seg[0] if e == 0 else seg[2]
             cy = seg[1] if e == 0 else seg[3]
-            t = _segment_param(cx, cy, x1, y1, x2, y2)
+            t = min(1.0, max(0.0, segment_parameter(cx, cy, x1, y1, x2, y2)))
             if t <= 0.0 or t >= 1.0:
                 continue  # a link end point: covered above
             d = math.hypot(x1 + t * (x2 - x1) - cx, y1 + t * (y2 - y1) - cy)
@@ -177,16 +176,16 @@ def _closest_pair(P, k, seg, infinite):
                 bs = t * lk
                 bcx = cx
                 bcy = cy
-                bkind = 2
+                bkind = INTERIOR_TO_POINT
     return bs, bcx, bcy, bkind
 
 
 @njit
-def _distance_row(P, qd, k, s, cx, cy, kind, seg, beta, kp, kd, out, r, Jrow, jdq):
+def _distance_row(P, qd, k, s, cx, cy, kind, seg, d_b, kp, kd, out, r, Jrow, jdq):
     """Row ``r`` of the barrier on the distance ``d`` between the point ``s`` along link
     ``k`` and the obstacle point ``(cx, cy)`` of the pair ``kind`` (see
     :func:`_closest_pair`): ``J_d = n^T J_p``, ``J-dot qd`` of ``d``, the least
-    acceleration ``-kd d-dot - kp (d - beta)`` and ``beta - d``
+    acceleration ``-kd d-dot - kp (d - d_b)`` and ``d_b - d``
     (see :mod:`arm_control.tasks.obstacle`)."""
     n = qd.shape[0]
     px, py = _body_point(P, qd, k, s, Jrow, jdq)
@@ -213,12 +212,12 @@ def _distance_row(P, qd, k, s, cx, cy, kind, seg, beta, kp, kd, out, r, Jrow, jd
         vy += Jrow[1, j] * qd[j]
     jdot = nx * jdq[0] + ny * jdq[1]
     if d > 1e-12:
-        if kind == 1:  # point to point: the normal turns with the velocity across it
+        if kind == POINT_TO_POINT:  # point to point: the normal turns with the velocity across it
             along = nx * vx + ny * vy
             ux = vx - along * nx
             uy = vy - along * ny
             jdot += (ux * ux + uy * uy) / d
-        elif kind == 2:  # the link slides and turns past an obstacle end point
+        elif kind == INTERIOR_TO_POINT:  # the link slides and turns past an obstacle end point
             lx = P[k + 1, 0] - P[k, 0]
             ly = P[k + 1, 1] - P[k, 1]
             ll = math.hypot(lx, ly)
@@ -237,17 +236,18 @@ def _distance_row(P, qd, k, s, cx, cy, kind, seg, beta, kp, kd, out, r, Jrow, jd
             # to the link
             jdot += -2.0 * sigma * w * (lx * ajx + ly * ajy) - w * w * d
     out[r, n + JDQ] = jdot
-    out[r, n + ACC] = -kd * dd - kp * (d - beta)
-    out[r, n + ERR] = beta - d
+    out[r, n + ACC] = -kd * dd - kp * (d - d_b)
+    out[r, n + ERR] = d_b - d
     out[r, n + H] = 0.0
 
 
 @njit
-def obstacle_rows(segs, infinite, whole_arm, beta, P, qd, kp, kd, out):
+def obstacle_rows(segs, infinite, whole_arm, d_b, P, qd, kp, kd, out):
     """The barrier rows of every obstacle segment (see :mod:`arm_control.tasks.obstacle`):
     first the end effector against each segment, then, with ``whole_arm``, each link
     (a segment from joint k to joint k + 1) against each segment, at its closest pair.
-    Each row is the lower bound ``J_d qdd + J-dot qd >= -kd d-dot - kp (d - beta)``."""
+    Each row is the lower bound ``J_d qdd + J-dot qd >= -kd d-dot - kp (d - d_b)``, with
+    ``d_b`` [m] the barrier distance ``beta + margin``."""
     n = qd.shape[0]
     S = segs.shape[0]
     Jrow = np.empty((2, n))
@@ -257,15 +257,15 @@ def obstacle_rows(segs, infinite, whole_arm, beta, P, qd, kp, kd, out):
     for i in range(S):
         seg = segs[i]
         cx, cy, at_end = closest_point(P[n, 0], P[n, 1], seg, infinite)
-        kind = 1 if at_end else 0
-        _distance_row(P, qd, last, lend, cx, cy, kind, seg, beta, kp, kd, out, i, Jrow, jdq)
+        kind = POINT_TO_POINT if at_end else POINT_TO_INTERIOR
+        _distance_row(P, qd, last, lend, cx, cy, kind, seg, d_b, kp, kd, out, i, Jrow, jdq)
     if whole_arm:
         r = S
         for k in range(n):
             for i in range(S):
                 seg = segs[i]
                 s, cx, cy, kind = _closest_pair(P, k, seg, infinite)
-                _distance_row(P, qd, k, s, cx, cy, kind, seg, beta, kp, kd, out, r, Jrow, jdq)
+                _distance_row(P, qd, k, s, cx, cy, kind, seg, d_b, kp, kd, out, r, Jrow, jdq)
                 r += 1
 
 

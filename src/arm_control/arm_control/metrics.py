@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 __all__ = [
     "compute_metrics",
     "format_table",
-    "repulsion_tasks",
+    "barrier_tasks",
     "run_obstacles",
     "settle_time",
     "tracking_tasks",
@@ -42,8 +42,8 @@ def tracking_tasks(names) -> list[str]:
     return [n for n in names if n not in TASKS or TASKS[n].tracking_error]
 
 
-def repulsion_tasks(names) -> list[str]:
-    """The tasks among ``names`` that repel the world's obstacles."""
+def barrier_tasks(names) -> list[str]:
+    """The tasks among ``names`` that keep the arm off the world's obstacles (barriers)."""
     return [n for n in names if n in TASKS and TASKS[n].needs_obstacles]
 
 
@@ -107,9 +107,9 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             "safety_distance_m": beta,
             "inside_safety_distance": bool(min(ee.min(), links.min()) < beta),
         }
-        repulsion = repulsion_tasks(data.activation)
-        if repulsion:
-            h = np.nan_to_num(data.activation[repulsion[0]], nan=0.0).max(axis=1)
+        barriers = barrier_tasks(data.activation)
+        if barriers:
+            h = np.nan_to_num(data.activation[barriers[0]], nan=0.0).max(axis=1)
             on = np.flatnonzero(h > 0.0)
             entry["active_fraction"] = float(on.size / h.size)
             entry["first_active_s"] = float(data.t[on[0]]) if on.size else None

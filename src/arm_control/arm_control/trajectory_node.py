@@ -21,10 +21,10 @@ from trajectory_msgs.msg import JointTrajectory
 from arm_control.goals import GoalError, plan_to_goal
 from arm_control.node_params import TRAJECTORY
 from arm_msgs_py import names
+from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.convert import SetpointFiller
 from arm_msgs_py.parse import (
     MessageError,
-    header_stamp_ns,
     parse_joint_state,
     parse_pose,
     time_to_ns,

@@ -24,7 +24,7 @@ import numpy as np
 from arm_msgs_py.names import JOINT_STATES, SETPOINT
 from arm_msgs_py.parse import MessageError
 
-__all__ = ["read_joint_state", "read_joint_trajectory"]
+__all__ = ["header_stamp_ns", "read_joint_state", "read_joint_trajectory"]
 
 _LE = (struct.Struct("<I"), struct.Struct("<iI"), np.dtype("<f8"))
 _BE = (struct.Struct(">I"), struct.Struct(">iI"), np.dtype(">f8"))
@@ -65,9 +65,9 @@ class JointTrajectoryView:
 class _Reader:
     __slots__ = ("data", "f8", "pos", "sec_nsec", "u32")
 
-    def __init__(self, data: bytes, topic: str) -> None:
+    def __init__(self, data: bytes, topic: str, what: str = "a CDR message") -> None:
         if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
-            raise MessageError(f"{topic}: not a CDR message ({len(data)} bytes)")
+            raise MessageError(f"{topic}: not {what} ({len(data)} bytes)")
         self.data = data
         self.u32, self.sec_nsec, self.f8 = _LE if data[1] == 1 else _BE
         self.pos = 4  # absolute; alignment is relative to 4
@@ -119,40 +119,59 @@ class _Reader:
         return Header(stamp, self.string())
 
 
-def read_joint_state(data: bytes, topic: str = JOINT_STATES) -> JointStateView:
-    """The fields of a serialized sensor_msgs/JointState (MessageError if malformed)."""
+def header_stamp_ns(data: bytes, topic: str = JOINT_STATES) -> int:
+    """The stamp [ns] of a serialized message whose first field is a
+    builtin_interfaces/Time (a std_msgs/Header's stamp: JointState, PoseStamped,
+    JointTrajectory, ...; or rosgraph_msgs/Clock's clock), without decoding the rest."""
+    what = "a CDR message with a header"
+    r = _Reader(data, topic, what)
+    if len(data) < 12:
+        raise MessageError(f"{topic}: not {what} ({len(data)} bytes)")
+    stamp = r.time()
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _read(data: bytes, topic: str, type_name: str, fields):
+    """``fields(reader)`` decoded from ``data``; any malformation is a MessageError."""
     r = _Reader(data, topic)
     try:
-        msg = JointStateView()
-        msg.header = r.header()
-        msg.name = r.strings()
-        msg.position = r.doubles()
-        msg.velocity = r.doubles()
-        msg.effort = r.doubles()
+        return fields(r)
     except (struct.error, ValueError, UnicodeDecodeError) as exc:
-        raise MessageError(f"{topic}: malformed JointState ({len(data)} bytes): {exc}") from exc
+        raise MessageError(f"{topic}: malformed {type_name} ({len(data)} bytes): {exc}") from exc
+
+
+def _joint_state(r: _Reader) -> JointStateView:
+    msg = JointStateView()
+    msg.header = r.header()
+    msg.name = r.strings()
+    msg.position = r.doubles()
+    msg.velocity = r.doubles()
+    msg.effort = r.doubles()
     return msg
+
+
+def _joint_trajectory(r: _Reader) -> JointTrajectoryView:
+    msg = JointTrajectoryView()
+    msg.header = r.header()
+    msg.joint_names = r.strings()
+    points = []
+    for _ in range(r.count()):
+        pt = TrajectoryPointView()
+        pt.positions = r.doubles()
+        pt.velocities = r.doubles()
+        pt.accelerations = r.doubles()
+        pt.effort = r.doubles()
+        pt.time_from_start = r.time()
+        points.append(pt)
+    msg.points = points
+    return msg
+
+
+def read_joint_state(data: bytes, topic: str = JOINT_STATES) -> JointStateView:
+    """The fields of a serialized sensor_msgs/JointState (MessageError if malformed)."""
+    return _read(data, topic, "JointState", _joint_state)
 
 
 def read_joint_trajectory(data: bytes, topic: str = SETPOINT) -> JointTrajectoryView:
     """The fields of a serialized trajectory_msgs/JointTrajectory (MessageError if malformed)."""
-    r = _Reader(data, topic)
-    try:
-        msg = JointTrajectoryView()
-        msg.header = r.header()
-        msg.joint_names = r.strings()
-        points = []
-        for _ in range(r.count()):
-            pt = TrajectoryPointView()
-            pt.positions = r.doubles()
-            pt.velocities = r.doubles()
-            pt.accelerations = r.doubles()
-            pt.effort = r.doubles()
-            pt.time_from_start = r.time()
-            points.append(pt)
-        msg.points = points
-    except (struct.error, ValueError, UnicodeDecodeError) as exc:
-        raise MessageError(
-            f"{topic}: malformed JointTrajectory ({len(data)} bytes): {exc}"
-        ) from exc
-    return msg
+    return _read(data, topic, "JointTrajectory", _joint_trajectory)

@@ -28,7 +28,6 @@ __all__ = [
     "MAX_ABS",
     "MessageError",
     "TaskErrors",
-    "header_stamp_ns",
     "parse_command",
     "parse_joint_state",
     "parse_markers",
@@ -49,20 +48,6 @@ class MessageError(ValueError):
 def time_to_ns(stamp: Any) -> int:
     """A builtin_interfaces/Time as integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def header_stamp_ns(data: bytes, topic: str = JOINT_STATES) -> int:
-    """The stamp [ns] of a serialized (CDR) message whose first field is a
-    builtin_interfaces/Time: a std_msgs/Header's stamp (JointState, PoseStamped,
-    JointTrajectory, ...) or rosgraph_msgs/Clock's clock, read without
-    deserializing the rest: 4 bytes of encapsulation (byte 1: 1 little endian, 0
-    big endian), then ``int32 sec`` and ``uint32 nanosec``."""
-    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
-        raise MessageError(f"{topic}: not a CDR message with a header ({len(data)} bytes)")
-    order = "little" if data[1] == 1 else "big"
-    sec = int.from_bytes(data[4:8], order, signed=True)
-    nanosec = int.from_bytes(data[8:12], order, signed=False)
-    return sec * 1_000_000_000 + nanosec
 
 
 def time_to_seconds(stamp: Any) -> float:

@@ -2,15 +2,16 @@
 
 Each function here is the one implementation of its formula; :mod:`arm_sim.model`
 and :mod:`arm_sim.physics` validate their inputs and call these.  They are
-compiled by numba (``njit``, cached on disk next to this file, so only the
-first run of a fresh install pays the compile time) and keep the N-link
+compiled by numba (``njit``, cached on disk by :mod:`arm_sim.jit`, keyed by
+the kernel sources, so only the first run of a fresh install or of an edited
+kernel pays the compile time) and keep the N-link
 loops readable: plain loops over links, no small-array numpy calls.
 
 The arm is passed as ``geom``, a ``(4, N)`` float array with rows link length
 ``l`` [m], mass ``m`` [kg], centre-of-mass distance ``r = com_fraction * l``
 [m] and inertia ``I`` [kg m^2], and the gravity ``g`` [m/s^2] (along -y).
-Outputs are written into arrays the caller owns (the hot paths allocate
-nothing per call).
+Outputs are written into arrays the caller owns; the scratch arrays a kernel
+needs (a few of length N) are allocated inside the call.
 
 Conventions are the model's: ``phi_i = q_1 + .. + q_i``, operational rows
 ``[theta, x, y]``.  Only numpy and numba are imported.
@@ -22,6 +23,10 @@ import math
 
 import numba
 import numpy as np
+
+from arm_sim import jit
+
+jit.register(__file__)  # cached under the key of this file's contents
 
 __all__ = [
     "all_finite",
@@ -37,6 +42,7 @@ __all__ = [
     "kinetic_gradient",
     "njit",
     "rk4_step",
+    "segment_parameter",
     "solve_factored",
     "spd_inverse",
 ]
@@ -436,13 +442,23 @@ def rk4_step(geom, g, fric, vs, ve, limits, q, qd, tau_cmd, h, substeps, tau, sa
 
 
 @njit
+def segment_parameter(px, py, x1, y1, x2, y2):
+    """The parameter ``s`` of the projection of ``(px, py)`` on the line through
+    ``p1 = (x1, y1)`` and ``p2 = (x2, y2)``: ``p1 + s a``, ``s = a.b / a.a`` with
+    ``a = p2 - p1``, ``b = p - p1`` (not clamped: in [0, 1] on the segment)."""
+    ax = x2 - x1
+    ay = y2 - y1
+    return (ax * (px - x1) + ay * (py - y1)) / (ax * ax + ay * ay)
+
+
+@njit
 def closest_point(px, py, seg, infinite):
     """Closest point ``(cx, cy)`` to ``(px, py)`` of the segment ``seg = [x1, y1, x2, y2]``
     (or of its line if ``infinite``), and whether it is an end point:
-    ``c = p1 + clamp(a.b / a.a, 0, 1) a`` with ``a = p2 - p1``, ``b = p - p1``."""
+    ``c = p1 + clamp(s, 0, 1) (p2 - p1)`` with ``s`` of :func:`segment_parameter`."""
     ax = seg[2] - seg[0]
     ay = seg[3] - seg[1]
-    s = (ax * (px - seg[0]) + ay * (py - seg[1])) / (ax * ax + ay * ay)
+    s = segment_parameter(px, py, seg[0], seg[1], seg[2], seg[3])
     if infinite or (0.0 < s < 1.0):
         return seg[0] + s * ax, seg[1] + s * ay, False
     if s <= 0.0:

@@ -1,6 +1,6 @@
 """Message types by name, for the nodes that take any topic raw (recorder, Foxglove
 bridge): the rclpy message class of ``pkg/msg/Type``, and whether a serialized
-message of that type starts with a stamp (:func:`arm_msgs_py.parse.header_stamp_ns`
+message of that type starts with a stamp (:func:`arm_msgs_py.cdr.header_stamp_ns`
 reads it) or not (a MarkerArray starts with a sequence: reading a stamp there gives
 nonsense, not an error)."""
 

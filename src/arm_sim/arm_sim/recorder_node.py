@@ -30,7 +30,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.typesys import Stores, get_typestore
 
 from arm_msgs_py import names
-from arm_msgs_py.parse import MessageError, header_stamp_ns
+from arm_msgs_py.cdr import header_stamp_ns
+from arm_msgs_py.parse import MessageError
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
