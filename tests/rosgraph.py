@@ -10,7 +10,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "config" / "scenarios"
+SCENARIOS = ROOT / "config" / "scenarios"  # the shipped scenarios (the README's commands)
+FIXTURES = ROOT / "tests" / "fixtures"  # the tests' own copies: the demo can be retuned
 VENV_BIN = Path(sys.executable).parent
 
 
@@ -47,7 +48,7 @@ def bringup(scenario: str, *args: str, timeout: float = 240.0) -> subprocess.Com
         "run",
         "arm_sim",
         "bringup",
-        str(SCENARIOS / f"{scenario}.yaml"),
+        str(FIXTURES / f"{scenario}.yaml"),
         "--quiet",
         *args,
         timeout=timeout,

@@ -11,7 +11,7 @@ from arm_control.analyze import main as analyze_main
 from arm_control.analyze import plot_run
 from arm_control.offline import run_scenario
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+FIXTURES = Path(__file__).resolve().parent / "fixtures"  # the tests' own scenarios
 
 
 @pytest.mark.ros
@@ -41,11 +41,48 @@ def test_analyze_a_recorded_q5_run(q5_bag, tmp_path, capsys):
         ),
     ],
 )
-def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots):
-    data = run_scenario(SCENARIOS / f"{scenario}.yaml", duration=1.0)
+def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots, monkeypatch):
+    """Each plot is drawn from the run's own data: the torques are the applied torques,
+    a desired-and-actual panel draws the setpoint and the coordinate computed from the
+    joint angles (angles in degrees), and every axis says its quantity and unit."""
+    import math
+
+    import numpy as np
+
+    from arm_control import analyze
+
+    drawn = {}
+    save = analyze._save
+
+    def spy(fig, path):
+        drawn[path.stem] = [
+            (ax.get_title(), ax.get_xlabel(), ax.get_ylabel(), {ln.get_label(): np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()})
+            for ax in fig.axes
+        ]  # fmt: skip
+        return save(fig, path)
+
+    monkeypatch.setattr(analyze, "_save", spy)
+    data = run_scenario(FIXTURES / f"{scenario}.yaml", duration=1.0)
     paths = plot_run(data, tmp_path)
     assert {p.stem for p in paths} == plots
-    assert all(p.stat().st_size > 1000 for p in paths)
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
+    for name, axes in drawn.items():
+        assert axes[0][0], name  # a title
+        for _, _, ylabel, _ in axes:
+            assert "[" in ylabel and "]" in ylabel, (name, ylabel)  # a unit
+    for j, (label, y) in enumerate(sorted(drawn["torques"][0][3].items())):
+        np.testing.assert_array_equal(y, data.tau[:, j], err_msg=label)
+    tracked = {"joint": "joint", "operational": "operational", "orientation": "orientation"}
+    for stem in plots & set(tracked):
+        for _, _, ylabel, lines in drawn[stem]:
+            coord = ylabel.split()[0]
+            scale = 180.0 / math.pi if ylabel.endswith("[deg]") else 1.0
+            np.testing.assert_allclose(lines["desired"], data.setpoint[coord][:, 0] * scale)
+            if coord.startswith("joint"):
+                actual = data.q[:, int(coord[5:]) - 1]
+            else:
+                actual = data.ee[:, ("theta", "x", "y").index(coord)]
+            np.testing.assert_allclose(lines["actual"], actual * scale, atol=1e-9)
 
 
 def test_analyze_says_clearly_what_is_wrong(tmp_path, capsys):

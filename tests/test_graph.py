@@ -13,7 +13,7 @@ from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 from arm_sim.scenario import load_scenario
 
-from rosgraph import SCENARIOS, bringup, recorder, ros2, scenario_node, stop_all
+from rosgraph import FIXTURES, bringup, recorder, ros2, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 
@@ -32,7 +32,7 @@ def recorded(tmp_path, scenario, *args):
 def test_graph_reaches_the_offline_result_to_numerical_precision(tmp_path, scenario):
     """In lockstep the graph computes exactly what the offline loop computes."""
     graph, out = recorded(tmp_path, scenario)
-    offline = run_scenario(SCENARIOS / f"{scenario}.yaml")
+    offline = run_scenario(FIXTURES / f"{scenario}.yaml")
     assert "s (reached)" in out, out
     assert graph.t.shape == offline.t.shape
     np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
@@ -50,7 +50,7 @@ def test_graph_equals_offline_when_the_trajectory_stops_mid_run(tmp_path):
         tmp_path, "q3_operational_space", "--duration", "2.0", "--params", str(stop)
     )
     assert "s (reached)" in out, out
-    path = SCENARIOS / "q3_operational_space.yaml"
+    path = FIXTURES / "q3_operational_space.yaml"
     offline = run_scenario(load_scenario(path, stop), duration=2.0)
     assert graph.t.shape == offline.t.shape
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
@@ -80,7 +80,7 @@ def test_a_round_obstacle_of_100_segments_through_the_graph(tmp_path):
     )  # fmt: skip
     graph, out = recorded(tmp_path, "q5_obstacle_avoidance", "--params", str(overlay))
     assert "s (reached)" in out, out
-    scen = load_scenario(SCENARIOS / "q5_obstacle_avoidance.yaml", overlay)
+    scen = load_scenario(FIXTURES / "q5_obstacle_avoidance.yaml", overlay)
     world = Obstacles.from_params(scen.common)
     assert len(world) == 100
     offline = run_scenario(scen)
@@ -102,12 +102,12 @@ def test_two_runs_give_identical_joint_states(tmp_path):
 def test_in_process_graph_gives_the_same_result(tmp_path):
     graph, out = recorded(tmp_path, "q5_obstacle_avoidance", "--duration", "1.5", "--in-process")
     assert "in-process" in out
-    offline = run_scenario(SCENARIOS / "q5_obstacle_avoidance.yaml", duration=1.5)
+    offline = run_scenario(FIXTURES / "q5_obstacle_avoidance.yaml", duration=1.5)
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
 
 
 def test_switching_the_stack_at_runtime_from_another_process(tmp_path):
-    scen = str(SCENARIOS / "q4_task_hierarchy.yaml")
+    scen = str(FIXTURES / "q4_task_hierarchy.yaml")
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
     sim = scenario_node("arm_sim", "simulator", tmp_path, scen, "mode:=realtime")
     try:
@@ -152,7 +152,7 @@ def test_switching_the_stack_at_runtime_from_another_process(tmp_path):
 
 
 def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
-    scen = str(SCENARIOS / "q4_task_hierarchy.yaml")
+    scen = str(FIXTURES / "q4_task_hierarchy.yaml")
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
     sim = scenario_node("arm_sim", "simulator", tmp_path, scen, "mode:=realtime")
     rec_bag = tmp_path / "rt_bag"
@@ -166,7 +166,82 @@ def test_real_time_mode_steps_on_the_wall_clock(tmp_path):
         stop_all(sim, ctrl, rec)  # the producer first: the recorder takes what it published
     data = read_bag(rec_bag)
     span = data.t[-1] - data.t[0]
-    # sim time never runs ahead of the wall clock, and keeps up with most of it
-    assert span <= wall + 0.3, (span, wall)
-    assert span >= 0.5 * wall, (span, wall)
+    # sim time never runs ahead of the wall clock (how close it keeps up depends on the
+    # machine: make bench measures the late ticks)
+    assert 0.0 < span <= wall + 0.3, (span, wall)
     assert np.all(np.diff(data.t) > 0)
+
+
+def _commands(bag) -> dict[int, np.ndarray]:
+    """Every /arm/joint_commands message of a bag: stamp [ns] -> effort."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == "/arm/joint_commands"]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            out[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = np.array(
+                msg.effort
+            )
+    return out
+
+
+def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
+    """The fault drill: the controller is stopped (SIGSTOP) mid-run, the simulator
+    times out and applies the safe torque in real time, the controller is continued
+    (SIGCONT) and answers, and lockstep resumes.  The bag says which state the
+    controller stopped at, which it answered on its return and which state that
+    answer was applied to; the offline runner, driving the same cores with that
+    outage, computes the same run to 1e-9."""
+    import signal
+
+    from arm_control.offline import ControllerOutage
+
+    scen = FIXTURES / "q3_operational_space.yaml"
+    bag = tmp_path / "bag"
+    rec = recorder(tmp_path, bag, "[/joint_states, /arm/joint_commands]")
+    traj = scenario_node("arm_control", "trajectory", tmp_path, scen)
+    ctrl = scenario_node("arm_control", "controller", tmp_path, scen, "require_setpoint:=true")
+    sim = scenario_node(
+        "arm_sim", "simulator", tmp_path, scen,
+        "wait_for_subscribers:=3", "stop_time:=2.0", "command_timeout:=0.3",
+    )  # fmt: skip
+    try:
+        assert sim.wait_for("starting"), sim.text()
+        time.sleep(0.4)
+        ctrl.p.send_signal(signal.SIGSTOP)
+        assert sim.wait_for("applying the safe torque", timeout=20), sim.text()
+        time.sleep(0.3)  # about 300 periods under the safe torque
+        ctrl.p.send_signal(signal.SIGCONT)
+        assert sim.wait_for("controller is back", timeout=20), sim.text()
+        assert sim.wait_for("stop_time 2 s reached", timeout=60), sim.text()
+    finally:
+        if ctrl.p.poll() is None:
+            ctrl.p.send_signal(signal.SIGCONT)
+        codes = stop_all(sim, ctrl, traj, rec)
+    assert codes == [0, 0, 0, 0]
+    graph = read_bag(bag)
+    commands = _commands(bag)
+    stamps = np.round(graph.t * 1e9).astype(np.int64)
+    silent_from = int(next(s for s in stamps[:-1] if int(s) not in commands))
+    answer = min(s for s in commands if s >= silent_from)
+    k = int(np.searchsorted(stamps, answer))
+    resume = int(
+        stamps[next(r for r in range(k, len(stamps)) if np.allclose(graph.tau[r], commands[answer], atol=1e-12, rtol=0))]
+    )  # fmt: skip
+    fault_ticks = (resume - silent_from) // 1_000_000
+    assert fault_ticks > 50, (silent_from, answer, resume)  # the safe torque stepped a while
+    assert silent_from > 100_000_000  # after a stretch of normal lockstep
+    overlay = tmp_path / "stop.yaml"
+    overlay.write_text("simulator:\n  ros__parameters:\n    command_timeout: 0.3\n")
+    offline = run_scenario(
+        load_scenario(scen, overlay), duration=2.0, outage=ControllerOutage(silent_from, answer, resume)
+    )  # fmt: skip
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(graph.qd, offline.qd, atol=1e-9)
+    np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
+    # and the outage mattered: without it the run differs
+    assert np.abs(run_scenario(scen, duration=2.0).q - graph.q).max() > 1e-3

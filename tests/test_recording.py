@@ -17,7 +17,7 @@ from rosbags.typesys import Stores, get_typestore
 from arm_msgs_py.names import INPUT_TOPICS, TOPIC_TYPES
 from arm_sim.bagtools import recover
 
-from rosgraph import ROOT, SCENARIOS, recorder, scenario_node, stop_all
+from rosgraph import FIXTURES, ROOT, recorder, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 FOXGLOVE = ROOT / "tools" / "foxglove-check"
@@ -105,7 +105,7 @@ def test_foxglove_parsers_decode_every_message(q5_bag):
 
 
 def _realtime_graph(tmp_path, bag):
-    scen = str(SCENARIOS / "q5_obstacle_avoidance.yaml")
+    scen = str(FIXTURES / "q5_obstacle_avoidance.yaml")
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
     sim = scenario_node("arm_sim", "simulator", tmp_path, scen, "mode:=realtime", "marker_every:=1")
     rec = recorder(tmp_path, bag, topics=None)
@@ -147,7 +147,13 @@ def test_recorder_killed_leaves_finished_chunks_that_recover(tmp_path):
         stop_all(ctrl, sim)
     assert not (bag / "metadata.yaml").exists()  # what SIGKILL costs: no summary, no metadata
     res = recover(bag, tmp_path / "recovered")
-    assert res.truncated or res.messages > 0
+    assert res.truncated  # a killed writer never wrote the file's summary and footer
+    assert res.messages == sum(res.topics.values())
     assert res.topics.get("/joint_states", 0) > 100
     counts = read_all(tmp_path / "recovered")
     assert counts == res.topics
+    # every complete chunk, in order: the states run on without going back
+    from arm_control.bagdata import read_bag
+
+    data = read_bag(tmp_path / "recovered")
+    assert data.t.size == res.topics["/joint_states"] and np.all(np.diff(data.t) > 0)

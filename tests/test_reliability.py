@@ -15,10 +15,10 @@ import pytest
 
 from arm_control.bagdata import read_bag
 
-from rosgraph import SCENARIOS, domain_id, recorder, scenario_node, stop_all
+from rosgraph import FIXTURES, domain_id, recorder, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
-Q4 = str(SCENARIOS / "q4_task_hierarchy.yaml")
+Q4 = str(FIXTURES / "q4_task_hierarchy.yaml")
 
 
 @pytest.fixture
@@ -232,6 +232,9 @@ def test_missing_trajectory_node_from_the_start_holds_the_pose(tmp_path):
 
 
 def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
+    """The trajectory is killed half a second into a 20 s cubic (the simulator stops at
+    3 s, so the kill is mid-way however fast the machine is): the controller waits once,
+    then holds the last setpoint it got, at rest."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
@@ -244,11 +247,11 @@ def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
         lambda m: clock.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
         QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
     )
-    rec = recorder(tmp_path, bag)
+    rec = recorder(tmp_path, bag, "[/joint_states, /arm/setpoint]")
     ctrl = scenario_node(
         "arm_control", "controller", tmp_path, Q4, "require_setpoint:=true", "setpoint_timeout:=0.2"
     )
-    traj = scenario_node("arm_control", "trajectory", tmp_path, Q4)
+    traj = scenario_node("arm_control", "trajectory", tmp_path, Q4, "times:=[0.0, 20.0]")
     sim = scenario_node(
         "arm_sim", "simulator", tmp_path, Q4, "wait_for_subscribers:=4", "stop_time:=3.0"
     )
@@ -256,18 +259,21 @@ def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
         deadline = time.monotonic() + 60
         while not (clock and clock[-1] >= 0.5) and time.monotonic() < deadline:
             spin_for(ros_node, 0.005)
-        traj.stop(signal.SIGKILL)  # mid-way through its 2 s cubic
-        killed_at = clock[-1]
-        assert killed_at < 1.5
+        traj.stop(signal.SIGKILL)
         assert ctrl.wait_for("no setpoint", timeout=30), ctrl.text()
         assert sim.wait_for("stop_time 3 s reached", timeout=120), sim.text()
     finally:
         stop_all(ctrl, sim, rec)
     assert "applying the safe torque" not in sim.text()
     data = read_bag(bag)
+    theta_sp = data.setpoint["theta"]
+    given = np.flatnonzero(np.isfinite(theta_sp[:, 0]))
+    last = given[-1]  # the last setpoint the killed trajectory published
+    assert 0.5 <= data.t[last] < 3.0 and last < len(data.t) - 1
     theta = data.q.sum(axis=1)
-    after = data.t > killed_at + 0.5
-    # it held the last setpoint (short of the 90 degrees the trajectory was heading for) and settled
-    assert np.degrees(theta[-1]) < 85.0
+    after = data.t > data.t[last] + 0.5
+    # it settled on the last setpoint's angle (well short of the 90 degrees of the cubic)
+    assert abs(theta[-1] - theta_sp[last, 0]) < 0.02
+    assert np.degrees(theta_sp[last, 0]) < 45.0
     assert np.ptp(theta[after]) < 0.05
     assert np.abs(data.qd[-1]).max() < 0.05

@@ -20,12 +20,12 @@ from arm_control.offline import run_scenario
 from arm_sim.scenario import load_scenario
 from arm_sim.world import Obstacles
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+FIXTURES = Path(__file__).resolve().parent / "fixtures"  # the tests' own scenarios
 LIMITS = np.array([150.0, 80.0, 40.0])  # the scenarios' actuators
 
 
 def scenario(name):
-    return load_scenario(SCENARIOS / f"{name}.yaml")
+    return load_scenario(FIXTURES / f"{name}.yaml")
 
 
 def round_obstacle(center, radius, segments):

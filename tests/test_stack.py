@@ -413,6 +413,14 @@ def test_torque_limits_cut_the_lowest_levels_first_and_are_never_exceeded(rng):
                 assert np.all(out.scales[k + 1 :] == 0.0)
         if np.all(np.abs(b + levels.sum(axis=0)) <= limits):
             assert np.all(out.scales == 1.0)
+        # the scale kept is the largest that fits: a little more of the level that gave
+        # way would break a limit (dropping every level would fail here)
+        cut = [k for k in range(K) if out.scales[k] < 1.0]
+        if cut and not out.clipped:
+            k = cut[0]
+            more = out.scales.copy()
+            more[k] = min(1.0, more[k] + 1e-6)
+            assert np.any(np.abs(b + more @ levels) > limits), (out.scales, k)
     arm_params = {
         "arm.link_lengths": [1.0, 1.0, 1.0],
         "arm.link_masses": [1.0, 1.0, 1.0],

@@ -236,25 +236,54 @@ def test_the_registry_is_the_controllers_parameter_table():
 
 
 def test_a_new_task_is_one_class_and_one_registry_line(monkeypatch):
-    """Register a task and it is configurable and stackable through the controller."""
+    """Register a task written in Python (no kernel) and it is configurable, stackable
+    and evaluated by the stack: as the only level of a redundant arm it gets exactly
+    the acceleration it asks for, and the command is the one a hand computation gives."""
+    from arm_control.tasks.base import Task
+    from arm_msgs_py.reference import Reference
 
-    class ElbowTask(JointTask):
+    class ElbowTask(Task):
         name = "elbow"
         summary = "elbow angle"
         default_kp, default_kd = 7.0, 3.0
+        coordinates = ("joint2",)
 
         @classmethod
         def from_params(cls, p, n, world):
-            task = cls(n, cls.param(p, "kp"), cls.param(p, "kd"))
-            task.coordinates = ("joint2",)
-            return task
+            return cls(cls.param(p, "kp"), cls.param(p, "kd"))
+
+        def value(self, state):
+            return state.q[1:2].copy()
+
+        def jacobian(self, state):
+            J = np.zeros((1, state.n))
+            J[0, 1] = 1.0
+            return J
+
+        def jacobian_dot_qdot(self, state):
+            return np.zeros(1)
 
     monkeypatch.setitem(TASKS, "elbow", ElbowTask)
     ctrl = Controller.from_params(
-        {"task_stack": ["elbow"], "tasks.elbow.kp": 9.0},
+        {"task_stack": ["elbow"], "tasks.elbow.kp": 9.0, "tasks.elbow.kd": 4.0},
         strict=False,
     )
     assert ctrl.stack.names == ("elbow",) and ctrl.stack.tasks[0].kp == 9.0
+    q, qd = np.array([0.2, -0.3, 0.4]), np.array([0.1, 0.5, -0.2])
+    ref = Reference(("joint2",), np.array([0.5]), np.array([0.2]), np.array([1.0]))
+    out = ctrl.update(0.0, q, qd, ref)
+    assert out.fallback is None and out.held == ()
+    # Xdd_ref = xdd + kp (x - q2) + kd (xd - qd2) = 1 + 9 * 0.8 + 4 * (-0.3) = 7.0
+    np.testing.assert_allclose(out.result.columns()[0], [0.8])
+    np.testing.assert_allclose(out.result.columns()[2], [7.0])
+    # the arm obeys: A^-1 (tau - b) has joint 2 accelerating at exactly 7.0 rad/s^2
+    state = ControlState.compute(ctrl.arm, 0.0, q, qd)
+    qdd = ctrl.arm.forward_dynamics(q, qd, out.tau)
+    assert qdd[1] == pytest.approx(7.0, abs=1e-9)
+    # the torque is the operational-space law for one row: b + J^T Lambda Xdd_ref
+    J = np.array([[0.0, 1.0, 0.0]])
+    lam = 1.0 / (J @ state.A_inv @ J.T)[0, 0]
+    np.testing.assert_allclose(out.tau, state.terms.b + J[0] * lam * 7.0, atol=1e-9)
 
 
 def test_each_registered_task_is_built_from_its_parameters():

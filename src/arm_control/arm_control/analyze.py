@@ -80,7 +80,15 @@ def _torques(data: RunData, out: Path) -> Path:
     return _save(fig, out / "torques.png")
 
 
-def _task_errors(data: RunData, out: Path) -> Path | None:
+def _unit(coords) -> str:
+    """The unit of a panel of coordinates as plotted (angles in degrees)."""
+    angles = [_is_angle(c) for c in coords]
+    return "deg" if all(angles) else "m" if not any(angles) else "m, deg"
+
+
+def _task_errors(data: RunData, out: Path, coordinates: dict[str, tuple[str, ...]]) -> Path | None:
+    """X_des - X of each tracking task, a line per coordinate (named where the run's
+    configuration names them; angles in degrees)."""
     tasks = tracking_tasks(data.task_errors)
     if not tasks:
         return None
@@ -88,9 +96,15 @@ def _task_errors(data: RunData, out: Path) -> Path | None:
     fig, axes = plt.subplots(len(tasks), 1, figsize=(7, 2.4 * len(tasks)), squeeze=False)
     for ax, task in zip(axes[:, 0], tasks):
         err = data.task_errors[task]
-        for i in range(err.shape[1]):
-            ax.plot(data.t, err[:, i], label=f"{task} {i + 1}")
-        ax.set(ylabel="error", title=f"{task}: X_des - X")
+        coords = coordinates.get(task)
+        if coords is None or len(coords) != err.shape[1]:
+            coords = tuple(f"{task} row {i + 1}" for i in range(err.shape[1]))
+        for i, c in enumerate(coords):
+            scale = 180.0 / math.pi if _is_angle(c) else 1.0
+            ax.plot(data.t, err[:, i] * scale, label=c)
+        known = task in coordinates
+        unit = _unit(coords) if known else "rad or m"
+        ax.set(ylabel=f"error [{unit}]", title=f"{task}: X_des - X")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
@@ -157,8 +171,7 @@ def _hierarchy(
             scale = 180.0 / math.pi if _is_angle(c) else 1.0
             (line,) = ax.plot(data.t, values[task.name][:, i] * scale, label=c)
             ax.plot(data.t, ref[:, i] * scale, "--", color=line.get_color(), lw=1)
-        angles = [_is_angle(c) for c in task.coordinates]
-        unit = "deg" if all(angles) else "m" if not any(angles) else "m, deg"
+        unit = _unit(task.coordinates)
         ax.set(ylabel=f"[{unit}]", title=f"level {level}: {task.name} (dashed: reference)")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=7, ncol=min(4, len(task.coordinates)))
@@ -223,9 +236,12 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
         a2.plot(data.t, np.nansum(data.activation[name], axis=1), color="firebrick")
     a2.set(
         xlabel="time [s]",
-        ylabel="rows",
+        ylabel="rows [count]",
         title="barrier rows in the hierarchy",
     )
+    from matplotlib.ticker import MaxNLocator
+
+    a2.yaxis.set_major_locator(MaxNLocator(integer=True))  # whole rows, no fractions
     for ax in (a1, a2):
         ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "clearance.png"))
@@ -236,13 +252,16 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
     """Every plot that fits the run's task stack and world, written into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [_torques(data, out)]
-    err = _task_errors(data, out)
-    if err is not None:
-        paths.append(err)
     try:
         controller = Controller.from_params(data.params.get("controller", {}), strict=False)
     except ParamError:
         controller = None  # a bag without its scenario: no task plots
+    coordinates = (
+        {t.name: tuple(t.coordinates) for t in controller.stack.tasks} if controller else {}
+    )
+    err = _task_errors(data, out, coordinates)
+    if err is not None:
+        paths.append(err)
     if controller is not None:
         tasks = controller.stack.tasks
         values = _task_values(data, tasks, controller)

@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -85,7 +86,7 @@ def run_nodes(
         try:
             for factory in factories:
                 nodes.append(factory())
-        except ValueError as exc:
+        except (ValueError, ParameterException) as exc:  # a bad parameter: its reason
             print(f"error: {exc}", file=sys.stderr)
             return 2
         executor = make_executor(executor_kind)

@@ -302,6 +302,7 @@ def _run_processes(run: Run) -> int:
 
 def _run_in_process(run: Run) -> int:
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
@@ -319,7 +320,7 @@ def _run_in_process(run: Run) -> int:
         try:
             for name in run.nodes:
                 nodes.append(node_class(name)())
-        except ValueError as exc:
+        except (ValueError, ParameterException) as exc:
             print(f"bringup: {exc}", file=sys.stderr)
             return 2
         watcher = _Watcher(rclpy.create_node("bringup"))

@@ -1,0 +1,462 @@
+"""The graph's protocols as pure cores, with no process and no ROS: the simulator's
+stepping (start, lockstep, fault, resume, stale and early commands, real-time hold,
+stop), the trajectory's publishing schedule and the controller's handshake, each on
+a fake wall clock; and the offline runner's fault drill."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from arm_control.control_loop import FUTURE_TOLERANCE_NS, ControlLoop
+from arm_control.controller import Controller
+from arm_control.schedule import CLOCK_DRIVEN_AFTER_STEPS, SetpointSchedule
+from arm_control.setpoint_buffer import SetpointBuffer
+from arm_control.setpoints import SetpointGenerator
+from arm_control.trajectories import Trajectory
+from arm_msgs_py import diagnostics as diag
+from arm_msgs_py.reference import Reference
+from arm_sim.physics import ArmPhysics
+from arm_sim.stepping import SteppingCore
+
+from conftest import seed_arm
+
+MS = 1_000_000  # ns
+
+
+class Clock:
+    """A wall clock the test moves by hand."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class SimOut:
+    """Records what the stepping core asks of its transport."""
+
+    def __init__(self) -> None:
+        self.states: list[tuple[int, int]] = []
+        self.stepping_calls: list[bool] = []
+        self.logs: list[tuple[str, str]] = []
+
+    @property
+    def stepping_on(self) -> bool:
+        return bool(self.stepping_calls) and self.stepping_calls[-1]
+
+    def state(self, stamp_ns, ticks):
+        self.states.append((stamp_ns, ticks))
+
+    def stepping(self, on):
+        self.stepping_calls.append(on)
+
+    def log(self, level, message, every_tick=False):
+        self.logs.append((level, message))
+
+
+def make_core(lockstep=True, **kw):
+    physics = ArmPhysics(seed_arm(), dt=1e-3, substeps=2)
+    physics.reset([0.3, -0.2, 0.1])
+    out, clock = SimOut(), Clock()
+    core = SteppingCore(physics, out, lockstep=lockstep, clock=clock, **kw)
+    return core, out, clock
+
+
+def started(lockstep=True, **kw):
+    core, out, clock = make_core(lockstep, **kw)
+    core.watch(ready=True)
+    assert core.started
+    return core, out, clock
+
+
+TAU = np.array([1.0, 0.5, 0.2])
+
+
+# ----------------------------------------------------------------- stepping core
+def test_start_waits_for_ready_and_the_start_delay():
+    core, out, clock = make_core(start_delay=0.25)
+    core.watch(ready=False)
+    clock.now += 1.0
+    core.watch(ready=False)
+    assert not core.started and out.states == []
+    core.watch(ready=True)  # ready from now
+    clock.now += 0.2
+    core.watch(ready=True)
+    assert not core.started
+    clock.now += 0.06
+    core.watch(ready=True)
+    assert core.started and out.states == [(0, 0)]  # the state for t_0 goes out
+    assert out.stepping_calls == []  # lockstep: no wall-clock stepping
+
+
+def test_ready_lost_before_the_delay_starts_the_wait_again():
+    core, out, clock = make_core(start_delay=0.25)
+    core.watch(ready=True)
+    clock.now += 0.2
+    core.watch(ready=False)
+    clock.now += 0.1
+    core.watch(ready=True)
+    assert not core.started
+
+
+def test_lockstep_steps_once_per_command_of_the_current_state():
+    core, out, clock = started()
+    assert core.command(0, TAU) is None
+    assert out.states[-1] == (MS, 1) and core.stats.ticks == 1
+    np.testing.assert_array_equal(core.physics.tau_applied, TAU)
+    assert core.command(MS, 2 * TAU) is None
+    assert core.stats.ticks == 2 and core.stats.answered == 2 and core.stats.published == 3
+
+
+def test_a_command_ahead_of_the_state_or_older_than_the_last_is_rejected():
+    core, out, clock = started()
+    core.command(0, TAU)
+    reason = core.command(5 * MS, TAU)
+    assert "ahead of the state" in reason
+    core.command(MS, TAU)
+    reason = core.command(0, TAU)
+    assert "older than the last command" in reason
+    assert core.stats.rejected == 2 and core.stats.ticks == 2
+
+
+def test_no_command_for_the_timeout_is_a_fault_with_the_safe_torque():
+    core, out, clock = started(command_timeout=1.0, safe_damping=2.0)
+    core.command(0, TAU)
+    clock.now += 0.9
+    core.watch()
+    assert not core.fault
+    clock.now += 0.2
+    core.watch()
+    assert core.fault and core.stats.faults == 1 and core.fault_ns == MS
+    assert out.stepping_on and out.logs[-1][0] == "error"
+    ph = core.physics
+    q, qd = ph.q.copy(), ph.qd.copy()
+    core.realtime_tick()
+    # g(q) - D qd, computed here from the potential energy's gradient (independently)
+    h = 1e-6
+    grad = np.array(
+        [
+            (ph.arm.potential_energy(q + h * e) - ph.arm.potential_energy(q - h * e)) / (2 * h)
+            for e in np.eye(3)
+        ]
+    )
+    np.testing.assert_allclose(ph.tau_applied, grad - 2.0 * qd, atol=1e-6)
+    assert core.stats.ticks == 2
+
+
+def test_a_stale_answer_does_not_end_a_fault_and_a_fresh_one_resumes_lockstep():
+    core, out, clock = started(command_timeout=1.0)
+    core.command(0, TAU)  # now at t = 1 ms, waiting for its command
+    clock.now += 1.5
+    core.watch()
+    assert core.fault and core.fault_ns == MS
+    for _ in range(5):
+        core.realtime_tick()  # the fault steps on in real time
+    assert core.stamp_ns == 6 * MS
+    # a dead controller's answer to a state from before the fault, still queued: stale
+    assert core.command(0, TAU) is None
+    assert core.fault and core.stats.stale == 1
+    # the controller answers a state from within the fault: that ends it, and the
+    # answer steps the current state at once
+    ticks = core.stats.ticks
+    assert core.command(3 * MS, TAU) is None
+    assert not core.fault and core.stats.ticks == ticks + 1
+    np.testing.assert_array_equal(core.physics.tau_applied, TAU)
+    assert out.stepping_calls[-1] is False
+    assert ("info", "controller is back: commands resumed") in out.logs
+    # a tick that raced the resume does nothing in lockstep
+    core.realtime_tick()
+    assert core.stats.ticks == ticks + 1
+    # further answers to states before the current one are stale, not applied
+    assert core.command(5 * MS, TAU) is None
+    assert core.stats.stale == 2 and core.stats.ticks == ticks + 1
+    # and lockstep goes on with the current state's command
+    core.command(core.stamp_ns, TAU)
+    assert core.stats.ticks == ticks + 2 and core.stats.faults == 1
+
+
+def test_real_time_holds_the_latest_command_and_faults_when_it_stops():
+    core, out, clock = started(lockstep=False, command_timeout=0.5)
+    assert out.stepping_on  # real time steps on the wall clock
+    core.command(0, TAU)
+    for _ in range(3):
+        clock.now += 1e-3
+        core.realtime_tick()
+        np.testing.assert_array_equal(core.physics.tau_applied, TAU)  # held
+    assert core.stats.ticks == 3
+    clock.now += 0.6  # no command since
+    core.realtime_tick()
+    assert core.stats.ticks == 3  # no step on a stale command...
+    core.watch()
+    assert core.fault  # ...the watch declares the fault
+    core.realtime_tick()
+    assert core.stats.ticks == 4
+    assert core.command(core.stamp_ns, 2 * TAU) is None  # back
+    assert not core.fault and core.stats.ticks == 4  # real time: the next tick applies it
+    core.realtime_tick()
+    np.testing.assert_array_equal(core.physics.tau_applied, 2 * TAU)
+
+
+def test_it_holds_at_the_stop_time():
+    core, out, clock = started(stop_time=0.003)
+    for k in range(3):
+        core.command(k * MS, TAU)
+    assert core.stats.ticks == 3 and not core.stopped
+    core.command(3 * MS, TAU)
+    assert core.stopped and core.stats.ticks == 3 and core.physics.t == pytest.approx(0.003)
+    core.realtime_tick()
+    core.watch()
+    assert core.stats.ticks == 3 and core.status() == "stopped"
+
+
+def test_the_lock_hands_the_state_over_between_threads():
+    """Commands from one thread, real-time ticks from another: every step publishes
+    exactly one state, and the physics stepped as often as the core counted."""
+    core, out, clock = started(lockstep=False, command_timeout=1e9)
+    stop = threading.Event()
+
+    def ticks():
+        while not stop.is_set():
+            core.realtime_tick()
+
+    th = threading.Thread(target=ticks)
+    th.start()
+    try:
+        for _ in range(3000):
+            with core.lock:
+                stamp = core.stamp_ns
+            core.command(stamp, TAU)
+    finally:
+        stop.set()
+        th.join(10)
+    s = core.stats
+    assert s.published == s.ticks + 1 == len(out.states)
+    assert core.physics.steps == s.ticks
+    stamps = [st for st, _ in out.states]
+    assert stamps == sorted(set(stamps))  # each state once, in order
+
+
+# ------------------------------------------------------------ trajectory schedule
+class TrajOut:
+    def __init__(self) -> None:
+        self.setpoints: list[tuple[int, Reference]] = []
+        self.logs: list[tuple[str, str]] = []
+
+    def setpoint(self, stamp_ns, ref):
+        self.setpoints.append((stamp_ns, ref))
+
+    def log(self, level, message, every_tick=False):
+        self.logs.append((level, message))
+
+    @property
+    def stamps(self):
+        return [s for s, _ in self.setpoints]
+
+
+def schedule(coords=("x", "y"), lookahead=4, stop_time=0.0, needs_pose=True):
+    traj = Trajectory(coords, [0.0, 1.0], [[0.0] * len(coords), [1.0] * len(coords)])
+    out = TrajOut()
+    sch = SetpointSchedule(
+        SetpointGenerator(traj, True),
+        out,
+        lookahead=lookahead,
+        stop_time=stop_time,
+        needs_pose=needs_pose,
+    )
+    return sch, out
+
+
+Q0 = np.array([0.1, 0.2, 0.3])
+
+
+def test_the_start_waits_for_the_pose_of_the_first_state():
+    sch, out = schedule()
+    sch.state(0, Q0)
+    assert not sch.started and out.setpoints == []
+    sch.pose(5 * MS, 9.0, 9.0)  # another state's pose: not the start's
+    assert not sch.started
+    sch.pose(0, 1.5, 0.7)
+    assert sch.started
+    stamp, ref = out.setpoints[0]
+    assert stamp == 0
+    np.testing.assert_array_equal(ref.position, [1.5, 0.7])  # from where the arm is
+
+
+def test_joint_coordinates_start_from_the_measured_angles_without_a_pose():
+    sch, out = schedule(coords=("joint2",), needs_pose=False)
+    sch.state(0, Q0)
+    assert sch.started
+    assert out.setpoints[0][1].position[0] == pytest.approx(0.2)
+
+
+def test_it_learns_the_period_and_keeps_lookahead_periods_published():
+    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch.state(0, Q0)
+    sch.state(MS)  # the period is 1 ms now
+    assert sch.dt_ns == MS
+    assert out.stamps == [0, *[k * MS for k in range(1, 6)]]  # up to t + 4 periods
+    sch.state(2 * MS)  # 3 ahead is enough: no burst (bursts of half the lookahead)
+    assert out.stamps[-1] == 5 * MS
+    sch.state(3 * MS)
+    assert out.stamps[-1] == 5 * MS  # 2 periods ahead still: no burst yet
+    sch.state(4 * MS)
+    assert out.stamps[-1] == 8 * MS
+    assert out.stamps == sorted(set(out.stamps))
+
+
+def test_a_shorter_step_republishes_on_the_finer_grid():
+    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch.state(0, Q0)
+    sch.state(10 * MS)  # a start that waited: 10 ms looks like the period
+    sch.state(11 * MS)  # the real period
+    assert sch.dt_ns == MS
+    assert {12 * MS, 13 * MS, 14 * MS, 15 * MS} <= set(out.stamps)
+
+
+def test_it_moves_to_clock_driven_publishing_and_a_dropped_clock_does_not_widen_bursts():
+    sch, out = schedule(needs_pose=False, coords=("joint1",), lookahead=4)
+    sch.state(0, Q0)
+    for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
+        sch.state(k * MS)
+    assert sch.wants_states
+    now = CLOCK_DRIVEN_AFTER_STEPS * MS
+    sch.clock(now)
+    sch.clock(now + 10 * MS)  # /clock every 10 periods
+    assert sch.clock_driven and not sch.wants_states
+    assert out.stamps[-1] == now + 10 * MS + 20 * MS  # 2 intervals ahead
+    sch.clock(now + 30 * MS)  # one /clock missed: the interval stays 10
+    assert sch.clock_interval == 10
+    assert out.stamps[-1] == now + 30 * MS + 20 * MS
+    assert out.stamps == sorted(set(out.stamps))
+
+
+def test_nothing_is_published_past_the_stop_time():
+    sch, out = schedule(needs_pose=False, coords=("joint1",), stop_time=0.003)
+    sch.state(0, Q0)
+    for k in range(1, 10):
+        sch.state(k * MS)
+    assert out.stamps[-1] == 3 * MS
+    assert sum("stop_time" in m for _, m in out.logs) == 1
+
+
+# -------------------------------------------------------------- controller loop
+class CtlOut:
+    def __init__(self) -> None:
+        self.commands: list[tuple[int, object]] = []
+        self.logs: list[tuple[str, str]] = []
+
+    def command(self, stamp_ns, out, tick):
+        self.commands.append((stamp_ns, out))
+
+    def log(self, level, message, every_tick=False):
+        self.logs.append((level, message))
+
+
+def make_loop(expected=True, timeout=0.5):
+    controller = Controller.from_params(
+        {
+            "arm.link_lengths": [1.0, 1.0, 1.0],
+            "arm.link_masses": [1.0, 1.0, 1.0],
+            "arm.com_fractions": [0.5, 0.5, 0.5],
+            "arm.link_inertias": [1 / 12] * 3,
+            "task_stack": ["joint"],
+        }
+    )
+    out, clock = CtlOut(), Clock()
+    loop = ControlLoop(
+        controller,
+        SetpointBuffer(timeout),
+        out,
+        state_timeout=1.0,
+        expected=lambda: expected,
+        clock=clock,
+    )
+    return loop, out, clock
+
+
+QD = np.zeros(3)
+
+
+def joint_ref(value):
+    return Reference(("joint1", "joint2", "joint3"), np.full(3, value), np.zeros(3), np.zeros(3))
+
+
+def test_a_state_with_its_setpoint_is_answered_at_once_with_it():
+    loop, out, clock = make_loop()
+    loop.setpoint(0, joint_ref(0.5))
+    assert loop.state(0, Q0, QD, clock_ns=0) is None
+    stamp, res = out.commands[0]
+    assert stamp == 0
+    # the joint task's error is the setpoint minus the state: it used this setpoint
+    np.testing.assert_allclose(res.result.columns()[0], 0.5 - Q0)
+
+
+def test_a_state_waits_for_its_setpoint_which_then_answers_it():
+    loop, out, clock = make_loop()
+    loop.state(0, Q0, QD, clock_ns=0)
+    assert out.commands == [] and loop.pending is not None
+    clock.now += 0.1
+    loop.watch()
+    assert out.commands == []
+    loop.setpoint(0, joint_ref(0.4))
+    assert out.commands[0][0] == 0
+    np.testing.assert_allclose(out.commands[0][1].result.columns()[0], 0.4 - Q0)
+
+
+def test_a_lost_trajectory_is_waited_for_once_then_the_last_setpoint_is_held_at_rest():
+    loop, out, clock = make_loop(timeout=0.5)
+    ref = Reference(("joint1", "joint2", "joint3"), np.full(3, 0.4), np.ones(3), np.ones(3))
+    loop.setpoint(0, ref)
+    loop.state(0, Q0, QD, clock_ns=0)
+    loop.state(MS, Q0, QD, clock_ns=MS)  # no setpoint for it: waits
+    assert len(out.commands) == 1
+    clock.now += 0.6
+    loop.watch()
+    assert len(out.commands) == 2 and loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 1
+    assert any("no setpoint for t = 0.001000 s" in m for _, m in out.logs)
+    # held at rest: the joint task's desired acceleration is the PD of the error alone
+    loop.state(2 * MS, Q0, QD, clock_ns=2 * MS)  # no more waiting: answered at once
+    assert len(out.commands) == 3
+    loop.setpoint(3 * MS, joint_ref(0.1))
+    assert ("info", "setpoints are back") in out.logs
+
+
+def test_a_newer_state_answers_the_waiting_one_at_once():
+    loop, out, clock = make_loop()
+    loop.setpoint(0, joint_ref(0.3))
+    loop.state(MS, Q0, QD, clock_ns=MS)  # waits for its own
+    loop.state(2 * MS, Q0, QD, clock_ns=2 * MS)
+    assert [s for s, _ in out.commands] == [MS]  # the older one, with what was there
+    assert loop.pending[0] == 2 * MS
+
+
+def test_old_and_future_states_are_rejected_and_counted():
+    loop, out, clock = make_loop(expected=False)
+    loop.state(5 * MS, Q0, QD, clock_ns=5 * MS)
+    assert "not after the last state" in loop.state(5 * MS, Q0, QD, clock_ns=5 * MS)
+    future = 5 * MS + FUTURE_TOLERANCE_NS + MS
+    assert "from the future" in loop.state(future, Q0, QD, clock_ns=5 * MS)
+    assert loop.counts[diag.REJECTED_STATES] == 2 and len(out.commands) == 1
+
+
+def test_without_a_setpoint_publisher_it_never_waits():
+    loop, out, clock = make_loop(expected=False)
+    loop.state(0, Q0, QD, clock_ns=0)
+    assert len(out.commands) == 1  # the tasks hold their own values
+    assert out.commands[0][1].held == ("joint",)
+
+
+def test_the_simulator_is_reported_lost_and_back():
+    loop, out, clock = make_loop(expected=False)
+    loop.state(0, Q0, QD)
+    clock.now += 1.5
+    loop.watch()
+    assert loop.simulator_lost and out.logs[-1][0] == "error"
+    loop.watch()
+    assert sum(level == "error" for level, _ in out.logs) == 1  # once
+    loop.state(MS, Q0, QD)
+    assert not loop.simulator_lost and out.logs[-1] == ("info", "states are back: commanding again")

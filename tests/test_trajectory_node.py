@@ -1,0 +1,91 @@
+"""The trajectory node in this process (rclpy, the test run's domain): a reconfigure
+before the start rebuilds everything derived from the parameters."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from rosgraph import FIXTURES, domain_id
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def graph(monkeypatch):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from arm_control.trajectory_node import TrajectoryNode
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id()))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=["--ros-args", "--params-file", str(FIXTURES / "q2_joint_space.yaml")])
+    traj = TrajectoryNode()
+    probe = rclpy.create_node("probe")
+    ex = SingleThreadedExecutor()
+    ex.add_node(traj)
+    ex.add_node(probe)
+    try:
+        yield traj, probe, ex
+    finally:
+        ex.shutdown()
+        traj.destroy_node()
+        probe.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _spin_until(ex, cond, timeout=10.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not cond():
+        ex.spin_once(timeout_sec=0.02)
+    return cond()
+
+
+def test_coordinates_changed_before_the_start_give_setpoints_of_the_new_ones(graph):
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    from arm_msgs_py.ros_qos import CONTROL_QOS
+
+    traj, probe, ex = graph
+    bad = traj.set_parameters_atomically([Parameter("coordinates", value=["joint2"])])
+    assert not bad.successful and "waypoints" in bad.reason  # 3 columns for 1 coordinate
+    res = traj.set_parameters_atomically(
+        [
+            Parameter("coordinates", value=["joint2"]),
+            Parameter("times", value=[0.0, 1.0]),
+            Parameter("waypoints", value=[0.0, 0.8]),
+        ]
+    )
+    assert res.successful, res.reason
+    got = []
+    probe.create_subscription(JointTrajectory, "/arm/setpoint", got.append, CONTROL_QOS)
+    pub = probe.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+    assert _spin_until(
+        ex, lambda: pub.get_subscription_count() > 0 and traj.pub.get_subscription_count() > 0
+    )
+    for k in range(3):
+        msg = JointState()
+        msg.header.stamp.nanosec = k * 1_000_000
+        msg.name = ["joint1", "joint2", "joint3"]
+        msg.position = [0.1, 0.2, 0.3]
+        msg.velocity = [0.0, 0.0, 0.0]
+        msg.effort = [0.0, 0.0, 0.0]
+        pub.publish(msg)
+        _spin_until(ex, lambda: False, timeout=0.1)
+    assert _spin_until(ex, lambda: len(got) >= 3), len(got)
+    first = got[0]
+    assert first.header.stamp.sec == 0 and first.header.stamp.nanosec == 0
+    assert list(first.joint_names) == ["joint2"]
+    # from the measured joint2 (0.2 rad) towards 0.8 rad
+    np.testing.assert_allclose(first.points[0].positions, [0.2])
+    later = got[-1]
+    assert list(later.joint_names) == ["joint2"]
+    assert 0.2 < later.points[0].positions[0] < 0.8
+    # once started, the coordinates cannot change
+    res = traj.set_parameters_atomically([Parameter("coordinates", value=["joint1"])])
+    assert not res.successful and "running" in res.reason
