@@ -14,7 +14,7 @@ AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $
 .PHONY: setup build demo plots test lint format bench multihost clean clean-cache
 
 FOXGLOVE := tools/foxglove-check
-setup: $(VENV)/.deps build $(FOXGLOVE)/node_modules/.installed
+setup: $(VENV)/.deps build
 
 # 1. the virtual environment with every pinned dependency
 $(VENV)/.deps: requirements.txt
@@ -24,7 +24,8 @@ $(VENV)/.deps: requirements.txt
 		|| { echo "setup: dependency install failed"; exit 1; }
 	@touch $@
 
-# the exact parsers Foxglove uses (npm, from the lockfile), for the bag tests
+# the exact parsers Foxglove uses (npm, from the lockfile), for the bag tests only:
+# make demo does not need Node.js
 $(FOXGLOVE)/node_modules/.installed: $(FOXGLOVE)/package.json $(FOXGLOVE)/package-lock.json
 	cd $(FOXGLOVE) && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
@@ -68,7 +69,7 @@ format: setup
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-test: setup lint
+test: setup $(FOXGLOVE)/node_modules/.installed lint
 	$(ACTIVATE) && python -m pytest
 
 bench: setup $(VENV)/.bench-deps

@@ -1,4 +1,5 @@
-"""The core (model, physics, trajectories, tasks, stack, offline runner) imports numpy only."""
+"""The core (model, physics, kernels, trajectories, tasks, stack, the protocol cores,
+offline runner) imports numpy and numba only: never ROS."""
 
 from __future__ import annotations
 
@@ -15,6 +16,11 @@ CORE = [
     "arm_sim.world",
     "arm_sim.registry",
     "arm_sim.scenario",
+    "arm_sim.kernels",
+    "arm_sim.jit",
+    "arm_sim.stepping",
+    "arm_sim.deadline",
+    "arm_msgs_py.cdr",
     "arm_msgs_py.names",
     "arm_msgs_py.reference",
     "arm_msgs_py.parse",
@@ -27,6 +33,9 @@ CORE = [
     "arm_control.controller",
     "arm_control.setpoints",
     "arm_control.setpoint_buffer",
+    "arm_control.schedule",
+    "arm_control.control_loop",
+    "arm_control.kernels",
     "arm_control.node_params",
     "arm_control.offline",
     "arm_control.metrics",
