@@ -114,3 +114,67 @@ def test_analyze_a_bag_without_joint_states(tmp_path, capsys):
         )
     assert analyze_main([str(bag)]) == 2
     assert "/joint_states" in capsys.readouterr().err
+
+
+@pytest.mark.ros
+def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_path):
+    """Nodes and recorder started by hand (no scenario files for the recorder): the bag
+    describes itself through /arm/configuration, and a stack switched mid-run splits the
+    analysis into two segments, each with its own stack and metrics."""
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from arm_control.bagdata import read_bag
+    from arm_control.metrics import compute_metrics, format_table
+
+    from rosgraph import recorder, ros2, scenario_node, stop_all
+
+    scen = FIXTURES / "q4_task_hierarchy.yaml"
+    bag = tmp_path / "bag"
+    rec = recorder(tmp_path, bag, None)  # every topic, no scenario_files: as the README does
+    ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
+    traj = scenario_node("arm_control", "trajectory", tmp_path, scen)
+    sim = scenario_node(
+        "arm_sim", "simulator", tmp_path, scen,
+        "wait_for_subscribers:=3", "mode:=realtime", "stop_time:=12.0",
+    )  # fmt: skip
+    try:
+        assert sim.wait_for("starting", 60), sim.text()
+        ok = ros2("param", "set", "/controller", "task_stack", "[posture]")
+        assert ok.returncode == 0 and "Set parameter successful" in ok.stdout, ok.stdout + ok.stderr
+        assert ctrl.wait_for("task stack: posture")
+        assert sim.wait_for("stop_time 12 s reached", 60), sim.text()
+    finally:
+        codes = stop_all(sim, ctrl, traj, rec)
+    assert codes == [0, 0, 0, 0]
+    data = read_bag(bag)
+    assert data.configured_by == "/arm/configuration"
+    assert data.params["simulator"]["arm.link_lengths"] == [1.0, 1.0, 1.0]
+    segs = data.stack_segments()
+    assert [s.task_stack for s in segs] == [("orientation", "posture"), ("posture",)]
+    # the switch, read independently: the first task-errors message with the new stack
+    switch = None
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == "/arm/task_errors"]
+        rows = []
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            rows.append((t, [n.split("/")[0] for n in msg.name], np.array(msg.position)))
+    rows.sort(key=lambda r: r[0])
+    switch = next(t for t, tasks, _ in rows if tasks == ["posture"] * 3)
+    assert 0.0 < switch < 12.0 and segs[1].start == pytest.approx(switch, abs=1e-9)
+    metrics = compute_metrics(data)
+    first, second = metrics["segments"]
+    assert first["task_stack"] == ["orientation", "posture"] and second["task_stack"] == ["posture"]
+    assert set(first["tasks"]) == {"orientation", "posture"} and set(second["tasks"]) == {"posture"}
+    assert second["start_s"] == pytest.approx(switch, abs=1e-9)
+    posture = np.array([np.linalg.norm(e) for t, tasks, e in rows if t >= switch - 1e-12])
+    assert second["tasks"]["posture"]["rms_error"] == pytest.approx(
+        float(np.sqrt(np.mean(posture**2))), rel=1e-9
+    )
+    assert "segment 2:" in format_table(metrics)
+    # the plots of a bringup bag, from the bag alone
+    paths = plot_run(data, tmp_path / "plots")
+    assert {p.stem for p in paths} == {"torques", "task_errors", "orientation", "hierarchy"}

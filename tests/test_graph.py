@@ -206,7 +206,7 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen, "require_setpoint:=true")
     sim = scenario_node(
         "arm_sim", "simulator", tmp_path, scen,
-        "wait_for_subscribers:=3", "stop_time:=2.0", "command_timeout:=0.3",
+        "wait_for_subscribers:=3", "stop_time:=2.0", "command_timeout:=1.0",
     )  # fmt: skip
     try:
         assert sim.wait_for("starting"), sim.text()
@@ -222,6 +222,7 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
             ctrl.p.send_signal(signal.SIGCONT)
         codes = stop_all(sim, ctrl, traj, rec)
     assert codes == [0, 0, 0, 0]
+    assert sim.text().count("applying the safe torque") == 1, sim.text()  # this fault only
     graph = read_bag(bag)
     commands = _commands(bag)
     stamps = np.round(graph.t * 1e9).astype(np.int64)
@@ -234,11 +235,7 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
     fault_ticks = (resume - silent_from) // 1_000_000
     assert fault_ticks > 50, (silent_from, answer, resume)  # the safe torque stepped a while
     assert silent_from > 100_000_000  # after a stretch of normal lockstep
-    overlay = tmp_path / "stop.yaml"
-    overlay.write_text("simulator:\n  ros__parameters:\n    command_timeout: 0.3\n")
-    offline = run_scenario(
-        load_scenario(scen, overlay), duration=2.0, outage=ControllerOutage(silent_from, answer, resume)
-    )  # fmt: skip
+    offline = run_scenario(scen, duration=2.0, outage=ControllerOutage(silent_from, answer, resume))
     assert graph.t.shape == offline.t.shape
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
     np.testing.assert_allclose(graph.qd, offline.qd, atol=1e-9)

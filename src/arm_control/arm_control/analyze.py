@@ -69,12 +69,25 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _mark_switches(ax, data: RunData, label: bool = False) -> None:
+    """A dotted line where the controller's configuration changed (a stack switch, new
+    gains), with the new stack written at the top of the panel when ``label``."""
+    for seg in data.stack_segments()[1:]:
+        ax.axvline(seg.start, color="0.35", ls=":", lw=1.2)
+        if label:
+            ax.annotate(
+                " > ".join(seg.task_stack), (seg.start, 1.0), xycoords=("data", "axes fraction"),
+                xytext=(3, -10), textcoords="offset points", fontsize=7, color="0.3",
+            )  # fmt: skip
+
+
 def _torques(data: RunData, out: Path) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for j in range(data.tau.shape[1]):
         ax.plot(data.t, data.tau[:, j], label=f"joint{j + 1}")
     ax.set(xlabel="time [s]", ylabel="torque [N m]", title="applied joint torques")
+    _mark_switches(ax, data, label=True)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return _save(fig, out / "torques.png")
@@ -105,6 +118,7 @@ def _task_errors(data: RunData, out: Path, coordinates: dict[str, tuple[str, ...
         known = task in coordinates
         unit = _unit(coords) if known else "rad or m"
         ax.set(ylabel=f"error [{unit}]", title=f"{task}: X_des - X")
+        _mark_switches(ax, data)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
@@ -127,6 +141,7 @@ def _desired_vs_actual(
             )
         ax.plot(data.t, actual[:, i] * scale, label="actual")
         ax.set(ylabel=f"{c} [{'deg' if angle else 'm'}]")
+        _mark_switches(ax, data, label=i == 0)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     axes[0, 0].set_title(title)
@@ -173,6 +188,7 @@ def _hierarchy(
             ax.plot(data.t, ref[:, i] * scale, "--", color=line.get_color(), lw=1)
         unit = _unit(task.coordinates)
         ax.set(ylabel=f"[{unit}]", title=f"level {level}: {task.name} (dashed: reference)")
+        _mark_switches(ax, data)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=7, ncol=min(4, len(task.coordinates)))
     axes[-1, 0].set_xlabel("time [s]")
@@ -183,7 +199,7 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     world = run_obstacles(data)
     segs, beta, infinite = world.segments, world.safety_distance, world.infinite_lines
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = plt.subplots(figsize=(8.5, 6))
     for seg in segs:
         ax.plot(seg[[0, 2]], seg[[1, 3]], color="firebrick", lw=3, label="obstacle")
         band = np.array(safety_band_outline(seg, beta, infinite))
@@ -222,7 +238,8 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     ax.grid(alpha=0.3)
     handles, labels = ax.get_legend_handles_labels()
     uniq = dict(zip(labels, handles))
-    ax.legend(uniq.values(), uniq.keys(), loc="best", fontsize=8)
+    # beside the plane, never over the arm
+    ax.legend(uniq.values(), uniq.keys(), loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     paths = [_save(fig, out / "path.png")]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
     ee, links = clearances(data, world)
@@ -252,20 +269,23 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
     """Every plot that fits the run's task stack and world, written into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [_torques(data, out)]
-    try:
-        controller = Controller.from_params(data.params.get("controller", {}), strict=False)
-    except ParamError:
-        controller = None  # a bag without its scenario: no task plots
-    coordinates = (
-        {t.name: tuple(t.coordinates) for t in controller.stack.tasks} if controller else {}
-    )
-    err = _task_errors(data, out, coordinates)
+    controllers = []
+    for seg in data.stack_segments():
+        try:
+            controllers.append(Controller.from_params(seg.controller, strict=False))
+        except ParamError:
+            pass  # a bag without its configuration: no task plots for it
+    tasks: dict[str, Task] = {}  # every task that ran, in the order it first did
+    for c in controllers:
+        for task in c.stack.tasks:
+            tasks.setdefault(task.name, task)
+    coordinates = {name: tuple(t.coordinates) for name, t in tasks.items()}
+    err = _task_errors(data, out, {**coordinates, **data.task_coordinates})
     if err is not None:
         paths.append(err)
-    if controller is not None:
-        tasks = controller.stack.tasks
-        values = _task_values(data, tasks, controller)
-        for task in tasks:
+    if controllers:
+        values = _task_values(data, tuple(tasks.values()), controllers[0])
+        for task in tasks.values():
             if task.fixed_reference is None:  # it follows the trajectory
                 paths.append(
                     _desired_vs_actual(
@@ -277,8 +297,9 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
                         f"{task.name}: desired and actual",
                     )
                 )
-        if len(tasks) > 1:
-            paths.append(_hierarchy(data, tasks, values, out))
+        first = controllers[0].stack.tasks
+        if len(first) > 1:
+            paths.append(_hierarchy(data, first, values, out))
     if len(run_obstacles(data)):
         paths += _obstacle_plots(data, out)
     return paths
@@ -354,6 +375,13 @@ def main(argv=None) -> int:
         path = plot_comparison(data, other, out)
         print(f"plots:   {path}")
         return 0
+    if not data.configured_by:
+        print(
+            f"analyze: warning: {bag} has no configuration (no /arm/configuration messages, no "
+            "scenario in its metadata): the task, setpoint and obstacle plots are left out; "
+            "record /arm/configuration (the recorder's default) to keep them",
+            file=sys.stderr,
+        )
     metrics = compute_metrics(data)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))

@@ -1,9 +1,12 @@
 """Read a recorded run (rosbag2 directory or .mcap) back into :class:`RunData`.
 
-Uses rosbags (AnyReader, Jazzy type store).  The scenario parameters come from
-the bag's metadata (``custom_data: arm.scenario``, written by the recorder
-when bringup records); without them, metrics that need the obstacles or gains
-are left out.
+Uses rosbags (AnyReader, Jazzy type store).  The configuration of the run comes
+from the bag itself: every node publishes its parameters on
+``/arm/configuration`` when it starts and after every change
+(:mod:`arm_msgs_py.configuration`), so a bag recorded by hand knows its arm,
+world, trajectory and controller as one from bringup does (whose recorder also
+stores the scenario files in the metadata, ``custom_data: arm.scenario``).  The
+controller's configurations split the run into :class:`Segment` s: what ran when.
 """
 
 from __future__ import annotations
@@ -15,8 +18,9 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from arm_control.rundata import RunData
+from arm_control.rundata import RunData, Segment
 from arm_msgs_py import names
+from arm_msgs_py.configuration import Configuration, parse_configuration
 from arm_msgs_py.parse import (
     MessageError,
     parse_joint_state,
@@ -74,11 +78,9 @@ def read_bag(path: str | Path) -> RunData:
         setpoints: dict[int, dict] = {}
         errors: dict[int, tuple] = {}
         poses: dict[int, tuple[float, float]] = {}
-        wanted = [
-            c
-            for c in reader.connections
-            if c.topic in (names.JOINT_STATES, names.SETPOINT, names.TASK_ERRORS, names.EE_POSE)
-        ]
+        configs: list[Configuration] = []
+        read = (names.JOINT_STATES, names.SETPOINT, names.TASK_ERRORS, names.EE_POSE)
+        wanted = [c for c in reader.connections if c.topic in (*read, names.CONFIGURATION)]
         for conn, _, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
             try:
@@ -95,6 +97,8 @@ def read_bag(path: str | Path) -> RunData:
                 elif conn.topic == names.TASK_ERRORS:
                     te = parse_task_errors(msg)
                     errors[te.stamp_ns] = (te.labels, te.error, te.activation)
+                elif conn.topic == names.CONFIGURATION:
+                    configs.append(parse_configuration(msg.data))
                 else:
                     t, _, x, y = parse_pose(msg)
                     poses[t] = (x, y)
@@ -114,25 +118,78 @@ def read_bag(path: str | Path) -> RunData:
     ee = np.column_stack([q.sum(axis=1), xy])
     coords = sorted({c for sp in setpoints.values() for c in sp})
     sp = {c: np.array([setpoints.get(s, {}).get(c, (np.nan,) * 3) for s in stamps]) for c in coords}
-    task_errors: dict[str, np.ndarray] = {}
-    activation: dict[str, np.ndarray] = {}
-    if errors:
-        labels = next(iter(errors.values()))[0]
-        tasks = list(dict.fromkeys(task for task, _ in labels))
-        for task in tasks:
-            idx = [i for i, (name, _) in enumerate(labels) if name == task]
-            rows_e, rows_h = [], []
-            for s in stamps:
-                e = errors.get(s)
-                if e is None or e[0] != labels:  # the stack changed or no message: no value
-                    rows_e.append(np.full(len(idx), np.nan))
-                    rows_h.append(np.full(len(idx), np.nan))
-                else:
-                    rows_e.append(e[1][idx])
-                    rows_h.append(e[2][idx])
-            task_errors[task] = np.array(rows_e)
-            activation[task] = np.array(rows_h)
+    task_errors, activation, coords_of = _task_rows(stamps, errors)
     scen = read_scenario(path)
+    configured_by = "scenario files" if scen.sections or scen.common else ""
+    configs.sort(key=lambda c: c.stamp_ns)
+    if not configured_by and configs:  # a bag recorded by hand: the nodes said what ran
+        scen = Scenario(sections={})
+        for c in configs:
+            scen.sections.setdefault(c.node, c.parameters)
+        configured_by = names.CONFIGURATION
     params = {node: scen.params(node) for node in {*scen.sections, "simulator", "controller"}}
     stack = tuple(params["controller"].get("task_stack", task_errors.keys()))
-    return RunData(t, q, qd, tau, ee, sp, task_errors, activation, stack, params)
+    segments = _segments(
+        stamps, errors, [c for c in configs if c.node == "controller"], params["controller"]
+    )
+    return RunData(
+        t, q, qd, tau, ee, sp, task_errors, activation, stack, params,
+        coords_of, segments, configured_by,
+    )  # fmt: skip
+
+
+def _task_rows(stamps, errors) -> tuple[dict, dict, dict]:
+    """Each task's rows of /arm/task_errors over the run (NaN where it did not run, or ran
+    with other coordinates than the first time), and its coordinates."""
+    coords_of: dict[str, tuple[str, ...]] = {}
+    for labels, _, _ in errors.values():
+        for task in dict.fromkeys(task for task, _ in labels):
+            coords_of.setdefault(task, tuple(c for t, c in labels if t == task))
+    task_errors, activation = {}, {}
+    for task, coords in coords_of.items():
+        rows_e = np.full((len(stamps), len(coords)), np.nan)
+        rows_h = np.full((len(stamps), len(coords)), np.nan)
+        for k, s in enumerate(stamps):
+            e = errors.get(s)
+            if e is None:
+                continue
+            idx = [i for i, (name, _) in enumerate(e[0]) if name == task]
+            if tuple(e[0][i][1] for i in idx) == coords:
+                rows_e[k] = e[1][idx]
+                rows_h[k] = e[2][idx]
+        task_errors[task], activation[task] = rows_e, rows_h
+    return task_errors, activation, coords_of
+
+
+def _segments(stamps, errors, configs: list[Configuration], base: dict) -> list[Segment]:
+    """The controller's configurations as segments.  A change of the stack starts its
+    segment at the first state answered with the new stack (the task errors say; the
+    configuration's stamp is the controller's clock, up to a /clock period behind); a
+    change of gains only, at the configuration's stamp.  Without configurations, each
+    change of the stack in the task errors starts one."""
+    t0, t_end = stamps[0], stamps[-1]
+    stack_at = sorted(
+        (s, tuple(dict.fromkeys(task for task, _ in e[0]))) for s, e in errors.items()
+    )
+    segs: list[Segment] = []
+    if configs:
+        for c in configs:
+            stack = tuple(c.parameters.get("task_stack", ()))
+            start = max(c.stamp_ns, t0)
+            if segs and stack != segs[-1].task_stack:
+                start = next(
+                    (s for s, st in stack_at if s >= c.stamp_ns - 100_000_000 and st == stack),
+                    start,
+                )
+            if start > t_end:
+                break
+            if segs and start <= segs[-1].start * 1e9 + 0.5:  # the same instant: the later wins
+                segs.pop()
+            segs.append(Segment(start / 1e9, stack, dict(c.parameters)))
+    else:
+        for s, stack in stack_at:
+            if not segs or stack != segs[-1].task_stack:
+                segs.append(Segment(s / 1e9, stack, {**base, "task_stack": list(stack)}))
+    if segs:
+        segs[0].start = t0 / 1e9
+    return segs if len(segs) > 1 or configs else []

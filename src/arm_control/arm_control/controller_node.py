@@ -26,9 +26,10 @@ from arm_msgs_py.cdr import read_joint_state, read_joint_trajectory
 from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_msg
 from arm_msgs_py.parse import MessageError, parse_joint_state, parse_setpoint, time_to_ns
 from arm_msgs_py.qos import QosSpec
-from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS, profile
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
+from arm_sim.registry import all_parameter_names
 
 __all__ = ["ControllerNode", "main"]
 
@@ -40,7 +41,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
-        values = declare_specs(self, CONTROLLER.specs, self._on_params)
+        values = declare_specs(self, CONTROLLER.specs, self._on_params, all_parameter_names())
         setup = CONTROLLER.validate(values)
         self.controller, self.opts = setup.controller, setup.options
         self.controller.warm_up()  # compiled before the first state, not on it
@@ -70,6 +71,9 @@ class ControllerNode(Node):
         self.create_timer(0.01, self._watch, clock=wall)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
+        # what runs, for every bag: now and after each change
+        self.config_out = ConfigurationPublisher(self, values)
+        self.config_out.publish()
 
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
@@ -87,6 +91,8 @@ class ControllerNode(Node):
         if self.controller.stack.names != before:
             self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
         self._stack_changed()
+        if hasattr(self, "config_out"):
+            self.config_out.publish(changes)
 
     def _stack_changed(self) -> None:
         """The task-error message of the current stack (its labels change with it)."""

@@ -68,13 +68,67 @@ def clearances(data: RunData, world: Obstacles) -> tuple[np.ndarray, np.ndarray]
     return ee, links
 
 
+def _unit(coords) -> str:
+    """The unit of a task's error norm: rad for angles, m for positions."""
+    if not coords:
+        return "rad or m"
+    angles = {c.startswith("joint") or c == "theta" for c in coords}
+    return "rad" if angles == {True} else "m" if angles == {False} else "m, rad"
+
+
+def _settle_error(data: RunData, name: str, err: np.ndarray) -> np.ndarray:
+    """The distance to where the task ends up: ``X_final - X = (X_des - X) + (X_final -
+    X_des)`` for coordinates the trajectory drives (a tracking error that is small all
+    along is not yet "settled" while the reference still moves), the error itself for a
+    fixed reference."""
+    coords = data.task_coordinates.get(name, ())
+    out = err.copy()
+    for i, c in enumerate(coords):
+        sp = data.setpoint.get(c)
+        if sp is None or i >= out.shape[1]:
+            continue
+        ref = sp[:, 0]
+        given = np.flatnonzero(np.isfinite(ref))
+        if given.size:
+            held = np.where(np.isfinite(ref), ref, np.nan)
+            # after the last setpoint the reference is held where it was
+            held[given[-1] :] = ref[given[-1]]
+            out[:, i] = err[:, i] + (ref[given[-1]] - held)
+    return out
+
+
+def _task_metrics(data: RunData, names, mask: np.ndarray) -> dict[str, Any]:
+    tasks = {}
+    for name in tracking_tasks(names):
+        if name not in data.task_errors:
+            continue
+        err = data.task_errors[name]
+        norm = np.linalg.norm(err, axis=1)
+        settle = np.linalg.norm(_settle_error(data, name, err), axis=1)
+        ok = mask & np.isfinite(norm) & np.isfinite(settle)
+        if not ok.any():  # a bag may lack the errors of some ticks (a stack switch)
+            continue
+        t, n = data.t[ok], norm[ok]
+        tasks[name] = {
+            "unit": _unit(data.task_coordinates.get(name, ())),
+            "rms_error": float(np.sqrt(np.mean(n**2))),
+            "max_error": float(n.max()),
+            "final_error": float(n[-1]),
+            "settle_time_s": settle_time(t, settle[ok]),
+        }
+    return tasks
+
+
 def compute_metrics(data: RunData) -> dict[str, Any]:
-    """JSON-ready metrics: per task RMS/final/max error and settle time, peak torques,
-    final joint angles and end-effector pose, minimum obstacle distance."""
+    """JSON-ready metrics: per task RMS/final/max error and settle time (in each segment
+    of the run, with that segment's stack), peak torques, final joint angles and
+    end-effector pose, minimum obstacle distance."""
+    everywhere = np.ones(data.t.size, dtype=bool)
     out: dict[str, Any] = {
         "duration_s": float(data.t[-1] - data.t[0]),
         "samples": int(data.t.size),
         "task_stack": list(data.task_stack),
+        "configured_by": data.configured_by or "nothing: the bag has no configuration",
         "peak_torque_Nm": np.max(np.abs(data.tau), axis=0).round(6).tolist(),
         "final_q_deg": np.degrees(data.q[-1]).round(4).tolist(),
         "final_ee": {
@@ -82,21 +136,22 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             "x_m": round(float(data.ee[-1, 1]), 6),
             "y_m": round(float(data.ee[-1, 2]), 6),
         },
-        "tasks": {},
+        "tasks": _task_metrics(data, data.task_errors, everywhere),
+        "segments": [],
     }
-    for name in tracking_tasks(data.task_errors):
-        err = data.task_errors[name]
-        norm = np.linalg.norm(err, axis=1)
-        ok = np.isfinite(norm)  # a bag may lack the errors of some ticks (a stack switch)
-        if not ok.any():
+    segs = data.stack_segments()
+    for k, seg in enumerate(segs):
+        mask = data.segment_mask(k)
+        if not mask.any():
             continue
-        t, norm = data.t[ok], norm[ok]
-        out["tasks"][name] = {
-            "rms_error": float(np.sqrt(np.mean(norm**2))),
-            "max_error": float(norm.max()),
-            "final_error": float(norm[-1]),
-            "settle_time_s": settle_time(t, norm),
-        }
+        out["segments"].append(
+            {
+                "start_s": float(data.t[mask][0]),
+                "end_s": float(data.t[mask][-1]),
+                "task_stack": list(seg.task_stack),
+                "tasks": _task_metrics(data, seg.task_stack, mask),
+            }
+        )
     world = run_obstacles(data)
     if len(world):
         ee, links = clearances(data, world)
@@ -117,17 +172,33 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
     return out
 
 
-def format_table(metrics: dict[str, Any]) -> str:
-    """A short human-readable table of :func:`compute_metrics` output."""
+def _task_lines(tasks: dict[str, Any]) -> list[str]:
     lines = [
-        f"task stack: {' > '.join(metrics['task_stack'])}   duration {metrics['duration_s']:.3f} s, {metrics['samples']} samples",
-        f"{'task':<12} {'rms error':>12} {'max error':>12} {'final error':>12} {'settle [s]':>11}",
+        f"{'task':<12} {'unit':>8} {'rms error':>12} {'max error':>12} {'final error':>12} {'settle [s]':>11}"
     ]
-    for name, m in metrics["tasks"].items():
+    for name, m in tasks.items():
         settle = "never" if m["settle_time_s"] is None else f"{m['settle_time_s']:.3f}"
         lines.append(
-            f"{name:<12} {m['rms_error']:>12.3e} {m['max_error']:>12.3e} {m['final_error']:>12.3e} {settle:>11}"
+            f"{name:<12} {m['unit']:>8} {m['rms_error']:>12.3e} {m['max_error']:>12.3e} "
+            f"{m['final_error']:>12.3e} {settle:>11}"
         )
+    return lines
+
+
+def format_table(metrics: dict[str, Any]) -> str:
+    """A short human-readable table of :func:`compute_metrics` output: one block per
+    segment of the run (what ran when), then the run's torques, pose and clearance."""
+    segments = metrics["segments"]
+    lines = [
+        f"duration {metrics['duration_s']:.3f} s, {metrics['samples']} samples, "
+        f"configured by {metrics['configured_by']}"
+    ]
+    for k, seg in enumerate(segments):
+        head = f"task stack: {' > '.join(seg['task_stack'])}"
+        if len(segments) > 1:
+            head = f"segment {k + 1}: {seg['start_s']:.3f} - {seg['end_s']:.3f} s, {head}"
+        lines.append(head)
+        lines += _task_lines(seg["tasks"])
     lines.append("peak torque [N m]: " + ", ".join(f"{v:.3f}" for v in metrics["peak_torque_Nm"]))
     lines.append("final q [deg]: " + ", ".join(f"{v:.2f}" for v in metrics["final_q_deg"]))
     e = metrics["final_ee"]

@@ -209,6 +209,8 @@ def run_scenario(
         activation={name: bus.act[:, r] for name, r in zip(names, rows)},
         task_stack=names,
         params={node: scen.params(node) for node in built},
+        task_coordinates={t.name: tuple(t.coordinates) for t in controller.stack.tasks},
+        configured_by="scenario files",
     )
 
 

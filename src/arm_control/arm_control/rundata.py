@@ -7,7 +7,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RunData"]
+__all__ = ["RunData", "Segment"]
+
+
+@dataclass
+class Segment:
+    """A stretch of a run with one controller configuration: from ``start`` to the next
+    segment's start (the last one to the end of the run) [s]."""
+
+    start: float
+    task_stack: tuple[str, ...]
+    controller: dict[str, Any]  # the controller's parameters in this stretch
 
 
 @dataclass
@@ -25,4 +35,24 @@ class RunData:
     task_errors: dict[str, np.ndarray] = field(default_factory=dict)  # task -> (K, m) X_des - X
     activation: dict[str, np.ndarray] = field(default_factory=dict)  # task -> (K, m)
     task_stack: tuple[str, ...] = ()
-    params: dict[str, dict[str, Any]] = field(default_factory=dict)  # per node
+    params: dict[str, dict[str, Any]] = field(default_factory=dict)  # per node, at the start
+    # each task's coordinates, in the rows of task_errors (None: unnamed)
+    task_coordinates: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    # the controller's configurations in time order (empty: one, params["controller"])
+    segments: list[Segment] = field(default_factory=list)
+    # where the configuration came from (the scenario files, the bag's /arm/configuration)
+    configured_by: str = ""
+
+    def stack_segments(self) -> list[Segment]:
+        """The run's segments, at least one."""
+        if self.segments:
+            return self.segments
+        return [
+            Segment(float(self.t[0]), tuple(self.task_stack), self.params.get("controller", {}))
+        ]
+
+    def segment_mask(self, k: int) -> np.ndarray:
+        """(K,) the samples of segment ``k``."""
+        segs = self.stack_segments()
+        end = segs[k + 1].start if k + 1 < len(segs) else np.inf
+        return (self.t >= segs[k].start - 1e-12) & (self.t < end - 1e-12)

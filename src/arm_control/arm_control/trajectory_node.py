@@ -29,9 +29,10 @@ from arm_msgs_py.parse import (
     parse_pose,
     time_to_ns,
 )
-from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
+from arm_sim.registry import all_parameter_names
 from arm_sim.world import Obstacles
 
 __all__ = ["TrajectoryNode", "main"]
@@ -44,7 +45,7 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
-        self.p = declare_specs(self, TRAJECTORY.specs, self._on_params)
+        self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names())
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, CONTROL_QOS)
         self.state_sub = None
         self.pose_sub = None
@@ -53,6 +54,8 @@ class TrajectoryNode(Node):
         self.goals_taken = 0
         self.rejected = 0
         self._configure(TRAJECTORY.validate(self.p))
+        self.config_out = ConfigurationPublisher(self, self.p)  # what runs, for every bag
+        self.config_out.publish()
 
     def _configure(self, setup) -> None:
         """Everything derived from the parameters, for the start and for a reconfigure
@@ -85,6 +88,7 @@ class TrajectoryNode(Node):
         if started and set(changes) <= {"goal_speed"}:
             TRAJECTORY.validate(merged)  # raises with the reason
             self.p = merged
+            self.config_out.publish(changes)
             return
         if started:
             raise ValueError(
@@ -95,6 +99,8 @@ class TrajectoryNode(Node):
         self.p = merged
         if hasattr(self, "schedule"):  # not while the node is being built
             self._configure(setup)
+        if hasattr(self, "config_out"):
+            self.config_out.publish(changes)
 
     # ----------------------------------------------------------- schedule outputs
     def setpoint(self, stamp_ns: int, ref) -> None:

@@ -8,6 +8,7 @@ __all__ = [
     "DIAGNOSTICS",
     "EE_POSE",
     "GOAL",
+    "CONFIGURATION",
     "INPUT_TOPICS",
     "JOINT_STATES",
     "MARKERS",
@@ -31,6 +32,9 @@ EE_POSE = "/arm/ee_pose"
 GOAL = "/arm/goal"  # a clicked point: the trajectory re-plans x, y to it
 TASK_ERRORS = "/arm/task_errors"
 DIAGNOSTICS = "/diagnostics"
+# each node's configuration (its parameters, YAML in a std_msgs/String), latched: published
+# when it starts and after every change, so a bag knows what ran when
+CONFIGURATION = "/arm/configuration"
 WORLD_FRAME = "world"
 
 # every topic of the graph and its type (what the recorder records by default)
@@ -44,6 +48,7 @@ TOPIC_TYPES = {
     GOAL: "geometry_msgs/msg/PointStamped",
     TASK_ERRORS: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    CONFIGURATION: "std_msgs/msg/String",
 }
 # topics the graph reads from outside it (a user's goals): a run may have none
 INPUT_TOPICS = frozenset({GOAL})

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 from arm_msgs_py import names
 
-__all__ = ["CLOCK", "CONTROL", "GOAL", "LATEST", "TOPIC_QOS", "VIEW", "QosSpec"]
+__all__ = ["CLOCK", "CONFIGURATION", "CONTROL", "GOAL", "LATEST", "TOPIC_QOS", "VIEW", "QosSpec"]
 
 
 class QosSpec(NamedTuple):
@@ -37,6 +37,10 @@ LATEST = QosSpec("keep_last", 1)
 CLOCK = QosSpec("keep_last", 1)
 VIEW = QosSpec("keep_last", 10)
 
+# a node's configuration: the newest one of each node, kept for late subscribers (a
+# recorder started by hand after the nodes), as robot_state_publisher latches its URDF
+CONFIGURATION = QosSpec("keep_last", 1, "reliable", "transient_local")
+
 # the QoS each topic is published with
 # goals from a user (Foxglove's 3D panel): few, each one matters
 GOAL = QosSpec("keep_last", 10)
@@ -51,4 +55,5 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.MARKERS: VIEW,
     names.DIAGNOSTICS: VIEW,
     names.GOAL: GOAL,
+    names.CONFIGURATION: CONFIGURATION,
 }

@@ -9,7 +9,8 @@ the caller with its reason.  A change is applied as a whole or not at all.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import difflib
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -20,10 +21,14 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.node import Node
+from std_msgs.msg import String
 
-from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_msgs_py import names, qos
+from arm_msgs_py.configuration import configuration_text
+from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, ParamSpec
+from arm_msgs_py.ros_qos import profile
 
-__all__ = ["declare_specs", "descriptor", "plain"]
+__all__ = ["ConfigurationPublisher", "declare_specs", "descriptor", "plain", "unknown_parameters"]
 
 _STATIC_TYPES = {
     "bool": ParameterType.PARAMETER_BOOL,
@@ -73,18 +78,46 @@ def plain(value: Any) -> Any:
     return value
 
 
+def unknown_parameters(
+    given: Collection[str], specs: Sequence[ParamSpec], others: Collection[str] = ()
+) -> list[str]:
+    """One line per name in ``given`` that no spec declares (nor ``others``: the other
+    nodes' names, which a ``/**`` section gives every node), with a "did you mean"."""
+    mine = [s.name for s in specs]
+    lines = []
+    for name in sorted(set(given) - set(mine) - set(ROS_PARAMETERS) - set(others)):
+        close = difflib.get_close_matches(name, mine, n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        lines.append(f"{name!r} is not a parameter of this node (ignored){hint}")
+    return lines
+
+
 def declare_specs(
     node: Node,
     specs: Sequence[ParamSpec],
     apply: Callable[[dict[str, Any]], None] | None = None,
+    others: Collection[str] | None = None,
 ) -> dict[str, Any]:
     """Declare every spec on ``node``; return the validated start-up values.
 
     ``apply(changes)`` is called from the set-parameters callback with the
     checked new values; it may raise ValueError to reject the whole change (the
     reason goes back to the caller).  Start-up values that fail their spec raise
-    ParamError naming the parameter.
+    ParamError naming the parameter.  With ``others`` (the names every other node
+    declares), each given parameter the node does not declare is warned about by
+    its full name with a "did you mean" (ROS itself ignores it silently), and a
+    node given no parameters at all says it runs on its defaults.
     """
+    if others is not None:
+        given = set(getattr(node, "_parameter_overrides", {}))
+        log = node.get_logger()
+        for line in unknown_parameters(given, specs, others):
+            log.warning(f"/{node.get_name()}: parameter {line}")
+        if not given - set(ROS_PARAMETERS):
+            log.warning(
+                f"/{node.get_name()}: no parameters given, running on the defaults (give it a "
+                "scenario: --ros-args --params-file config/scenarios/<scenario>.yaml)"
+            )
     by_name = {s.name: s for s in specs}
     values = {}
     for spec in specs:
@@ -153,3 +186,23 @@ def _empty_array_type(spec: ParamSpec):
         "string_array": Parameter.Type.STRING_ARRAY,
         "bool_array": Parameter.Type.BOOL_ARRAY,
     }[spec.type]
+
+
+class ConfigurationPublisher:
+    """Publishes a node's parameters on ``/arm/configuration`` (latched; see
+    :mod:`arm_msgs_py.configuration`): :meth:`publish` once started, and again with
+    the changes after each one it accepted.  ``stamp_ns()``: the node's sim time."""
+
+    def __init__(
+        self, node: Node, values: Mapping[str, Any], stamp_ns: Callable[[], int] | None = None
+    ) -> None:
+        self.node = node
+        self.values = dict(values)
+        self.stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
+        self.pub = node.create_publisher(String, names.CONFIGURATION, profile(qos.CONFIGURATION))
+
+    def publish(self, changes: Mapping[str, Any] | None = None) -> None:
+        if changes:
+            self.values.update(changes)
+        text = configuration_text(self.node.get_name(), self.stamp_ns(), self.values)
+        self.pub.publish(String(data=text))

@@ -31,6 +31,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
+from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.parse import MessageError
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
@@ -47,6 +48,13 @@ RECORD_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_ALL,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+# the configuration is latched (transient local): subscribed alike, to get each node's newest
+# one even when recording starts after the nodes
+RECORD_LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 DRAIN_QUIET_S = 0.3  # no message for this long [s]: everything queued has been taken
 
@@ -86,7 +94,7 @@ class RecorderNode(Node):
                 message_class(msgtype),
                 topic,
                 lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
-                RECORD_QOS,
+                RECORD_LATCHED_QOS if topic == names.CONFIGURATION else RECORD_QOS,
                 raw=True,
             )
         self.get_logger().info(f"recording {len(topics)} topics to {self.path}")
@@ -106,6 +114,8 @@ class RecorderNode(Node):
                 t = header_stamp_ns(data, topic)
             except MessageError as exc:  # kept, at the time of the last message
                 self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
+        elif topic == names.CONFIGURATION:  # its stamp is in its text: the change's sim time
+            t = configuration_stamp(data, t)
         if stamped and topic != names.DIAGNOSTICS:
             self.last_ns = max(self.last_ns, t)
         self.writer.write(self.connections[topic], t, data)
@@ -121,6 +131,17 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
+
+
+def configuration_stamp(data: bytes, default: int) -> int:
+    """The sim time of a serialized /arm/configuration message (``default`` if none)."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    try:
+        return parse_configuration(deserialize_message(data, String).data).stamp_ns
+    except Exception:  # not a configuration: kept, at the time of the last message
+        return default
 
 
 def main(args=None) -> int:

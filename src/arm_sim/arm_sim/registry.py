@@ -18,7 +18,14 @@ from importlib.metadata import EntryPoint, entry_points
 
 from arm_msgs_py.paramspec import NodeParameters, ParamError
 
-__all__ = ["NODES_GROUP", "PARAMETERS_GROUP", "node_class", "node_package", "node_parameters"]
+__all__ = [
+    "NODES_GROUP",
+    "PARAMETERS_GROUP",
+    "all_parameter_names",
+    "node_class",
+    "node_package",
+    "node_parameters",
+]
 
 PARAMETERS_GROUP = "arm.parameters"
 NODES_GROUP = "arm.nodes"
@@ -46,6 +53,12 @@ def node_parameters(required: tuple[str, ...] = ()) -> dict[str, NodeParameters]
             raise TypeError(f"entry point {ep.value} ({PARAMETERS_GROUP}) is not NodeParameters")
         out[name] = table
     return out
+
+
+def all_parameter_names() -> frozenset[str]:
+    """Every parameter name some registered node declares (what a ``/**`` section may
+    hold)."""
+    return frozenset().union(*(t.names for t in node_parameters().values()))
 
 
 def _node_entry(name: str) -> EntryPoint:

@@ -41,11 +41,12 @@ from arm_msgs_py.convert import (
     diagnostics_msg,
 )
 from arm_msgs_py.parse import MessageError, parse_command
-from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
 from arm_msgs_py.spin import REALTIME_SWITCH_INTERVAL, RejectLog, log_at, run_nodes
 from arm_sim.deadline import DeadlineLoop
 from arm_sim.node_params import SIMULATOR
+from arm_sim.registry import all_parameter_names
 from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
 
 __all__ = ["SimulatorNode", "main"]
@@ -62,7 +63,7 @@ class SimulatorNode(Node):
             # the simulator is the clock: it stamps everything with its own time and
             # must not also follow (and wake up for) the /clock it publishes
             self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.p = declare_specs(self, SIMULATOR.specs, self._on_params)
+        self.p = declare_specs(self, SIMULATOR.specs, self._on_params, all_parameter_names())
         self.physics, q0, qd0, obstacles, _ = SIMULATOR.validate(self.p)
         self.arm = self.physics.arm
         self.joint_names = names.joint_names(self.arm.n)
@@ -97,6 +98,9 @@ class SimulatorNode(Node):
             priority=self.p["realtime_priority"] if not self.lockstep else 0,
             on_priority_error=self.get_logger().warning,
         )
+        # what runs, for every bag (stamped with the simulator's own time)
+        self.config_out = ConfigurationPublisher(self, self.p, lambda: self.core.stamp_ns)
+        self.config_out.publish()
         # wall timers (not /clock: we publish it): start-up / fault watch, diagnostics
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.watch = self.create_timer(0.01, self._watch, clock=wall)
@@ -114,6 +118,8 @@ class SimulatorNode(Node):
         self.p.update(changes)  # the physics parameters are read-only; the rest apply at once
         if hasattr(self, "core"):
             self.core.set(**{k: v for k, v in changes.items() if k in PROTOCOL_PARAMS})
+        if hasattr(self, "config_out"):
+            self.config_out.publish(changes)
 
     # ------------------------------------------------------------- core outputs
     def state(self, stamp_ns: int, ticks: int) -> None:
