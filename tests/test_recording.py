@@ -52,6 +52,22 @@ def test_bag_layout_schemas_and_qos(q5_bag):
     assert mcaps[0].read_bytes()[:8] == b"\x89MCAP0\r\n"
 
 
+def test_chunks_are_zstd_compressed_and_the_q5_bag_is_small(q5_bag):
+    """MCAP chunk compression (zstd, as rosbag2's zstd_fast preset): every chunk is
+    compressed, and the 6 s q5 run with every topic at 1 kHz stays under 4 MB."""
+    from mcap.reader import make_reader
+
+    mcap = next(q5_bag.glob("*.mcap"))
+    with mcap.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    chunks = summary.chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {"zstd"}
+    raw = sum(c.uncompressed_size for c in chunks)
+    packed = sum(c.compressed_size for c in chunks)
+    assert packed < 0.4 * raw, (packed, raw)
+    assert mcap.stat().st_size <= 4 * 2**20, mcap.stat().st_size
+
+
 def test_the_q5_recording_draws_the_wall_and_its_safety_band(q5_bag):
     """Obstacles are world state: declared once under /** and drawn by the simulator."""
     from arm_msgs_py.parse import parse_markers

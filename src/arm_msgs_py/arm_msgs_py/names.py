@@ -8,6 +8,7 @@ __all__ = [
     "DIAGNOSTICS",
     "EE_POSE",
     "GOAL",
+    "BAG_COMPRESSIONS",
     "CONFIGURATION",
     "INPUT_TOPICS",
     "JOINT_STATES",
@@ -50,6 +51,10 @@ TOPIC_TYPES = {
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CONFIGURATION: "std_msgs/msg/String",
 }
+# MCAP chunk compressions a recording may use: zstd (rosbag2's zstd_fast preset writes it;
+# Foxglove reads it natively), or none
+BAG_COMPRESSIONS = ("zstd", "none")
+
 # topics the graph reads from outside it (a user's goals): a run may have none
 INPUT_TOPICS = frozenset({GOAL})
 

@@ -15,7 +15,9 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
+from arm_msgs_py.names import BAG_COMPRESSIONS
 from arm_msgs_py.qos import TOPIC_QOS, QosSpec
 
 __all__ = ["offered_qos", "open_writer", "rosbags_qos"]
@@ -47,10 +49,16 @@ def offered_qos(topic: str) -> list[Qos]:
     return [rosbags_qos(spec)] if spec is not None else []
 
 
-def open_writer(path: Path) -> Writer:
+def open_writer(path: Path, compression: str = "zstd") -> Writer:
     """A rosbag2 (v9, MCAP) writer whose finished chunks are flushed to disk at once,
-    so that a killed recorder leaves every finished chunk readable."""
+    so that a killed recorder leaves every finished chunk readable; with ``zstd`` each
+    chunk is compressed (MCAP chunk compression, what rosbag2's ``zstd_fast`` preset
+    writes: the bag stays one readable .mcap, about a fifth of the size here)."""
+    if compression not in BAG_COMPRESSIONS:
+        raise ValueError(f"compression: one of {list(BAG_COMPRESSIONS)}, got {compression!r}")
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compression == "zstd":
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
     storage = writer.storage
     close_chunk = storage.close_chunk

@@ -349,7 +349,15 @@ RECORDER = NodeParameters(
             "string_array",
             [],
             "scenario parameter files of the run, merged into the bag's metadata (custom_data "
-            "arm.scenario) so that analysis knows the arm, obstacles and gains",
+            "arm.scenario); optional: the nodes' /arm/configuration in the bag says the same",
+            read_only=True,
+        ),
+        ParamSpec(
+            "compression",
+            "string",
+            "zstd",
+            "MCAP chunk compression: zstd (Foxglove reads it natively) or none",
+            choices=names.BAG_COMPRESSIONS,
             read_only=True,
         ),
     ),

@@ -72,7 +72,7 @@ class RecorderNode(Node):
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = open_writer(self.path)
+        self.writer = open_writer(self.path, p["compression"])
         if p["scenario_files"]:
             scen = load_scenario(*p["scenario_files"])
             self.writer.set_custom_data(
