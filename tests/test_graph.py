@@ -242,3 +242,28 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
     np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
     # and the outage mattered: without it the run differs
     assert np.abs(run_scenario(scen, duration=2.0).q - graph.q).max() > 1e-3
+
+
+def test_bringup_checks_the_bag_directory_first_and_takes_the_scenario_after_params(tmp_path):
+    """A recording into a directory that exists is refused before any node starts; the
+    scenario may come after the --params files; the summary's wall time includes the
+    shutdown."""
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    res = bringup("q2_joint_space", "--record", str(taken), "--duration", "0.1")
+    assert res.returncode == 2 and "already exists" in res.stderr, res.stdout + res.stderr
+    assert "starting" not in res.stdout + res.stderr  # nothing was started
+    extra = tmp_path / "short.yaml"
+    extra.write_text("bringup:\n  ros__parameters:\n    duration: 0.2\n")
+    t0 = time.monotonic()
+    res = ros2(
+        "run", "arm_sim", "bringup", "--params", str(extra),
+        str(FIXTURES / "q2_joint_space.yaml"), "--quiet", timeout=120,
+    )  # fmt: skip
+    wall = time.monotonic() - t0
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "sim time   0.200 s of 0.2 s (reached)" in res.stdout, res.stdout
+    import re
+
+    reported = float(re.search(r"wall time\s+([\d.]+) s", res.stdout).group(1))
+    assert 0.0 < reported <= wall  # measured inside the same run, shutdown included

@@ -13,7 +13,7 @@ from arm_control.metrics import clearances, compute_metrics
 from arm_control.offline import main as offline_main
 from arm_control.offline import run_scenario
 from arm_msgs_py.paramspec import ParamError
-from arm_sim.scenario import check_scenario, load_scenario
+from arm_sim.scenario import Scenario, check_scenario, load_scenario
 from arm_sim.world import Obstacles
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
@@ -121,7 +121,7 @@ def test_offline_command_line_rejects_a_bad_scenario(tmp_path, capsys):
         ("controller", "tasks.joint.kp", -1.0, "tasks.joint.kp"),
         ("/**", "obstacles.segments", [0.0, 1.0, 2.0], "segments"),
         ("/**", "obstacles.safety_distance", -1.0, "safety_distance"),
-        ("/**", "tasks.joint.kpp", 1.0, "belong to no node"),
+        ("/**", "tasks.joint.kpp", 1.0, "belongs to no node; did you mean 'tasks.joint.kp'"),
         ("controller", "obstacles.segments", [0.0, 1.0, 2.0, 1.0], "world state"),
         ("simulator", "obstacles.safety_distance", 0.2, "under '/\\*\\*"),
         ("trajectory", "num_joints", 4, "disagree on the arm's number of joints"),
@@ -142,6 +142,67 @@ def test_scenario_files_with_bad_fields_are_rejected_with_the_field(section, key
         scen.sections.setdefault(section, {})[key] = value
     with pytest.raises(ParamError, match=reason):
         check_scenario(scen)
+
+
+def test_every_problem_of_a_scenario_is_reported_at_once_with_the_fix():
+    """Three mistakes in three sections: one run names all three, by full name, with the
+    closest real name."""
+    scen = copy.deepcopy(scenario("q4_task_hierarchy"))
+    scen.sections["controller"]["tasks.posture.kdd"] = 3.0
+    scen.sections["simulator"]["control_perod"] = 0.002
+    scen.sections["trajectory"]["kind"] = "septic"
+    with pytest.raises(ParamError) as err:
+        check_scenario(scen)
+    lines = str(err.value).splitlines()
+    assert (
+        "controller: unknown parameter 'tasks.posture.kdd'; did you mean 'tasks.posture.kd'?"
+        in lines
+    )
+    assert "simulator: unknown parameter 'control_perod'; did you mean 'control_period'?" in lines
+    assert any(line.startswith("trajectory: kind") for line in lines), lines
+
+
+def test_friction_of_the_wrong_length_names_its_full_parameter():
+    scen = copy.deepcopy(scenario("q4_task_hierarchy"))
+    scen.common["friction.viscous"] = [0.1, 0.1]
+    with pytest.raises(ParamError, match=r"friction\.viscous: expected 3 values"):
+        check_scenario(scen)
+
+
+def test_a_four_link_variant_of_a_seed_scenario_is_one_block_changed():
+    """The arm is declared once, under /**: the 4-link Q3 changes that block only (the
+    arm, its friction, limits and start), and every node follows, the trajectory's joint
+    count included; the end effector still reaches its goal."""
+    import yaml
+
+    doc = yaml.safe_load((SCENARIOS / "q3_operational_space.yaml").read_text())
+    common = doc["/**"]["ros__parameters"]
+    common["arm"] = {
+        "link_lengths": [0.8, 0.8, 0.7, 0.7],
+        "link_masses": [1.0, 0.8, 0.6, 0.4],
+        "com_fractions": [0.5, 0.5, 0.5, 0.5],
+        "link_inertias": [0.05, 0.04, 0.025, 0.016],
+        "gravity": 9.81,
+    }
+    common["friction"] = {**common["friction"], "viscous": [0.2, 0.1, 0.05, 0.05],
+                          "coulomb": [0.3, 0.2, 0.1, 0.1], "static": [0.6, 0.4, 0.2, 0.2]}  # fmt: skip
+    common["torque_limits"] = [150.0, 80.0, 40.0, 20.0]
+    common["initial_positions"] = [0.5, 0.6, -0.4, -0.3]
+    changed = [
+        k
+        for k in doc
+        if doc[k] != yaml.safe_load((SCENARIOS / "q3_operational_space.yaml").read_text())[k]
+    ]
+    assert changed == ["/**"]
+    scen = Scenario.from_document(doc)
+    built = check_scenario(scen)
+    assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == 4
+    run = run_scenario(scen)
+    assert run.q.shape[1] == 4
+    # theta, x, y at the end of Q3's cubic, within 1 cm and 1 deg: the fourth joint's
+    # self-motion is not regulated (Q3's stack has no posture level) and meets the friction
+    goal = np.array([0.0, 2.0, 1.0])
+    assert np.abs(run.ee[-1] - goal).max() < 2e-2, run.ee[-1]
 
 
 def test_every_shipped_scenario_is_valid():

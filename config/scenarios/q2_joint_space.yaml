@@ -6,6 +6,25 @@
 /**:
   ros__parameters:
     use_sim_time: true
+    # the arm, declared once for every node (a node's own section may override it: the
+    # controller's model can differ from the simulated truth); N joints = len(link_lengths)
+    arm:                     # three 1 m, 1 kg uniform rods: a desk-sized arm, I = m l^2 / 12
+      link_lengths: [1.0, 1.0, 1.0]
+      link_masses: [1.0, 1.0, 1.0]
+      com_fractions: [0.5, 0.5, 0.5]
+      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
+      gravity: 9.81
+    # the plant: joint friction (which the controller's model does not know), the
+    # actuators' limits [N m] (the controller's too: its lowest levels give way first),
+    # and where it starts
+    friction:                # a geared joint: ~1% of the 44 N m gravity load at joint 1
+      viscous: [0.2, 0.1, 0.05]      # [N m s/rad]
+      coulomb: [0.3, 0.2, 0.1]       # [N m]
+      static: [0.6, 0.4, 0.2]        # [N m] break-away, twice Coulomb
+      stribeck_velocity: 0.1         # [rad/s]
+      stiction_velocity: 0.02        # [rad/s] smooth region, resolved by 0.5 ms RK4 steps
+    torque_limits: [150.0, 80.0, 40.0]
+    initial_positions: [-1.0471975511965976, 0.5235987755982988, 0.5235987755982988]  # [-60, 30, 30] deg
 
 bringup:
   ros__parameters:
@@ -13,20 +32,6 @@ bringup:
 
 simulator:
   ros__parameters:
-    arm:                     # three 1 m, 1 kg uniform rods: a desk-sized arm, I = m l^2 / 12
-      link_lengths: [1.0, 1.0, 1.0]
-      link_masses: [1.0, 1.0, 1.0]
-      com_fractions: [0.5, 0.5, 0.5]
-      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
-      gravity: 9.81
-    friction:                # a geared joint: ~1% of the 44 N m gravity load at joint 1
-      viscous: [0.2, 0.1, 0.05]      # [N m s/rad]
-      coulomb: [0.3, 0.2, 0.1]       # [N m]
-      static: [0.6, 0.4, 0.2]        # [N m] break-away, twice Coulomb
-      stribeck_velocity: 0.1         # [rad/s]
-      stiction_velocity: 0.02        # [rad/s] smooth region, resolved by 0.5 ms RK4 steps
-    torque_limits: [150.0, 80.0, 40.0]   # [N m] ~3x the worst static gravity load per joint
-    initial_positions: [-1.0471975511965976, 0.5235987755982988, 0.5235987755982988]  # [-60, 30, 30] deg
     control_period: 0.001    # [s] 1 kHz, a typical torque loop
     substeps: 2
 
@@ -41,14 +46,7 @@ trajectory:
 
 controller:
   ros__parameters:
-    arm:                     # the controller's model (here equal to the truth)
-      link_lengths: [1.0, 1.0, 1.0]
-      link_masses: [1.0, 1.0, 1.0]
-      com_fractions: [0.5, 0.5, 0.5]
-      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
-      gravity: 9.81
     task_stack: [joint]
-    torque_limits: [150.0, 80.0, 40.0]   # [N m] the simulator's: the lowest levels give way first
     tasks:
       joint: {kp: 400.0, kd: 40.0}   # wn = 20 rad/s, critically damped
 

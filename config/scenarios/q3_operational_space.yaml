@@ -5,19 +5,17 @@
 /**:
   ros__parameters:
     use_sim_time: true
-
-bringup:
-  ros__parameters:
-    duration: 4.0
-
-simulator:
-  ros__parameters:
+    # the arm, declared once for every node (a node's own section may override it: the
+    # controller's model can differ from the simulated truth); N joints = len(link_lengths)
     arm:
       link_lengths: [1.0, 1.0, 1.0]
       link_masses: [1.0, 1.0, 1.0]
       com_fractions: [0.5, 0.5, 0.5]
       link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
       gravity: 9.81
+    # the plant: joint friction (which the controller's model does not know), the
+    # actuators' limits [N m] (the controller's too: its lowest levels give way first),
+    # and where it starts
     friction:
       viscous: [0.2, 0.1, 0.05]
       coulomb: [0.3, 0.2, 0.1]
@@ -26,6 +24,13 @@ simulator:
       stiction_velocity: 0.02
     torque_limits: [150.0, 80.0, 40.0]
     initial_positions: [0.5235987755982988, 1.0471975511965976, -0.5235987755982988]  # [30, 60, -30] deg
+
+bringup:
+  ros__parameters:
+    duration: 4.0
+
+simulator:
+  ros__parameters:
     control_period: 0.001
     substeps: 2
 
@@ -41,14 +46,7 @@ trajectory:
 
 controller:
   ros__parameters:
-    arm:
-      link_lengths: [1.0, 1.0, 1.0]
-      link_masses: [1.0, 1.0, 1.0]
-      com_fractions: [0.5, 0.5, 0.5]
-      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
-      gravity: 9.81
     task_stack: [operational]
-    torque_limits: [150.0, 80.0, 40.0]   # [N m] the simulator's: the lowest levels give way first
     tasks:
       operational: {kp: 400.0, kd: 40.0, coordinates: [theta, x, "y"]}   # wn = 20 rad/s
 

@@ -13,6 +13,25 @@
 /**:
   ros__parameters:
     use_sim_time: true
+    # the arm, declared once for every node (a node's own section may override it: the
+    # controller's model can differ from the simulated truth); N joints = len(link_lengths)
+    arm:
+      link_lengths: [1.0, 1.0, 1.0]
+      link_masses: [1.0, 1.0, 1.0]
+      com_fractions: [0.5, 0.5, 0.5]
+      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
+      gravity: 9.81
+    # the plant: joint friction (which the controller's model does not know), the
+    # actuators' limits [N m] (the controller's too: its lowest levels give way first),
+    # and where it starts
+    friction:
+      viscous: [0.2, 0.1, 0.05]
+      coulomb: [0.3, 0.2, 0.1]
+      static: [0.6, 0.4, 0.2]
+      stribeck_velocity: 0.1
+      stiction_velocity: 0.02
+    torque_limits: [150.0, 80.0, 40.0]
+    initial_positions: [-0.6981317007977318, 1.0471975511965976, 0.5235987755982988]  # [-40, 60, 30] deg
     # world state, declared once: the simulator draws it, the controller avoids it
     obstacles:
       segments: [1.45, 1.25, 2.8, 1.25]   # x1 y1 x2 y2 [m]: a wall at y = 1.25 m
@@ -24,20 +43,6 @@ bringup:
 
 simulator:
   ros__parameters:
-    arm:
-      link_lengths: [1.0, 1.0, 1.0]
-      link_masses: [1.0, 1.0, 1.0]
-      com_fractions: [0.5, 0.5, 0.5]
-      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
-      gravity: 9.81
-    friction:
-      viscous: [0.2, 0.1, 0.05]
-      coulomb: [0.3, 0.2, 0.1]
-      static: [0.6, 0.4, 0.2]
-      stribeck_velocity: 0.1
-      stiction_velocity: 0.02
-    torque_limits: [150.0, 80.0, 40.0]
-    initial_positions: [-0.6981317007977318, 1.0471975511965976, 0.5235987755982988]  # [-40, 60, 30] deg
     control_period: 0.001
     substeps: 2
 
@@ -52,18 +57,11 @@ trajectory:
 
 controller:
   ros__parameters:
-    arm:
-      link_lengths: [1.0, 1.0, 1.0]
-      link_masses: [1.0, 1.0, 1.0]
-      com_fractions: [0.5, 0.5, 0.5]
-      link_inertias: [0.08333333333333333, 0.08333333333333333, 0.08333333333333333]
-      gravity: 9.81
     task_stack: [obstacle, operational, posture]
-    torque_limits: [150.0, 80.0, 40.0]   # [N m] the simulator's: the lowest levels give way first
     tasks:
       obstacle: {kp: 200.0, kd: 30.0, margin: 0.02}   # barrier rates 10 and 20 /s
       operational: {kp: 100.0, kd: 20.0, coordinates: [x, "y"]}     # wn = 10 rad/s: gentle when it rounds the wall
-      posture: {kp: 10.0, kd: 6.0, target: [0.0, 0.0, 0.0]}
+      posture: {kp: 10.0, kd: 6.0, target: []}
 
 recorder:
   ros__parameters:

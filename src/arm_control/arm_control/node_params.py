@@ -29,6 +29,7 @@ __all__ = [
     "TRAJECTORY",
     "ControllerSetup",
     "TrajectorySetup",
+    "trajectory_joints",
 ]
 
 # the controller node's own options (not part of the control law)
@@ -147,9 +148,10 @@ TRAJECTORY_PARAMS = (
     ParamSpec(
         "num_joints",
         "integer",
-        3,
-        "number of arm joints (for checking coordinate names)",
-        low=1,
+        0,
+        "number of arm joints, for checking coordinate names; 0 = as many as arm.link_lengths "
+        "has (declare the arm once, under /**)",
+        low=0,
         high=64,
     ),
     ParamSpec(
@@ -201,7 +203,7 @@ class TrajectorySetup(NamedTuple):
 def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
     """The Trajectory of validated trajectory parameters (ParamError with the reason)."""
     coords: Sequence[str] = p["coordinates"]
-    known = coordinate_names(int(p["num_joints"]))
+    known = coordinate_names(trajectory_joints(p))
     bad = [c for c in coords if c not in known]
     if bad:
         raise UnknownCoordinate(f"coordinates: unknown {bad}; known: {list(known)}")
@@ -235,6 +237,9 @@ def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
     )
 
 
-TRAJECTORY = NodeParameters(
-    "trajectory", TRAJECTORY_PARAMS, _build_trajectory, lambda p: int(p["num_joints"])
-)
+def trajectory_joints(p: Mapping[str, Any]) -> int:
+    """The trajectory's number of joints: ``num_joints``, or the arm's."""
+    return int(p["num_joints"]) or len(p["arm.link_lengths"])
+
+
+TRAJECTORY = NodeParameters("trajectory", TRAJECTORY_PARAMS, _build_trajectory, trajectory_joints)

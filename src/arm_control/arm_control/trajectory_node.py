@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_control.goals import GoalError, plan_to_goal
-from arm_control.node_params import TRAJECTORY
+from arm_control.node_params import TRAJECTORY, trajectory_joints
 from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.convert import SetpointFiller
@@ -64,7 +64,7 @@ class TrajectoryNode(Node):
         self.setup = setup
         self.schedule = setup.schedule(self)
         setup.trajectory.sample(setup.trajectory.t0)  # compiled now, not on the start
-        self.joint_names = names.joint_names(int(self.p["num_joints"]))
+        self.joint_names = names.joint_names(trajectory_joints(self.p))
         coords = setup.trajectory.coordinates
         self.setpoint_out = SetpointFiller(coords)
         if self.state_sub is None:

@@ -16,6 +16,7 @@ values that must fit together are checked).  Every bad value, anywhere, is a
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -23,7 +24,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TYPES", "NodeParameters", "ParamError", "ParamSpec", "check_params", "defaults"]
+__all__ = [
+    "did_you_mean",
+    "TYPES",
+    "NodeParameters",
+    "ParamError",
+    "ParamSpec",
+    "check_params",
+    "defaults",
+]
 
 TYPES = (
     "bool",
@@ -111,23 +120,35 @@ def defaults(specs: tuple[ParamSpec, ...]) -> dict[str, Any]:
     return {s.name: s.default for s in specs}
 
 
+def did_you_mean(name: str, known) -> str:
+    """``; did you mean 'x'?`` for the closest of ``known`` to ``name`` ('' if none is)."""
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
 def check_params(
     specs: tuple[ParamSpec, ...], values: Mapping[str, Any], strict: bool = True
 ) -> dict[str, Any]:
     """Defaults overridden by ``values``, each checked against its spec.
 
     With ``strict``, a name that no spec declares is an error (a mistyped field
-    in a scenario file must not be silently ignored).
+    in a scenario file must not be silently ignored).  Every problem is reported at
+    once, one per line: each unknown name with a "did you mean", each bad value.
     """
     by_name = {s.name: s for s in specs}
+    problems = []
     if strict:
-        unknown = sorted(k for k in values if k not in by_name and k not in ROS_PARAMETERS)
-        if unknown:
-            raise ParamError(f"unknown parameter(s) {unknown}; known: {sorted(by_name)}")
+        for k in sorted(k for k in values if k not in by_name and k not in ROS_PARAMETERS):
+            problems.append(f"unknown parameter {k!r}{did_you_mean(k, by_name)}")
     out = defaults(specs)
     for k, v in values.items():
         if k in by_name:
-            out[k] = by_name[k].check(v)
+            try:
+                out[k] = by_name[k].check(v)
+            except ParamError as exc:
+                problems.append(str(exc))
+    if problems:
+        raise ParamError("\n".join(problems))
     return out
 
 
@@ -156,11 +177,14 @@ class NodeParameters:
         object.__setattr__(self, "names", frozenset(names))
 
     def check(self, values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
-        """Defaults overridden by ``values``, each checked (see :func:`check_params`)."""
+        """Defaults overridden by ``values``, each checked (see :func:`check_params`);
+        every problem on its own line, prefixed with the node's name."""
         try:
             return check_params(self.specs, values, strict)
         except ParamError as exc:
-            raise ParamError(f"{self.node}: {exc}") from exc
+            raise ParamError(
+                "\n".join(f"{self.node}: {line}" for line in str(exc).splitlines())
+            ) from exc
 
     def validate(self, values: Mapping[str, Any], strict: bool = True) -> Any:
         """Check every value, then build the core objects (ParamError with the reason)."""

@@ -9,7 +9,6 @@ the caller with its reason.  A change is applied as a whole or not at all.
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
@@ -25,7 +24,7 @@ from std_msgs.msg import String
 
 from arm_msgs_py import names, qos
 from arm_msgs_py.configuration import configuration_text
-from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, ParamSpec
+from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, ParamSpec, did_you_mean
 from arm_msgs_py.ros_qos import profile
 
 __all__ = ["ConfigurationPublisher", "declare_specs", "descriptor", "plain", "unknown_parameters"]
@@ -86,9 +85,9 @@ def unknown_parameters(
     mine = [s.name for s in specs]
     lines = []
     for name in sorted(set(given) - set(mine) - set(ROS_PARAMETERS) - set(others)):
-        close = difflib.get_close_matches(name, mine, n=1, cutoff=0.6)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        lines.append(f"{name!r} is not a parameter of this node (ignored){hint}")
+        lines.append(
+            f"{name!r} is not a parameter of this node (ignored){did_you_mean(name, mine)}"
+        )
     return lines
 
 

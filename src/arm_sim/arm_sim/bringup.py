@@ -57,7 +57,12 @@ def find_executable(package: str, executable: str) -> list[str]:
 
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
-    parser.add_argument("scenario", help="scenario parameter file (config/scenarios/*.yaml)")
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario parameter file (config/scenarios/*.yaml); before or after the options",
+    )
     parser.add_argument(
         "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
     )
@@ -96,7 +101,13 @@ def parse_args(argv):
         "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
     )
     parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.scenario is None:
+        # "--params X.yaml scenario.yaml": the scenario is the file after the --params files
+        if len(args.params) < 2:
+            parser.error("the following arguments are required: scenario")
+        args.scenario = args.params.pop()
+    return args
 
 
 class Run:
@@ -104,6 +115,11 @@ class Run:
 
     def __init__(self, args) -> None:
         self.args = args
+        if args.record and Path(args.record).exists():  # before anything starts
+            raise ValueError(
+                f"--record: {args.record} already exists (a bag is never overwritten): "
+                "choose another directory or remove it"
+            )
         files = [Path(args.scenario), *map(Path, args.params)]
         scen = load_scenario(*files)
         bridge = ["foxglove_bridge"] if args.foxglove is not None else []
@@ -241,7 +257,13 @@ def _summary(
         f"  rate       {watcher.rate:.0f} ticks/s once running, {watcher.rate * run.dt:.2f}x real time"
     )
     if run.args.record:
-        print(f"  recorded   {run.args.record}")
+        code = statuses.get("recorder")
+        ok = code in (0, -signal.SIGINT) and (Path(run.args.record) / "metadata.yaml").is_file()
+        print(
+            f"  recorded   {run.args.record}"
+            if ok
+            else f"  recording  FAILED (recorder exit {code}): {run.args.record} is not a finished bag"
+        )
     for name, code in statuses.items():
         print(f"  {name:<11} exit {code}")
 

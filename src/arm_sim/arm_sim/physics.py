@@ -62,7 +62,7 @@ class Friction:
         """Validated friction for ``n`` joints; scalars apply to every joint."""
 
         def per_joint(name, v):
-            arr = np.full(n, float(v)) if np.isscalar(v) else check_vector(name, v, n)
+            arr = np.full(n, float(v)) if np.isscalar(v) else check_vector(f"friction.{name}", v, n)
             if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
                 raise ValueError(f"friction.{name}: must be finite and >= 0, got {arr.tolist()}")
             return tuple(arr.tolist())

@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError
+from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, did_you_mean
 from arm_sim.node_params import BRINGUP
 from arm_sim.registry import node_parameters
 from arm_sim.world import WORLD_NAMES
@@ -145,37 +145,48 @@ def check_scenario(scen: Scenario, required: tuple[str, ...] = ()) -> dict[str, 
     * the nodes that know the arm agree on its number of joints.
     """
     tables = node_parameters(required)
+    problems: list[str] = []
     unknown_sections = sorted(n for n in scen.sections if n not in tables)
-    if unknown_sections:
-        raise ScenarioError(
-            f"unknown section(s) {unknown_sections}; the nodes are {sorted(tables)} and {COMMON}"
+    for n in unknown_sections:
+        problems.append(
+            f"unknown section {n!r}{did_you_mean(n, tables)}; the nodes are {sorted(tables)} "
+            f"and {COMMON}"
         )
     for node, values in scen.sections.items():
         world = sorted(k for k in values if k in WORLD_NAMES)
         if world:
-            raise ScenarioError(
+            problems.append(
                 f"{node}: {world} are world state, read by the simulator and the controller: "
                 f"declare them once for every node, under '{COMMON}: ros__parameters: "
                 "obstacles: ...', not in a node's section"
             )
     known = set(ROS_PARAMETERS).union(*(t.names for t in tables.values()))
-    stray = sorted(k for k in scen.common if k not in known)
-    if stray:
-        raise ScenarioError(f"{COMMON}: parameter(s) {stray} belong to no node")
+    for k in sorted(k for k in scen.common if k not in known):
+        problems.append(f"{COMMON}: parameter {k!r} belongs to no node{did_you_mean(k, known)}")
     built: dict[str, Any] = {}
     joints: dict[str, int] = {}
     for node, table in tables.items():
+        if node in unknown_sections:
+            continue
         values = {
             **{k: v for k, v in scen.common.items() if k in table.names},
             **scen.sections.get(node, {}),
         }
-        checked = table.check(values)
-        built[node] = table.build_checked(checked)
+        try:
+            checked = table.check(values)
+            built[node] = table.build_checked(checked)
+        except ParamError as exc:  # every node's problems, not only the first one's
+            problems += str(exc).splitlines()
+            continue
         if table.joints is not None:
             joints[node] = table.joints(checked)
     if len(set(joints.values())) > 1:
-        raise ScenarioError(
+        problems.append(
             "the nodes disagree on the arm's number of joints: "
             + ", ".join(f"{n} {j}" for n, j in sorted(joints.items()))
+            + " (a node's joints are its arm.link_lengths; the trajectory's num_joints, if set, "
+            "must agree: declare the arm once, under /**)"
         )
+    if problems:
+        raise ScenarioError("\n".join(problems))
     return built
