@@ -259,6 +259,41 @@ def bench_graph() -> None:
     row("graph q5 lockstep, recorded, --in-process", g_in_rec, "ticks/s")
 
 
+def bench_recording() -> None:
+    """The recorder's cost and the bag's size, q5 through the graph, chunk compression off
+    and on (zstd, the default), alternately in the same run (best of two each)."""
+    import re
+
+    env = _ros_env(120)
+    figures: dict[str, list[tuple[float, float]]] = {"none": [], "zstd": []}
+    for _ in range(2):
+        for mode in ("none", "zstd"):
+            extra = ROOT / "bench" / f".recorder_{mode}.yaml"
+            extra.write_text(f"recorder:\n  ros__parameters:\n    compression: {mode}\n")
+            try:
+                out = _bringup(env, "--params", str(extra))
+            finally:
+                extra.unlink()
+            m = re.search(r"wrote \d+ messages to \S+: ([\d.]+) MiB, ([\d.]+) s of CPU", out)
+            if m:
+                figures[mode].append((float(m.group(2)), float(m.group(1))))
+    if not figures["none"] or not figures["zstd"]:
+        row("recording: no recorder summary", float("nan"), "")
+        return
+    cpu_none, size_none = min(figures["none"])
+    cpu_zstd, size_zstd = min(figures["zstd"])
+    row("recording q5 (6 s, every topic), no compression: recorder CPU", cpu_none, "s")
+    row("recording q5, no compression: bag", size_none, "MiB")
+    row(
+        "recording q5, zstd chunks (default): recorder CPU",
+        cpu_zstd,
+        "s",
+        f"<= 1.10 x uncompressed: ratio {cpu_zstd / cpu_none:.2f}",
+        cpu_zstd <= 1.10 * cpu_none,
+    )
+    row("recording q5, zstd chunks: bag", size_zstd, "MiB", "<= 4 MB", size_zstd * 2**20 <= 4e6)
+
+
 def bench_load() -> None:
     """Real-time mode at 1 kHz, recorded, alone and with the other core fully loaded by a
     busy process: the simulator's own late ticks, state-to-command latency and the share
@@ -477,6 +512,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "model": bench_model,
     "control": bench_control,
     "graph": bench_graph,
+    "recording": bench_recording,
     "load": bench_load,
     "startup": bench_startup,
     "foxglove": bench_foxglove,

@@ -35,3 +35,39 @@ def test_layout_panels_and_topics():
             if path:
                 topic = re.match(r"(/[A-Za-z0-9_/]+?)(\.|$)", path).group(1)
                 assert topic in TOPIC_TYPES, (pid, path)
+
+
+def test_each_scenario_has_a_layout_whose_plots_follow_its_coordinates():
+    """config/foxglove/<scenario>.json is what tools/foxglove_layout.py makes (it cannot go
+    stale), and its task-error plot names each row as the controller labels it."""
+    import sys
+
+    sys.path.insert(0, str(LAYOUT.parents[2] / "tools"))
+    from foxglove_layout import shipped
+
+    from arm_sim.scenario import check_scenario, load_scenario
+
+    layouts = shipped()
+    assert len(layouts) == 4
+    for path, layout in layouts.items():
+        assert json.loads(path.read_text()) == layout, (
+            f"{path.name}: run tools/foxglove_layout.py --all"
+        )
+        scen = LAYOUT.parents[1] / "scenarios" / f"{path.stem}.yaml"
+        built = check_scenario(load_scenario(scen))
+        stack = built["controller"].controller.stack
+        labels = [
+            f"{t.name}/{c}" if not t.name == "obstacle" else None
+            for t in stack.tasks
+            for c in t.coordinates
+        ]
+        for p in layout["configById"]["Plot!errors"]["paths"]:
+            index = int(re.search(r"position\[(\d+)\]", p["value"]).group(1))
+            assert labels[index] == p["label"], (path.name, p)
+        coords = built["trajectory"].trajectory.coordinates
+        for p in (
+            layout["configById"]["Plot!joints"]["paths"] + layout["configById"]["Plot!ee"]["paths"]
+        ):
+            m = re.search(r"positions\[(\d+)\]", p["value"])
+            if m:
+                assert p["label"] == f"{coords[int(m.group(1))]} setpoint", (path.name, p)

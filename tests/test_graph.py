@@ -267,3 +267,16 @@ def test_bringup_checks_the_bag_directory_first_and_takes_the_scenario_after_par
 
     reported = float(re.search(r"wall time\s+([\d.]+) s", res.stdout).group(1))
     assert 0.0 < reported <= wall  # measured inside the same run, shutdown included
+
+
+def test_a_split_recording_of_the_graph_equals_offline(tmp_path):
+    """The recorder splitting by sim time (max_bag_duration 1 s): four files for Q3's 4 s,
+    and the bag read back is the offline run to 1e-9, every state in it."""
+    split = tmp_path / "split.yaml"
+    split.write_text("recorder:\n  ros__parameters:\n    max_bag_duration: 1.0\n")
+    graph, out = recorded(tmp_path, "q3_operational_space", "--params", str(split))
+    bag = tmp_path / "q3_operational_space_bag"
+    assert len(list(bag.glob("q3_operational_space_bag_*.mcap"))) >= 4
+    offline = run_scenario(FIXTURES / "q3_operational_space.yaml")
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)

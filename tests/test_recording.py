@@ -173,3 +173,66 @@ def test_recorder_killed_leaves_finished_chunks_that_recover(tmp_path):
 
     data = read_bag(tmp_path / "recovered")
     assert data.t.size == res.topics["/joint_states"] and np.all(np.diff(data.t) > 0)
+
+
+def _joint_state_cdr(typestore, stamp_ns: int) -> bytes:
+    JointState = typestore.types["sensor_msgs/msg/JointState"]
+    Header = typestore.types["std_msgs/msg/Header"]
+    Time = typestore.types["builtin_interfaces/msg/Time"]
+    msg = JointState(
+        Header(Time(stamp_ns // 10**9, stamp_ns % 10**9), ""),
+        ["joint1", "joint2", "joint3"],
+        np.full(3, stamp_ns * 1e-9),
+        np.zeros(3),
+        np.zeros(3),
+    )
+    return bytes(typestore.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+
+@pytest.mark.parametrize(("max_size", "max_duration", "files"), [(0, 1.0, 5), (40_000, 0.0, None)])
+def test_a_bag_split_by_duration_or_size_reads_back_whole(tmp_path, max_size, max_duration, files):
+    """max_bag_duration / max_bag_size, as rosbag2 splits: <name>_<k>.mcap files and one
+    metadata.yaml; rosbags reads every message back in order, and so does read_bag."""
+    from arm_control.bagdata import read_bag
+    from arm_sim.bagwriter import BagWriter
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    bag = tmp_path / "split"
+    w = BagWriter(bag, max_size=max_size, max_duration_ns=int(max_duration * 1e9))
+    key = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", ts, [])
+    stamps = [k * 10_000_000 for k in range(500)]  # 5 s at 100 Hz
+    for s in stamps:
+        w.write(key, s, _joint_state_cdr(ts, s))
+    w.close()
+    mcaps = sorted(p.name for p in bag.glob("*.mcap"))
+    if files is not None:
+        assert mcaps == [f"split_{k}.mcap" for k in range(files)]
+    else:
+        assert len(mcaps) > 2, mcaps  # by size
+    assert not list(bag.glob(".*"))  # no unfinished part left
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert sorted(meta["relative_file_paths"]) == mcaps and meta["message_count"] == 500
+    with AnyReader([bag], default_typestore=ts) as reader:
+        got = [t for _, t, _ in reader.messages()]
+    assert got == stamps
+    data = read_bag(bag)
+    np.testing.assert_allclose(data.t, np.array(stamps) / 1e9)
+    np.testing.assert_allclose(data.q[:, 0], np.array(stamps) / 1e9)
+
+
+def test_a_split_bag_left_unfinished_recovers_every_finished_split(tmp_path):
+    from arm_sim.bagwriter import BagWriter
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    bag = tmp_path / "killed"
+    w = BagWriter(bag, max_duration_ns=1_000_000_000)
+    key = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", ts, [])
+    for k in range(350):  # 3.5 s: three finished splits and the start of a fourth
+        w.write(key, k * 10_000_000, _joint_state_cdr(ts, k * 10_000_000))
+    w.writer.storage.bio.flush()  # what a killed recorder leaves: no close, no metadata
+    assert not (bag / "metadata.yaml").exists()
+    res = recover(bag, tmp_path / "recovered")
+    assert res.topics["/joint_states"] >= 300  # every finished split
+    with AnyReader([tmp_path / "recovered"], default_typestore=ts) as reader:
+        got = [t for _, t, _ in reader.messages()]
+    assert got == [k * 10_000_000 for k in range(len(got))]  # in order, none lost between

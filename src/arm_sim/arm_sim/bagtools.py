@@ -36,59 +36,69 @@ class RecoveryResult:
         self.reason = reason
 
 
-def _mcap_file(path: Path) -> Path:
+def _split_index(f: Path) -> int:
+    tail = f.parent.name if f.parent.name.startswith(".") else f.stem
+    head, _, k = tail.rpartition("_")
+    return int(k) if head and k.isdigit() else 0
+
+
+def _mcap_files(path: Path) -> list[Path]:
+    """A bag's .mcap files in order: one, or the splits (``<name>_<k>.mcap``) and the
+    unfinished one a killed recorder left in ``.<name>_<k>/``."""
     if path.is_file():
-        return path
-    files = sorted(path.glob("*.mcap"))
+        return [path]
+    files = [*path.glob("*.mcap"), *path.glob(".*/*.mcap")]
     if not files:
         raise FileNotFoundError(f"{path}: no .mcap file")
-    return files[0]
+    return sorted(files, key=_split_index)
 
 
 def recover(src: str | Path, out: str | Path | None = None) -> RecoveryResult:
     """Copy every complete message of ``src`` (a bag directory or .mcap) into a new bag ``out``."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     src = Path(src)
-    mcap_path = _mcap_file(src)
+    mcap_paths = _mcap_files(src)
     out = (
         Path(out)
         if out is not None
         else src.with_name(src.name.removesuffix(".mcap") + "_recovered")
     )
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
     counts: dict[str, int] = {}
     truncated, reason = False, "complete"
     writer = open_writer(out)
-    conns = {}
+    conns: dict[tuple[str, str], object] = {}  # (topic, type) -> the new bag's connection
     total = 0
     try:
-        with mcap_path.open("rb") as stream:
-            try:
-                for record in StreamReader(stream, validate_crcs=True).records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        channels[record.id] = record
-                    elif isinstance(record, Message):
-                        ch = channels[record.channel_id]
-                        if ch.id not in conns:
+        for mcap_path in mcap_paths:  # each split in order; each has its own channel ids
+            schemas: dict[int, Schema] = {}
+            channels: dict[int, Channel] = {}
+            with mcap_path.open("rb") as stream:
+                try:
+                    for record in StreamReader(stream, validate_crcs=True).records:
+                        if isinstance(record, Schema):
+                            schemas[record.id] = record
+                        elif isinstance(record, Channel):
+                            channels[record.id] = record
+                        elif isinstance(record, Message):
+                            ch = channels[record.channel_id]
                             schema = schemas[ch.schema_id]
-                            if schema.name not in typestore.types:  # a type Jazzy lacks: its schema
-                                typestore.register(
-                                    get_types_from_msg(schema.data.decode(), schema.name)
+                            key = (ch.topic, schema.name)
+                            if key not in conns:
+                                if schema.name not in typestore.types:  # a type Jazzy lacks
+                                    typestore.register(
+                                        get_types_from_msg(schema.data.decode(), schema.name)
+                                    )
+                                conns[key] = writer.add_connection(
+                                    ch.topic,
+                                    schema.name,
+                                    typestore=typestore,
+                                    offered_qos_profiles=offered_qos(ch.topic),
                                 )
-                            conns[ch.id] = writer.add_connection(
-                                ch.topic,
-                                schema.name,
-                                typestore=typestore,
-                                offered_qos_profiles=offered_qos(ch.topic),
-                            )
-                        writer.write(conns[ch.id], record.log_time, record.data)
-                        counts[ch.topic] = counts.get(ch.topic, 0) + 1
-                        total += 1
-            except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
-                truncated, reason = True, f"{type(exc).__name__}: {exc}"
+                            writer.write(conns[key], record.log_time, record.data)
+                            counts[ch.topic] = counts.get(ch.topic, 0) + 1
+                            total += 1
+                except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
+                    truncated, reason = True, f"{mcap_path.name}: {type(exc).__name__}: {exc}"
     finally:
         writer.close()
     return RecoveryResult(out, total, counts, truncated, reason)

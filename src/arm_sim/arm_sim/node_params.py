@@ -360,6 +360,22 @@ RECORDER = NodeParameters(
             choices=names.BAG_COMPRESSIONS,
             read_only=True,
         ),
+        ParamSpec(
+            "max_bag_size",
+            "integer",
+            0,
+            "split the bag into files of about this many bytes, as rosbag2 does (0 = one file)",
+            low=0,
+            read_only=True,
+        ),
+        ParamSpec(
+            "max_bag_duration",
+            "double",
+            0.0,
+            "split the bag into files of this much sim time [s], as rosbag2 does (0 = one file)",
+            low=0.0,
+            read_only=True,
+        ),
     ),
     _check_recorder,
 )

@@ -36,7 +36,7 @@ from arm_msgs_py.parse import MessageError
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
-from arm_sim.bagwriter import offered_qos, open_writer
+from arm_sim.bagwriter import BagWriter, offered_qos
 from arm_sim.msgtypes import message_class, starts_with_stamp
 from arm_sim.node_params import RECORDER
 from arm_sim.scenario import load_scenario
@@ -72,17 +72,23 @@ class RecorderNode(Node):
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = open_writer(self.path, p["compression"])
+        custom = {}
         if p["scenario_files"]:
             scen = load_scenario(*p["scenario_files"])
-            self.writer.set_custom_data(
-                "arm.scenario", yaml.safe_dump(scen.document(), sort_keys=True)
-            )
+            custom["arm.scenario"] = yaml.safe_dump(scen.document(), sort_keys=True)
+        self.writer = BagWriter(
+            self.path,
+            p["compression"],
+            max_size=p["max_bag_size"],
+            max_duration_ns=int(round(p["max_bag_duration"] * 1e9)),
+            custom_data=custom,
+        )
         self.connections = {}
         self.counts = dict.fromkeys(topics, 0)
         self.last_ns = 0
         self.closed = False
         self.last_message_wall = time.monotonic()
+        self.cpu_start: float | None = None  # the process's CPU time at the first message
         for topic in topics:
             msgtype = names.TOPIC_TYPES[topic]
             conn = self.writer.add_connection(
@@ -108,6 +114,8 @@ class RecorderNode(Node):
         if self.closed:
             return
         self.last_message_wall = time.monotonic()
+        if self.cpu_start is None:
+            self.cpu_start = time.process_time()
         t = self.last_ns
         if stamped:
             try:
@@ -126,7 +134,12 @@ class RecorderNode(Node):
             self.closed = True
             self.writer.close()
             total = sum(self.counts.values())
-            self.get_logger().info(f"wrote {total} messages to {self.path}")
+            cpu = time.process_time() - (self.cpu_start or time.process_time())
+            size = sum(f.stat().st_size for f in self.path.glob("*.mcap"))
+            self.get_logger().info(
+                f"wrote {total} messages to {self.path}: {size / 2**20:.2f} MiB, "
+                f"{cpu:.2f} s of CPU while recording"
+            )
 
     def destroy_node(self) -> None:
         self.close()
