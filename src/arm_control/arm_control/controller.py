@@ -124,7 +124,7 @@ def build_stack(p: Mapping[str, Any], arm: PlanarArm, world: Obstacles) -> TaskS
     for name in names:
         task_class(name)  # UnknownTask with the known names
     for name, cls in TASKS.items():
-        if name not in names and not (cls.needs_obstacles and len(world) == 0):
+        if name not in names and cls.available(p, arm.n, world):
             build_task(name, p, arm.n, world)
     return TaskStack([build_task(t, p, arm.n, world) for t in names], p["singularity_threshold"])
 

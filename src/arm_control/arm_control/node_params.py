@@ -20,7 +20,7 @@ from arm_control.state import coordinate_names
 from arm_control.trajectories import KINDS, Trajectory
 from arm_msgs_py.names import OPERATIONAL
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
-from arm_sim.node_params import ARM_PARAMS
+from arm_sim.node_params import ARM_PARAMS, arm_joints
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
@@ -104,7 +104,7 @@ CONTROLLER = NodeParameters(
     "controller",
     (*CONTROL_LAW_PARAMS, *CONTROLLER_NODE_OPTIONS),
     _build_controller,
-    lambda p: len(p["arm.link_lengths"]),
+    arm_joints,
 )
 
 
@@ -171,7 +171,7 @@ TRAJECTORY_PARAMS = (
         high=10.0,
     ),
     # what a goal is checked against: the arm's reach and the world's obstacles
-    next(s for s in ARM_PARAMS if s.name == "arm.link_lengths"),
+    *(s for s in ARM_PARAMS if s.name in ("arm.link_lengths", "arm.urdf")),
     *WORLD_PARAMS,
 )
 
@@ -239,7 +239,7 @@ def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
 
 def trajectory_joints(p: Mapping[str, Any]) -> int:
     """The trajectory's number of joints: ``num_joints``, or the arm's."""
-    return int(p["num_joints"]) or len(p["arm.link_lengths"])
+    return int(p["num_joints"]) or arm_joints(p)
 
 
 TRAJECTORY = NodeParameters("trajectory", TRAJECTORY_PARAMS, _build_trajectory, trajectory_joints)

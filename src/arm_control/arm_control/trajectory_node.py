@@ -32,6 +32,7 @@ from arm_msgs_py.parse import (
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
+from arm_sim.node_params import arm_values
 from arm_sim.registry import all_parameter_names
 from arm_sim.world import Obstacles
 
@@ -129,7 +130,7 @@ class TrajectoryNode(Node):
                 t,
                 (x, y),
                 float(self.p["goal_speed"]),
-                self.p["arm.link_lengths"],
+                arm_values(self.p)["arm.link_lengths"],
                 Obstacles.from_params(self.p),
             )
         except GoalError as exc:

@@ -11,6 +11,8 @@ __all__ = [
     "BAG_COMPRESSIONS",
     "CONFIGURATION",
     "INPUT_TOPICS",
+    "LATCHED_TOPICS",
+    "ROBOT_DESCRIPTION",
     "JOINT_STATES",
     "MARKERS",
     "OPERATIONAL",
@@ -36,6 +38,8 @@ DIAGNOSTICS = "/diagnostics"
 # each node's configuration (its parameters, YAML in a std_msgs/String), latched: published
 # when it starts and after every change, so a bag knows what ran when
 CONFIGURATION = "/arm/configuration"
+# the URDF of the simulated arm (std_msgs/String, latched), as robot_state_publisher publishes it
+ROBOT_DESCRIPTION = "/robot_description"
 WORLD_FRAME = "world"
 
 # every topic of the graph and its type (what the recorder records by default)
@@ -50,7 +54,10 @@ TOPIC_TYPES = {
     TASK_ERRORS: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CONFIGURATION: "std_msgs/msg/String",
+    ROBOT_DESCRIPTION: "std_msgs/msg/String",
 }
+# latched topics (transient local): a late subscriber (a recorder, Foxglove) gets the newest
+LATCHED_TOPICS = frozenset({CONFIGURATION, ROBOT_DESCRIPTION})
 # MCAP chunk compressions a recording may use: zstd (rosbag2's zstd_fast preset writes it;
 # Foxglove reads it natively), or none
 BAG_COMPRESSIONS = ("zstd", "none")

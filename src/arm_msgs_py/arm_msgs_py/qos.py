@@ -56,4 +56,5 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.DIAGNOSTICS: VIEW,
     names.GOAL: GOAL,
     names.CONFIGURATION: CONFIGURATION,
+    names.ROBOT_DESCRIPTION: CONFIGURATION,  # latched alike, as robot_state_publisher does
 }

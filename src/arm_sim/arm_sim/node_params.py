@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -19,6 +20,7 @@ from arm_msgs_py import names
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 from arm_sim.model import PlanarArm
 from arm_sim.physics import STICTION_VELOCITY, STRIBECK_VELOCITY, ArmPhysics, Friction
+from arm_sim.urdf import UrdfError, planar_arm_from_urdf
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
@@ -29,6 +31,9 @@ __all__ = [
     "SIMULATOR",
     "SimulatorSetup",
     "arm_from_params",
+    "arm_joints",
+    "arm_values",
+    "joint_limits",
     "physics_from_params",
 ]
 
@@ -76,21 +81,91 @@ ARM_PARAMS = (
         high=100.0,
         read_only=True,
     ),
+    ParamSpec(
+        "arm.joint_lower_limits",
+        "double_array",
+        [],
+        "lower position limit of each joint [rad]; [] = none",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.joint_upper_limits",
+        "double_array",
+        [],
+        "upper position limit of each joint [rad]; [] = none",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.urdf",
+        "string",
+        "",
+        "a planar URDF file that is the arm: its links give link_lengths, link_masses, "
+        "com_fractions, link_inertias (and the joint limits, where it has them), which then "
+        "need not be given; '' = the arm.* numbers",
+        read_only=True,
+    ),
 )
+ARM_NAMES = frozenset(s.name for s in ARM_PARAMS)
+LINK_NAMES = ("arm.link_lengths", "arm.link_masses", "arm.com_fractions", "arm.link_inertias")
+
+
+def arm_values(p: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``arm.*`` values in effect: those given, or, with ``arm.urdf``, the URDF's links
+    (and its joint limits where none are given); ParamError naming the file if it cannot
+    be the arm."""
+    v = {k: p[k] for k in ARM_NAMES if k in p}
+    path = v.get("arm.urdf") or ""
+    if not path:
+        return v
+    try:
+        u = planar_arm_from_urdf(Path(path))
+    except UrdfError as exc:
+        raise ParamError(f"arm.urdf: {path}: {exc}") from exc
+    v.update(zip(LINK_NAMES, (u.link_lengths, u.link_masses, u.com_fractions, u.link_inertias)))
+    if u.lower and not v.get("arm.joint_lower_limits") and not v.get("arm.joint_upper_limits"):
+        v["arm.joint_lower_limits"], v["arm.joint_upper_limits"] = u.lower, u.upper
+    return v
+
+
+def arm_joints(p: Mapping[str, Any]) -> int:
+    """The number of joints of the arm the parameters declare."""
+    return len(arm_values(p)["arm.link_lengths"])
 
 
 def arm_from_params(p: Mapping[str, Any]) -> PlanarArm:
     """The PlanarArm of the ``arm.*`` parameters; ParamError if they do not fit together."""
+    v = arm_values(p)
     try:
         return PlanarArm(
-            p["arm.link_lengths"],
-            p["arm.link_masses"],
-            p["arm.com_fractions"],
-            p["arm.link_inertias"],
-            p["arm.gravity"],
+            v["arm.link_lengths"],
+            v["arm.link_masses"],
+            v["arm.com_fractions"],
+            v["arm.link_inertias"],
+            v["arm.gravity"],
         )
     except ValueError as exc:
         raise ParamError(f"arm.{exc}") from exc
+
+
+def joint_limits(p: Mapping[str, Any], n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The validated joint limits ``(lower, upper)`` [rad] of the ``arm.*`` parameters for
+    an ``n``-joint arm (None: unlimited); ParamError with the reason."""
+    v = arm_values(p)
+    lo, hi = v.get("arm.joint_lower_limits") or [], v.get("arm.joint_upper_limits") or []
+    if not lo and not hi:
+        return None
+    lower, upper = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if lower.shape != (n,) or upper.shape != (n,):
+        raise ParamError(
+            f"arm.joint_lower_limits, arm.joint_upper_limits: expected {n} values each (one per "
+            f"joint), got {lower.size} and {upper.size}"
+        )
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
+        raise ParamError(
+            "arm.joint_lower_limits, arm.joint_upper_limits: finite, and lower < upper for "
+            f"every joint; got {lower.tolist()} and {upper.tolist()}"
+        )
+    return lower, upper
 
 
 _PHYSICS_PARAMS = (
@@ -273,11 +348,8 @@ class SimulatorSetup(NamedTuple):
 
 def _build_simulator(p: Mapping[str, Any]) -> SimulatorSetup:
     physics, q0, qd0 = physics_from_params(p)
+    joint_limits(p, physics.arm.n)  # checked here: the URDF states them
     return SimulatorSetup(physics, q0, qd0, Obstacles.from_params(p), dict(p))
-
-
-def _arm_joints(p: Mapping[str, Any]) -> int:
-    return len(p["arm.link_lengths"])
 
 
 # the simulator node: physics, drawing, start-up and faults, and the world it draws
@@ -316,7 +388,7 @@ SIMULATOR_PARAMS = (
     ),
 )
 SIMULATOR = NodeParameters(
-    "simulator", (*SIMULATOR_PARAMS, *WORLD_PARAMS), _build_simulator, _arm_joints
+    "simulator", (*SIMULATOR_PARAMS, *WORLD_PARAMS), _build_simulator, arm_joints
 )
 
 

@@ -49,8 +49,8 @@ RECORD_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-# the configuration is latched (transient local): subscribed alike, to get each node's newest
-# one even when recording starts after the nodes
+# the configuration and the robot description are latched (transient local): subscribed
+# alike, to get the newest one of each publisher even when recording starts after the nodes
 RECORD_LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_ALL,
     reliability=ReliabilityPolicy.RELIABLE,
@@ -100,7 +100,7 @@ class RecorderNode(Node):
                 message_class(msgtype),
                 topic,
                 lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
-                RECORD_LATCHED_QOS if topic == names.CONFIGURATION else RECORD_QOS,
+                RECORD_LATCHED_QOS if topic in names.LATCHED_TOPICS else RECORD_QOS,
                 raw=True,
             )
         self.get_logger().info(f"recording {len(topics)} topics to {self.path}")

@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from arm_msgs_py import diagnostics as diag
@@ -42,12 +43,13 @@ from arm_msgs_py.convert import (
 )
 from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, VIEW_QOS
+from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, VIEW_QOS
 from arm_msgs_py.spin import REALTIME_SWITCH_INTERVAL, RejectLog, log_at, run_nodes
 from arm_sim.deadline import DeadlineLoop
-from arm_sim.node_params import SIMULATOR
+from arm_sim.node_params import SIMULATOR, joint_limits
 from arm_sim.registry import all_parameter_names
 from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
+from arm_sim.urdf import arm_urdf
 
 __all__ = ["SimulatorNode", "main"]
 
@@ -97,6 +99,21 @@ class SimulatorNode(Node):
             "simulator-steps",
             priority=self.p["realtime_priority"] if not self.lockstep else 0,
             on_priority_error=self.get_logger().warning,
+        )
+        # the robot, as robot_state_publisher publishes it (latched: for Foxglove and bags)
+        self.pub_description = self.create_publisher(
+            String, names.ROBOT_DESCRIPTION, TOPIC_QOS[names.ROBOT_DESCRIPTION]
+        )
+        limits = joint_limits(self.p, self.arm.n)
+        self.pub_description.publish(
+            String(
+                data=arm_urdf(
+                    self.arm,
+                    self.joint_names,
+                    self.p["torque_limits"] or None,
+                    *(limits if limits is not None else (None, None)),
+                )
+            )
         )
         # what runs, for every bag (stamped with the simulator's own time)
         self.config_out = ConfigurationPublisher(self, self.p, lambda: self.core.stamp_ns)

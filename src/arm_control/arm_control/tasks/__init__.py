@@ -11,6 +11,7 @@ from __future__ import annotations
 from arm_control.errors import UnknownTask
 from arm_control.tasks.base import GAIN_MAX, Reference, Task, TaskTerms, check_gain
 from arm_control.tasks.joint import JointTask
+from arm_control.tasks.joint_limits import JointLimitTask
 from arm_control.tasks.obstacle import ObstacleAvoidanceTask
 from arm_control.tasks.operational import OPERATIONAL_COORDINATES, OperationalTask, OrientationTask
 from arm_control.tasks.posture import JointPostureTask
@@ -24,6 +25,7 @@ TASKS: dict[str, type[Task]] = {
         OrientationTask,
         JointPostureTask,
         ObstacleAvoidanceTask,
+        JointLimitTask,
     )
 }
 
@@ -42,6 +44,7 @@ __all__ = [
     "GAIN_MAX",
     "OPERATIONAL_COORDINATES",
     "TASKS",
+    "JointLimitTask",
     "JointPostureTask",
     "JointTask",
     "ObstacleAvoidanceTask",

@@ -108,6 +108,13 @@ class Task(ABC):
         return ()
 
     @classmethod
+    def available(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> bool:
+        """Whether the task can be built for this arm and world (the obstacle task needs
+        obstacles, the joint-limit task joint limits): one that cannot is not built
+        unless it is stacked, where it is an error with the reason."""
+        return True
+
+    @classmethod
     def param(cls, p: Mapping[str, Any], key: str) -> Any:
         """The value of ``tasks.<name>.<key>``."""
         return p[f"tasks.{cls.name}.{key}"]

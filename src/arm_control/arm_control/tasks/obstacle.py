@@ -67,13 +67,13 @@ from arm_sim.world import Obstacles
 __all__ = ["ObstacleAvoidanceTask", "barrier_rates"]
 
 
-def barrier_rates(kp: float, kd: float) -> tuple[float, float]:
+def barrier_rates(kp: float, kd: float, task: str = "obstacle") -> tuple[float, float]:
     """The barrier's two rates ``g1 >= g2 > 0`` [1/s], the roots of ``s^2 + kd s + kp``
     negated; ParamError unless they are real and positive (``kd^2 >= 4 kp > 0``)."""
     disc = kd * kd - 4.0 * kp
     if not (kp > 0.0 and disc >= 0.0):
         raise ParamError(
-            f"tasks.obstacle: the barrier needs kp > 0 and kd^2 >= 4 kp (an overdamped bound), "
+            f"tasks.{task}: the barrier needs kp > 0 and kd^2 >= 4 kp (an overdamped bound), "
             f"got kp={kp!r}, kd={kd!r}: kd^2 - 4 kp = {disc:g}"
         )
     root = math.sqrt(disc)
@@ -109,6 +109,10 @@ class ObstacleAvoidanceTask(Task):
                 "keep every link off the obstacles (false: only the end effector)",
             ),
         )
+
+    @classmethod
+    def available(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> bool:
+        return len(world) > 0
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> ObstacleAvoidanceTask:
