@@ -39,6 +39,18 @@ def test_analyze_a_recorded_q5_run(q5_bag, tmp_path, capsys):
             "q5_obstacle_avoidance",
             {"operational", "hierarchy", "path", "clearance", "torques", "task_errors"},
         ),
+        (
+            "redundant_7link",
+            {
+                "operational",
+                "hierarchy",
+                "path",
+                "clearance",
+                "torques",
+                "task_errors",
+                "joint_limits",
+            },
+        ),
     ],
 )
 def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots, monkeypatch):

@@ -30,6 +30,13 @@ def test_layout_panels_and_topics():
     assert three_d["publish"]["type"] == "point"
     assert three_d["publish"]["pointTopic"] == "/arm/goal" in TOPIC_TYPES
     assert any(i.startswith("Parameters!") for i in ids)
+    # the robot model: the URDF from /robot_description, posed by /joint_states
+    urdf = [v for v in three_d["layers"].values() if v["layerId"] == "foxglove.Urdf"]
+    assert len(urdf) == 1 and urdf[0]["sourceType"] == "topic"
+    assert urdf[0]["topic"] == "/robot_description" in TOPIC_TYPES
+    assert (
+        urdf[0]["controlMode"] == "jointStates" and urdf[0]["jointStatesTopic"] == "/joint_states"
+    )
     for pid, cfg in layout["configById"].items():
         for path in [p["value"] for p in cfg.get("paths", [])] + [cfg.get("topicPath", "")]:
             if path:
@@ -48,7 +55,7 @@ def test_each_scenario_has_a_layout_whose_plots_follow_its_coordinates():
     from arm_sim.scenario import check_scenario, load_scenario
 
     layouts = shipped()
-    assert len(layouts) == 4
+    assert len(layouts) == 5
     for path, layout in layouts.items():
         assert json.loads(path.read_text()) == layout, (
             f"{path.name}: run tools/foxglove_layout.py --all"

@@ -460,3 +460,13 @@ def test_the_simulator_is_reported_lost_and_back():
     assert sum(level == "error" for level, _ in out.logs) == 1  # once
     loop.state(MS, Q0, QD)
     assert not loop.simulator_lost and out.logs[-1] == ("info", "states are back: commanding again")
+
+
+def test_a_stale_clock_does_not_stop_the_states_that_follow_the_last_one():
+    """After a stall the controller's /clock lags: the next states are still answered (a
+    lockstep simulator publishes no /clock while it waits for that answer)."""
+    loop, out, clock = make_loop(expected=False)
+    loop.state(500 * MS, Q0, QD, clock_ns=500 * MS)
+    assert loop.state(800 * MS, Q0, QD, clock_ns=500 * MS) is None  # 0.3 s past the clock
+    assert loop.state(801 * MS, Q0, QD, clock_ns=500 * MS) is None
+    assert len(out.commands) == 3

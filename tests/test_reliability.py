@@ -77,6 +77,8 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             diag[s.name] = {kv.key: kv.value for kv in s.values} | {"_message": s.message}
 
     ros_node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, VIEW_QOS)
+    # the probe answers states only once its commands have a subscriber: this test
+    ros_node.create_subscription(JointState, "/probe/joint_commands", lambda m: None, CONTROL_QOS)
     ros_node.create_subscription(
         JointState, "/joint_states", lambda m: states.append(m), CONTROL_QOS
     )

@@ -212,10 +212,12 @@ def test_every_shipped_scenario_is_valid():
         "q3_operational_space",
         "q4_task_hierarchy",
         "q5_obstacle_avoidance",
+        "redundant_7link",
     ]
     for path in paths:
         built = check_scenario(load_scenario(path), required=("simulator", "controller"))
-        assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == 3
+        n = 7 if path.stem == "redundant_7link" else 3
+        assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == n
 
 
 def test_obstacles_are_declared_once_and_reach_every_node_that_reads_them():

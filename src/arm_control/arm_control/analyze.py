@@ -48,6 +48,7 @@ from arm_control.rundata import RunData
 from arm_control.state import ControlState
 from arm_control.tasks import Task
 from arm_msgs_py.paramspec import ParamError
+from arm_sim.node_params import joint_limits
 from arm_sim.world import safety_band_outline
 
 __all__ = ["main", "plot_run"]
@@ -265,6 +266,32 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     return paths
 
 
+def _joint_limits_of(data: RunData):
+    """The plant's joint limits of the run (None: unlimited, or not known)."""
+    sim = data.params.get("simulator", {})
+    try:
+        return joint_limits(sim, data.q.shape[1])
+    except ParamError:
+        return None
+
+
+def _joint_limit_plot(data: RunData, lower, upper, out: Path) -> Path:
+    """Each joint's angle between its limits [deg]."""
+    plt = _plt()
+    n = data.q.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.3 * n + 0.8), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        ax.plot(data.t, np.degrees(data.q[:, j]), lw=1.5, label=f"joint{j + 1}")
+        for v in (lower[j], upper[j]):
+            ax.axhline(math.degrees(v), color="firebrick", ls="--", lw=1)
+        ax.set(ylabel=f"q{j + 1} [deg]")
+        _mark_switches(ax, data)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title("joint angles and their limits (dashed)")
+    axes[-1, 0].set_xlabel("time [s]")
+    return _save(fig, out / "joint_limits.png")
+
+
 def plot_run(data: RunData, out: Path) -> list[Path]:
     """Every plot that fits the run's task stack and world, written into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
@@ -302,6 +329,9 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
             paths.append(_hierarchy(data, first, values, out))
     if len(run_obstacles(data)):
         paths += _obstacle_plots(data, out)
+    limits = _joint_limits_of(data)
+    if limits is not None:
+        paths.append(_joint_limit_plot(data, *limits, out))
     return paths
 
 

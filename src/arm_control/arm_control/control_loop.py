@@ -5,7 +5,10 @@ setpoints it hears, and what the offline runner drives through its in-memory
 transport:
 
 * A state (t_k) is checked: its stamp must be after the last state's and not
-  from the future (more than ``FUTURE_TOLERANCE_NS`` past the clock).  It becomes
+  from the future: more than ``FUTURE_TOLERANCE_NS`` past both the clock and the
+  last state (a controller that was stalled, or whose /clock lags, still answers
+  the states that follow the last one it answered; a lockstep simulator publishes
+  no /clock while it waits, so a stale clock alone must never stop it).  It becomes
   the *pending* state; a newer state replaces a pending one, which is then
   answered at once with what is there (a controller that falls behind answers
   the newest state, not a backlog).
@@ -36,8 +39,8 @@ from arm_msgs_py.reference import Reference
 
 __all__ = ["FUTURE_TOLERANCE_NS", "ControlLoop", "LoopOutputs"]
 
-# a state may arrive a little before the /clock message of its own time
-FUTURE_TOLERANCE_NS = 100_000_000
+# a state may arrive before the /clock message of its own time: by this much at most [ns]
+FUTURE_TOLERANCE_NS = 1_000_000_000
 
 
 class LoopOutputs(Protocol):
@@ -97,7 +100,10 @@ class ControlLoop:
         t = stamp_ns / 1e9
         if stamp_ns <= self.last_state_ns:
             return self.reject(diag.REJECTED_STATES, f"stamp {t:.9f} s is not after the last state")
-        if clock_ns is not None and stamp_ns > clock_ns + FUTURE_TOLERANCE_NS:
+        if (
+            clock_ns is not None
+            and stamp_ns > max(clock_ns, self.last_state_ns) + FUTURE_TOLERANCE_NS
+        ):
             return self.reject(
                 diag.REJECTED_STATES,
                 f"stamp {t:.9f} s is from the future (clock at {clock_ns / 1e9:.9f} s)",

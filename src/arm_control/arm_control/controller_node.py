@@ -60,12 +60,12 @@ class ControllerNode(Node):
         self._has_setpoint_publisher = False
         self.loop = setup.loop(self, expected=self._setpoints_expected)
         # the newest state only: in lockstep one is in flight anyway, and in real-time mode a
-        # controller that falls behind answers the newest state instead of a backlog.  With
-        # require_setpoint it listens to states only once a setpoint publisher is there, so a
-        # simulator that waits for its subscribers never starts before setpoints can flow.
+        # controller that falls behind answers the newest state instead of a backlog.  It
+        # listens to states only once its command publisher has matched a subscriber (the
+        # simulator: matched on the writer's side, so the first command is delivered) and,
+        # with require_setpoint, a setpoint publisher is there: a simulator that waits for
+        # its subscribers never starts before commands and setpoints can flow.
         self.state_sub = None
-        if not self.opts["require_setpoint"]:
-            self._listen_to_states()
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         # timeouts only (setpoints wake a waiting state themselves): no need to poll fast
         self.create_timer(0.01, self._watch, clock=wall)
@@ -157,10 +157,15 @@ class ControllerNode(Node):
         )
 
     def _watch(self) -> None:
-        if self.state_sub is None and self.setpoint_sub.get_publisher_count() > 0:
-            self.get_logger().info("setpoint publisher found: listening to states")
+        if self.state_sub is None and self._ready_to_answer():
+            self.get_logger().info("command subscriber matched: listening to states")
             self._listen_to_states()
         self.loop.watch()
+
+    def _ready_to_answer(self) -> bool:
+        if self.pub_cmd.get_subscription_count() == 0:
+            return False
+        return not self.opts["require_setpoint"] or self.setpoint_sub.get_publisher_count() > 0
 
     def _publish_diagnostics(self) -> None:
         loop = self.loop

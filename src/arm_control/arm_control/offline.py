@@ -21,6 +21,7 @@ import argparse
 import json
 import sys
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -67,7 +68,7 @@ class Bus:
         self.act = np.full((K, rows), np.nan)
         self.coords = tuple(coords)
         self.stepping_on = False
-        self.outage: ControllerOutage | None = None
+        self.outages: list[ControllerOutage] = []  # those still to come, in time order
         self.held_state = None  # the outage's answer state, kept for the comeback
         self.sim: SteppingCore | None = None
         self.schedule = None
@@ -124,6 +125,10 @@ class Bus:
         tau = out.tau.copy()
         self.queue.append(lambda: self.sim.command(stamp_ns, tau))
 
+    @property
+    def outage(self) -> ControllerOutage | None:
+        return self.outages[0] if self.outages else None
+
     def _to_controller(self, stamp_ns: int, q, qd) -> None:
         o = self.outage
         if o is not None and stamp_ns >= o.silent_from_ns:
@@ -131,7 +136,7 @@ class Bus:
                 self.held_state = (stamp_ns, q, qd)
             if stamp_ns < o.resume_ns:
                 return  # silent
-            self.outage = None  # back: the state it had first, then this one
+            self.outages.pop(0)  # back: the state it had first, then this one
             held, self.held_state = self.held_state, None
             if held is not None and held[0] != stamp_ns:
                 self.loop.state(*held, clock_ns=held[0])
@@ -169,13 +174,14 @@ class Bus:
 def run_scenario(
     scenario: Scenario | str | Path,
     duration: float | None = None,
-    outage: ControllerOutage | None = None,
+    outage: ControllerOutage | Sequence[ControllerOutage] | None = None,
 ) -> RunData:
     """Run a scenario (a file path or a loaded :class:`Scenario`) closed loop, offline.
 
     The scenario is validated as a whole, as bringup does; the run ends at
     ``duration`` (default: the scenario's), as bringup's does, with the state at
-    that time.  ``outage``: a controller fault drill (see :class:`ControllerOutage`).
+    that time.  ``outage``: a controller fault drill (see :class:`ControllerOutage`), or
+    several, in time order.
     """
     scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     built = check_scenario(scen, required=NODES)
@@ -193,7 +199,9 @@ def run_scenario(
     bus.sim = SteppingCore(physics, bus, lockstep=True, clock=bus.clock, **protocol)
     bus.schedule = traj.schedule(bus)
     bus.loop = ctl.loop(bus, expected=lambda: True, clock=bus.clock)
-    bus.outage = outage
+    bus.outages = (
+        [] if outage is None else [outage] if isinstance(outage, ControllerOutage) else list(outage)
+    )
     bus.run()
     if steps:
         bus.tau[-1] = bus.tau[-2]

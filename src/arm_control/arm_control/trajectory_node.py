@@ -12,6 +12,8 @@ trajectory is off the critical path.
 from __future__ import annotations
 
 from geometry_msgs.msg import PointStamped, PoseStamped
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -55,6 +57,11 @@ class TrajectoryNode(Node):
         self.goals_taken = 0
         self.rejected = 0
         self._configure(TRAJECTORY.validate(self.p))
+        # it listens to states (and so starts) only once its setpoint publisher has matched
+        # a subscriber (the controller, on the writer's side): the first setpoint is delivered
+        self._listening = False
+        wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.01, self._watch, clock=wall)
         self.config_out = ConfigurationPublisher(self, self.p)  # what runs, for every bag
         self.config_out.publish()
 
@@ -68,10 +75,6 @@ class TrajectoryNode(Node):
         self.joint_names = names.joint_names(trajectory_joints(self.p))
         coords = setup.trajectory.coordinates
         self.setpoint_out = SetpointFiller(coords)
-        if self.state_sub is None:
-            self.state_sub = self.create_subscription(
-                JointState, names.JOINT_STATES, self._on_raw_state, CONTROL_QOS, raw=True
-            )
         if setup.needs_pose and self.pose_sub is None:
             self.pose_sub = self.create_subscription(
                 PoseStamped, names.EE_POSE, self._on_pose, CONTROL_QOS
@@ -177,6 +180,13 @@ class TrajectoryNode(Node):
             return
         self.schedule.clock(now_ns)
         self._after_event()
+
+    def _watch(self) -> None:
+        if not self._listening and self.pub.get_subscription_count() > 0:
+            self._listening = True
+            self.state_sub = self.create_subscription(
+                JointState, names.JOINT_STATES, self._on_raw_state, CONTROL_QOS, raw=True
+            )
 
     def _after_event(self) -> None:
         """Drop the subscriptions the schedule no longer needs: the pose once started,

@@ -219,6 +219,8 @@ class _Watcher:
         self.sim_time = 0.0
         self.rate = 0.0
         self.stopped = False
+        self.faults = 0  # the simulator's command timeouts
+        self.setpoint_timeouts = 0  # the controller's setpoint waits that timed out
         self.node.create_subscription(
             DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, VIEW_QOS
         )
@@ -226,9 +228,16 @@ class _Watcher:
         self.executor.add_node(node)
 
     def _on_diagnostics(self, msg) -> None:
-        status = diag.parse_diagnostics(msg).get(diag.status_name(diag.SIMULATOR))
+        statuses = diag.parse_diagnostics(msg)
+        ctrl = statuses.get(diag.status_name("controller"))
+        if ctrl is not None:
+            self.setpoint_timeouts = int(
+                ctrl.number(diag.SETPOINT_WAITS_TIMED_OUT, self.setpoint_timeouts)
+            )
+        status = statuses.get(diag.status_name(diag.SIMULATOR))
         if status is None:
             return
+        self.faults = int(status.number(diag.COMMAND_FAULTS, self.faults))
         self.sim_time = max(self.sim_time, status.number(diag.SIM_TIME, 0.0))
         self.rate = status.number(diag.TICKS_PER_S, self.rate)
         self.stopped = self.stopped or status.message == diag.STOPPED
@@ -255,6 +264,10 @@ def _summary(
     print(f"  wall time  {wall:.2f} s in all (start-up and shutdown included), {ticks} ticks")
     print(
         f"  rate       {watcher.rate:.0f} ticks/s once running, {watcher.rate * run.dt:.2f}x real time"
+    )
+    print(
+        f"  waits      {watcher.faults} command timeout(s) (safe torque), "
+        f"{watcher.setpoint_timeouts} setpoint wait(s) timed out"
     )
     if run.args.record:
         code = statuses.get("recorder")
