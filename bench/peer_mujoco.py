@@ -59,6 +59,42 @@ def _model(h: float):
     return mujoco, m, mujoco.MjData(m)
 
 
+def arm_xml(lengths, masses, coms, inertias, h: float, damping=0.1, friction=0.2) -> str:
+    """MJCF of an N-link planar arm like ARM_XML (hinges about z, gravity -y, no contact)."""
+    body = f'<site name="ee" pos="{lengths[-1]} 0 0"/>'
+    for i in reversed(range(len(lengths))):
+        pos = f' pos="{lengths[i - 1]} 0 0"' if i else ""
+        body = (
+            f'<body name="l{i + 1}"{pos}><joint name="j{i + 1}"/>'
+            f'<inertial pos="{coms[i] * lengths[i]} 0 0" mass="{masses[i]}" '
+            f'diaginertia="0.001 {inertias[i]} {inertias[i]}"/>{body}</body>'
+        )
+    motors = "".join(f'<motor joint="j{i + 1}"/>' for i in range(len(lengths)))
+    return (
+        f'<mujoco><option timestep="{h}" integrator="RK4" gravity="0 -9.81 0">'
+        '<flag contact="disable"/></option><default><joint type="hinge" axis="0 0 1" '
+        f'damping="{damping}" frictionloss="{friction}"/></default><worldbody>{body}'
+        f"</worldbody><actuator>{motors}</actuator></mujoco>"
+    )
+
+
+def step_rate_links(lengths, masses, coms, inertias, steps: int = 50_000) -> float:
+    """``mj_step`` per second (RK4) of an N-link arm from a Python loop, best of three."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(arm_xml(lengths, masses, coms, inertias, 0.0005))
+    d = mujoco.MjData(m)
+    d.qpos[:] = 0.1
+    d.qvel[:] = 0.3
+    best = 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
+
+
 def step_rate(steps: int = 100_000) -> float:
     """``mj_step`` per second (RK4, 3 links) from a Python loop, best of three."""
     mujoco, m, d = _model(0.0005)

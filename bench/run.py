@@ -83,6 +83,30 @@ def bench_model() -> None:
         per_call_us(lambda: phys.step(tau), 20000),
         "us/call",
     )
+    # the seven-link showcase's arm, against MuJoCo stepping the same arm
+    from peer_mujoco import step_rate_links
+
+    from arm_sim.node_params import arm_from_params
+    from arm_sim.scenario import load_scenario
+
+    p7 = load_scenario(ROOT / "config" / "scenarios" / "redundant_7link.yaml").params("simulator")
+    arm7 = arm_from_params(p7)
+    mj7 = step_rate_links(
+        arm7.link_lengths, arm7.link_masses, arm7.com_fractions, arm7.link_inertias
+    )
+    row("MuJoCo mj_step/s from a Python loop (RK4, 7 links)", mj7, "steps/s")
+    f7 = Friction.create(7, viscous=0.05, coulomb=0.05)
+    phys7 = ArmPhysics(arm7, f7, dt=1e-3, substeps=1)
+    phys7.reset(np.full(7, 0.1), np.full(7, 0.3))
+    tau7 = np.zeros(7)
+    rate7 = 1e6 / per_call_us(lambda: phys7.advance(tau7), 20000)
+    row(
+        "physics: RK4 steps/s, friction, 7 links (advance, substeps=1)",
+        rate7,
+        "steps/s",
+        f">= MuJoCo (7 links): ratio {rate7 / mj7:.2f}",
+        rate7 >= mj7,
+    )
 
 
 def bench_control() -> None:
@@ -101,7 +125,7 @@ def bench_control() -> None:
     ):
         scen = load_scenario(ROOT / "config" / "scenarios" / f"{name}.yaml")
         data = run_scenario(scen, duration=0.5)
-        ctrl = Controller.from_params(scen.params("controller"))
+        ctrl = Controller.from_params(scen.params("controller"), strict=False)
         # a state and setpoint from the run, where every level of the stack is evaluated
         k = len(data.t) // 2
         q, qd = data.q[k], data.qd[k]
@@ -131,7 +155,7 @@ def bench_control() -> None:
         if segments is not None:
             scen.common["obstacles.segments"] = segments
         data = run_scenario(scen)
-        ctrl = Controller.from_params(scen.params("controller"))
+        ctrl = Controller.from_params(scen.params("controller"), strict=False)
         engaged = np.flatnonzero(np.nansum(data.activation["obstacle"], axis=1) > 0)
         k = int(engaged[len(engaged) // 2])
         coords = tuple(data.setpoint)
@@ -143,6 +167,17 @@ def bench_control() -> None:
         )
         row(f"controller tick: q5, barrier engaged ({label})", us, "us/tick", f"<= {goal:g}",
             us <= goal)  # fmt: skip
+    # the seven-link showcase: four levels, the barriers engaged (joint limits, obstacles)
+    scen7 = load_scenario(ROOT / "config" / "scenarios" / "redundant_7link.yaml")
+    data7 = run_scenario(scen7)
+    ctrl7 = Controller.from_params(scen7.params("controller"), strict=False)
+    act = np.nansum(data7.activation["obstacle"], axis=1)
+    k = int(np.flatnonzero(act > 0)[len(np.flatnonzero(act > 0)) // 2])
+    coords = tuple(data7.setpoint)
+    rows = np.array([data7.setpoint[c][k] for c in coords])
+    sp7 = Reference(coords, rows[:, 0], rows[:, 1], rows[:, 2])
+    us7 = per_call_us(lambda: ctrl7.update(0.0, data7.q[k], data7.qd[k], sp7), 2000)
+    row("controller tick: 7 links, 4 levels, barrier engaged", us7, "us/tick", "<= 40", us7 <= 40.0)
     # closed loop, 30 s of sim time; start-up (scenario check, first tick) excluded
     q5 = load_scenario(ROOT / "config" / "scenarios" / "q5_obstacle_avoidance.yaml")
     t0 = time.perf_counter()

@@ -241,3 +241,30 @@ def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
     for topic, count in counts.items():
         assert f"Topic: {topic} | Type: {TOPIC_TYPES[topic]} | Count: {count} |" in info.stdout
     assert "Storage id:        mcap" in info.stdout
+
+
+def test_a_node_warns_about_parameters_it_does_not_declare_and_about_defaults(tmp_path):
+    """ROS drops a parameter override that a node does not declare, silently: the nodes
+    say so, by full name with the closest real one; and a node given nothing says it runs
+    on its defaults."""
+    typo = tmp_path / "typo.yaml"
+    typo.write_text(
+        "controller:\n  ros__parameters:\n    task_stack: [joint]\n    tasks:\n"
+        "      posture: {kdd: 3.0}\n/**:\n  ros__parameters:\n    initial_positions: [0.0, 0.0, 0.0]\n"
+    )
+    ctrl = Proc(
+        "ros2", "run", "arm_control", "controller", "--ros-args", "--params-file", str(typo),
+        log=tmp_path / "controller.log",
+    )  # fmt: skip
+    bare = Proc("ros2", "run", "arm_control", "trajectory", log=tmp_path / "trajectory.log")
+    try:
+        assert ctrl.wait_for("did you mean", 30), ctrl.text()
+        assert bare.wait_for("running on the defaults", 30), bare.text()
+    finally:
+        stop_all(ctrl, bare)
+    text = ctrl.text()
+    assert (
+        "'tasks.posture.kdd' is not a parameter of this node (ignored); did you mean 'tasks.posture.kd'?"
+        in text
+    )
+    assert "initial_positions" not in text  # a /** parameter of another node (the simulator)

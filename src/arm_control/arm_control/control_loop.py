@@ -169,7 +169,8 @@ class ControlLoop:
         self.out.command(stamp_ns, out, tick)  # the command first: the simulator waits for it
         counts[diag.TICKS] = tick + 1
         scales = out.level_scales
-        if scales is not None and scales.min() < 1.0:  # the limits cut the lowest levels
+        # the lowest level gives way first: any level cut means the last one is
+        if scales is not None and scales[-1] < 1.0:
             counts[diag.TORQUE_LIMITED] += 1
             names_ = self.controller.stack.names
             self.levels_cut = [
@@ -185,9 +186,8 @@ class ControlLoop:
             )
             return
         self.disturbance = out.disturbance
-        stack = self.controller.stack
-        if stack.has_barriers:
-            active = stack.active_barrier_rows(out.result)
+        if self.controller.stack.has_barriers:
+            active = out.result.active_barrier_rows
             if active > 0:
                 counts[diag.BARRIER_TICKS] += 1
                 counts[diag.BARRIER_ROWS_MAX] = max(counts[diag.BARRIER_ROWS_MAX], active)

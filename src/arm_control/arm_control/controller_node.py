@@ -41,7 +41,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
-        values = declare_specs(self, CONTROLLER.specs, self._on_params, all_parameter_names())
+        values = declare_specs(self, CONTROLLER.specs, self._on_params, all_parameter_names)
         setup = CONTROLLER.validate(values)
         self.controller, self.opts = setup.controller, setup.options
         self.controller.warm_up()  # compiled before the first state, not on it

@@ -530,7 +530,7 @@ def stack_torque(Ainv, b, rows, starts, lower, eps, tau, level_tau, ranks):
     """The stack's torque ``tau = sum_k tau_k + b`` from the rows of every level (level
     ``k`` owns rows ``starts[k]:starts[k+1]``): fills ``tau (N,)``, ``level_tau (K, N)``,
     ``ranks (K,)`` and each row's activation (column H: 1 in the hierarchy, 0 out of
-    it).  Returns the number of strict solves it took.
+    it).  Returns the number of barrier rows it kept in the hierarchy.
 
     Rows of a level with ``lower[k]`` are inequalities ``J qdd + J-dot qd >= Xdd_ref``
     (barriers); the others are equalities.  The inequality rows in the hierarchy (the
@@ -559,7 +559,6 @@ def stack_torque(Ainv, b, rows, starts, lower, eps, tau, level_tau, ranks):
             if lower[k]:
                 any_lower = True
     _strict(Ainv, rows, starts, on, eps, level_tau, ranks)
-    solves = 1
     if any_lower:
         u = np.empty(n)
         acc = np.zeros(total)
@@ -577,7 +576,6 @@ def stack_torque(Ainv, b, rows, starts, lower, eps, tau, level_tau, ranks):
                 break
             on[worst] = True
             _strict(Ainv, rows, starts, on, eps, level_tau, ranks)
-            solves += 1
         trial_tau = np.empty_like(level_tau)
         trial_ranks = np.empty_like(ranks)
         best_tau = np.empty_like(level_tau)
@@ -590,7 +588,6 @@ def stack_torque(Ainv, b, rows, starts, lower, eps, tau, level_tau, ranks):
                     continue
                 on[r] = False
                 _strict(Ainv, rows, starts, on, eps, trial_tau, trial_ranks)
-                solves += 1
                 _row_accelerations(Ainv, rows, trial_tau, lower_rows, u, acc)
                 feasible = True
                 for j in range(total):
@@ -609,10 +606,13 @@ def stack_torque(Ainv, b, rows, starts, lower, eps, tau, level_tau, ranks):
             on[best] = False
             level_tau[:, :] = best_tau
             ranks[:] = best_ranks
+    active = 0  # the barrier rows kept in the hierarchy
     for r in range(total):
         rows[r, n + H] = 1.0 if on[r] else 0.0
+        if on[r] and lower_rows[r]:
+            active += 1
     _total(b, level_tau, tau)
-    return solves
+    return active
 
 
 @njit

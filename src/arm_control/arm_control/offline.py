@@ -57,6 +57,9 @@ class Bus:
         K = steps + 1
         self.now = 0.0
         self.dt = dt
+        self._dt_ns = int(round(dt * 1e9))
+        self._half_ns = self._dt_ns // 2
+        self._setpoints: list = []  # (sample, Reference) as published, written out at the end
         self.queue: deque = deque()
         self.t = np.full(K, np.nan)
         self.q = np.full((K, n), np.nan)
@@ -80,26 +83,30 @@ class Bus:
         return self.now
 
     def index(self, stamp_ns: int) -> int:
-        return int(round(stamp_ns * 1e-9 / self.dt))
+        """The sample of a stamp (the run starts at t = 0, one sample per period)."""
+        return (stamp_ns + self._half_ns) // self._dt_ns
 
     # --------------------------------------------------- the simulator's outputs
     def state(self, stamp_ns: int, ticks: int) -> None:
         ph = self.sim.physics
-        k = self.index(stamp_ns)
+        k = ph.steps  # the sample of this state: the run starts at t = 0
         if k >= len(self.t):
             return
-        q, qd = ph.q.copy(), ph.qd.copy()
-        self.t[k], self.q[k], self.qd[k] = ph.t, q, qd
-        if ticks > 0:
-            self.tau[k - 1] = ph.tau_applied
-        X = ph.arm.forward_kinematics(q)
-        self.ee[k] = X
-        # as the graph delivers them: the trajectory's inputs, then the controller's
-        self.queue.append(lambda: self.schedule.state(stamp_ns, q))
-        self.queue.append(lambda: self.schedule.pose(stamp_ns, X[1], X[2]))
+        self.t[k] = ph.t
+        q, qd = self.q[k], self.qd[k]  # rows written once: the messages' contents
+        ph.write_state(q, qd, self.tau[k - 1] if ticks > 0 else None)
+        X = ph.arm.end_effector(q, self.ee[k])
+        # as the graph delivers them: the trajectory's inputs (what its node still listens
+        # to: the pose until it starts, the states until /clock drives it), then the
+        # controller's
+        put, sch = self.queue.append, self.schedule
+        if sch.wants_states:
+            put((sch.state, stamp_ns, q))
+        if not sch.started:
+            put((sch.pose, stamp_ns, X[1], X[2]))
         if ticks % self.clock_every == 0:
-            self.queue.append(lambda: self.schedule.clock(stamp_ns))
-        self.queue.append(lambda: self._to_controller(stamp_ns, q, qd))
+            put((sch.clock, stamp_ns))
+        put((self._to_controller, stamp_ns, q, qd))
 
     def stepping(self, on: bool) -> None:
         self.stepping_on = on
@@ -109,12 +116,17 @@ class Bus:
 
     # ---------------------------------------------------- the trajectory's output
     def setpoint(self, stamp_ns: int, ref) -> None:
-        k = self.index(stamp_ns)
-        if k < len(self.t):
-            for i, c in enumerate(ref.coordinates):
-                if c in self.sp:
-                    self.sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
-        self.queue.append(lambda: self.loop.setpoint(stamp_ns, ref))
+        self._setpoints.append((self.index(stamp_ns), ref))
+        self.queue.append((self.loop.setpoint, stamp_ns, ref))
+
+    def finish(self) -> None:
+        """Write the setpoints published into the run's arrays."""
+        K = len(self.t)
+        for k, ref in self._setpoints:
+            if k < K:
+                for i, c in enumerate(ref.coordinates):
+                    if c in self.sp:
+                        self.sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
 
     # ---------------------------------------------------- the controller's output
     def command(self, stamp_ns: int, out, tick: int) -> None:
@@ -122,8 +134,7 @@ class Bus:
         if out.result is not None:
             errors, act, _ = out.result.columns()
             self.errors[k], self.act[k] = errors, act
-        tau = out.tau.copy()
-        self.queue.append(lambda: self.sim.command(stamp_ns, tau))
+        self.queue.append((self.sim.command, stamp_ns, out.tau))  # new each tick: no copy
 
     @property
     def outage(self) -> ControllerOutage | None:
@@ -157,7 +168,8 @@ class Bus:
         idle = 0
         while not sim.stopped:
             if self.queue:
-                self.queue.popleft()()
+                fn, *args = self.queue.popleft()
+                fn(*args)
                 idle = 0
                 continue
             self.now += self.dt
@@ -203,6 +215,7 @@ def run_scenario(
         [] if outage is None else [outage] if isinstance(outage, ControllerOutage) else list(outage)
     )
     bus.run()
+    bus.finish()
     if steps:
         bus.tau[-1] = bus.tau[-2]
     names = controller.stack.names

@@ -103,10 +103,13 @@ class StackResult:
     the next tick.
     """
 
-    __slots__ = ("_levels", "_stack", "_ws", "tau")
+    __slots__ = ("_levels", "_stack", "_ws", "active_barrier_rows", "tau")
 
-    def __init__(self, tau: np.ndarray, stack: TaskStack, ws: _Workspace) -> None:
+    def __init__(
+        self, tau: np.ndarray, stack: TaskStack, ws: _Workspace, active_barrier_rows: int = 0
+    ) -> None:
         self.tau = tau  # (N,) total torque, b included
+        self.active_barrier_rows = active_barrier_rows  # barrier rows kept in the hierarchy
         self._stack = stack
         self._ws = ws
         self._levels: tuple[LevelResult, ...] | None = None
@@ -188,10 +191,6 @@ class TaskStack:
     def names(self) -> tuple[str, ...]:
         return tuple(t.name for t in self.tasks)
 
-    def active_barrier_rows(self, result: StackResult) -> int:
-        """The barrier (inequality) rows that ``result`` kept in the hierarchy."""
-        return int(round(float(result.columns()[1].sum()))) - self.equality_rows
-
     def row_slices(self) -> list[slice]:
         """Each level's rows in the stacked (M,) row order of a result."""
         ends = np.cumsum([t.dim for t in self.tasks]).tolist()
@@ -206,8 +205,8 @@ class TaskStack:
         for task, block in zip(self.tasks, ws.blocks):
             task.fill(state, references[task.name], block)
         tau = np.empty(n)
-        kernels.stack_torque(
+        active = kernels.stack_torque(
             state.A_inv, state.terms.b, ws.rows, ws.starts, self._lower,
             self.singularity_threshold, tau, ws.level_tau, ws.ranks,
         )  # fmt: skip
-        return StackResult(tau, self, ws)
+        return StackResult(tau, self, ws, int(active))

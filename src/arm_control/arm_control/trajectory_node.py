@@ -48,7 +48,7 @@ class TrajectoryNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
-        self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names())
+        self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, CONTROL_QOS)
         self.state_sub = None
         self.pose_sub = None

@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -95,7 +96,7 @@ def declare_specs(
     node: Node,
     specs: Sequence[ParamSpec],
     apply: Callable[[dict[str, Any]], None] | None = None,
-    others: Collection[str] | None = None,
+    others: Collection[str] | Callable[[], Collection[str]] | None = None,
 ) -> dict[str, Any]:
     """Declare every spec on ``node``; return the validated start-up values.
 
@@ -105,18 +106,35 @@ def declare_specs(
     ParamError naming the parameter.  With ``others`` (the names every other node
     declares), each given parameter the node does not declare is warned about by
     its full name with a "did you mean" (ROS itself ignores it silently), and a
-    node given no parameters at all says it runs on its defaults.
+    node given no parameters at all says it runs on its defaults (``others`` may be a
+    function: then the check runs once the node spins, off its start-up).
     """
     if others is not None:
         given = set(getattr(node, "_parameter_overrides", {}))
-        log = node.get_logger()
-        for line in unknown_parameters(given, specs, others):
-            log.warning(f"/{node.get_name()}: parameter {line}")
-        if not given - set(ROS_PARAMETERS):
-            log.warning(
-                f"/{node.get_name()}: no parameters given, running on the defaults (give it a "
-                "scenario: --ros-args --params-file config/scenarios/<scenario>.yaml)"
-            )
+
+        def check_given() -> None:
+            log = node.get_logger()
+            names = others() if callable(others) else others
+            for line in unknown_parameters(given, specs, names):
+                log.warning(f"/{node.get_name()}: parameter {line}")
+            if not given - set(ROS_PARAMETERS):
+                log.warning(
+                    f"/{node.get_name()}: no parameters given, running on the defaults (give "
+                    "it a scenario: --ros-args --params-file config/scenarios/<scenario>.yaml)"
+                )
+
+        if callable(others):  # once the node runs: finding every node's names takes time
+            timer = None
+
+            def once() -> None:
+                timer.cancel()
+                node.destroy_timer(timer)
+                check_given()
+
+            # a steady clock: with use_sim_time a ROS timer would wait for /clock
+            timer = node.create_timer(0.0, once, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            check_given()
     by_name = {s.name: s for s in specs}
     values = {}
     for spec in specs:

@@ -253,6 +253,14 @@ class ArmPhysics:
             )
         self.steps += 1
 
+    def write_state(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray | None = None) -> None:
+        """Copy the joint angles, rates and (if given) the torque applied over the last
+        step into arrays the caller owns (the per-tick path: no views are made)."""
+        q[:] = self._q
+        qd[:] = self._qd
+        if tau is not None:
+            tau[:] = self._tau
+
     @property
     def tau_applied(self) -> np.ndarray:
         """The torque applied over the last step (after saturation) [N m], read-only view."""

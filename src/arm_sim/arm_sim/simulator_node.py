@@ -65,7 +65,7 @@ class SimulatorNode(Node):
             # the simulator is the clock: it stamps everything with its own time and
             # must not also follow (and wake up for) the /clock it publishes
             self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.p = declare_specs(self, SIMULATOR.specs, self._on_params, all_parameter_names())
+        self.p = declare_specs(self, SIMULATOR.specs, self._on_params, all_parameter_names)
         self.physics, q0, qd0, obstacles, _ = SIMULATOR.validate(self.p)
         self.arm = self.physics.arm
         self.joint_names = names.joint_names(self.arm.n)
