@@ -239,3 +239,88 @@ def test_a_goal_published_by_the_client_is_reached_and_a_bad_one_is_refused(live
 
     assert client.wait_for(there, 30.0), ee()
     client.unsubscribe(sub)
+
+
+def test_a_client_cannot_command_torques_nor_set_what_is_not_writable(live, monkeypatch):
+    """The allow-lists, with their defaults: advertising /arm/joint_commands is refused
+    with a status naming client_topics, and nothing the client sends there reaches ROS;
+    a simulator parameter is read-only; a goal is still taken (the goal test)."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    client, proc, _ = live
+    for k, v in ros_env().items():
+        monkeypatch.setenv(k, v)
+    rclpy.init()
+    try:
+        node = rclpy.create_node("allow_list_listener")
+        seen = []
+        node.create_subscription(
+            JointState, "/arm/joint_commands", lambda m: seen.append(list(m.effort)),
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+        )  # fmt: skip
+        channel = client.advertise("/arm/joint_commands", "sensor_msgs/msg/JointState")
+        assert client.wait_for(
+            lambda: any("client_topics" in s["message"] for s in client.statuses), 10.0
+        ), client.statuses
+        evil = JointState()
+        evil.name = ["joint1", "joint2", "joint3"]
+        evil.effort = [123.0, 123.0, 123.0]
+        for _ in range(20):
+            client.publish(channel, serialize_message(evil))
+            client.pump(0.05)
+            rclpy.spin_once(node, timeout_sec=0.05)
+        end = time.monotonic() + 15.0  # at least a second more, and until it hears commands
+        while time.monotonic() < end and not (seen and time.monotonic() > end - 14.0):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert seen, "the listener heard the controller's commands"
+        assert [123.0] * 3 not in seen  # nothing from the client reached ROS
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+    # a flood of goals (in a frame the trajectory refuses, so none is taken): dropped
+    flood = client.advertise("/arm/goal", "geometry_msgs/msg/PointStamped")
+    client.pump(0.5)
+    for _ in range(60):
+        client.publish(flood, _serialize_point(1.0, 2.0, 0, frame="nowhere"))
+    assert client.wait_for(
+        lambda: any("max_client_rate" in s["message"] for s in client.statuses), 10.0
+    ), client.statuses
+    before = {p["name"]: p["value"] for p in client.get_parameters(["simulator.command_timeout"])}
+    reply = client.set_parameters({"simulator.command_timeout": 30.0})
+    assert reply[0]["value"] == before["simulator.command_timeout"]  # unchanged
+    assert client.wait_for(
+        lambda: any("writable_parameters" in s["message"] for s in client.statuses), 5.0
+    )
+
+
+def test_a_read_only_bridge_publishes_nothing_into_ros_and_sets_nothing(tmp_path):
+    """capabilities [time]: a viewer. The server offers neither client publishing nor
+    parameters; a client that tries anyway changes nothing."""
+    port = free_port()
+    sim = Proc(
+        "ros2", "run", "arm_sim", "simulator", "--ros-args", "--params-file",
+        str(FIXTURES / "q4_task_hierarchy.yaml"), "-p", "mode:=realtime",
+        "-p", "wait_for_subscribers:=0", log=tmp_path / "simulator.log",
+    )  # fmt: skip
+    bridge = Proc(
+        "ros2", "run", "arm_sim", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
+        "-p", "capabilities:=[time]", log=tmp_path / "bridge.log",
+    )  # fmt: skip
+    client = None
+    try:
+        client = connect(f"ws://127.0.0.1:{port}", bridge)
+        assert client.wait_for(lambda: client.server_info is not None, 10.0)
+        caps = set(client.server_info.get("capabilities", []))
+        assert "clientPublish" not in caps and "parameters" not in caps, caps
+        assert "time" in caps
+        channel = client.advertise("/arm/goal", "geometry_msgs/msg/PointStamped")
+        client.publish(channel, _serialize_point(1.0, 2.0, 0))
+        client.pump(1.0)
+        assert "published into ROS" not in bridge.text()
+    finally:
+        if client is not None:
+            client.close()
+        stop_all(bridge, sim)

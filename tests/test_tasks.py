@@ -291,6 +291,8 @@ def test_each_registered_task_is_built_from_its_parameters():
     world = Obstacles(np.array([[0.0, 1.0, 1.0, 1.0]]), 0.2)
     for name, cls in TASKS.items():
         p = {s.name: s.default for s in cls.parameters()}
+        # the arm's joint limits, for the task that needs them
+        p.update({"arm.joint_lower_limits": [-1.0] * 3, "arm.joint_upper_limits": [1.0] * 3})
         p[f"tasks.{name}.kp"] = 12.5
         p[f"tasks.{name}.kd"] = 7.5
         task = cls.from_params(p, 3, world)

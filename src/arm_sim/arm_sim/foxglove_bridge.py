@@ -36,8 +36,10 @@ client, never queued in front of the graph.
 
 from __future__ import annotations
 
+import fnmatch
 import queue
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -199,6 +201,17 @@ class FoxgloveBridge(Node):
         )
         self.max_rate = float(p["max_rate"])
         self.client_pubs: dict[tuple[int, int], Any] = {}
+        # what a client may do: the allow-lists (safe defaults: goals, and the controller's
+        # and the trajectory's parameters)
+        self.client_topics = set(p["client_topics"])
+        self.writable = list(p["writable_parameters"])
+        self.caps = set(p["capabilities"])
+        self.max_client_bytes = int(p["max_client_message_bytes"])
+        # a token bucket per client channel: max_client_rate a second, in bursts of a
+        # second's worth (two quick clicks pass, a flood does not)
+        self.client_rate = float(p["max_client_rate"])
+        self._client_tokens: dict[tuple[int, int], tuple[float, float]] = {}
+        self.client_dropped = 0
         self.last_clock_ns = 0
         self.relayed = 0
         # parameters: "<node>.<param>" -> (native value, ROS type); and per node its clients
@@ -211,9 +224,13 @@ class FoxgloveBridge(Node):
             host=p["host"],
             port=int(p["port"]),
             capabilities=[
-                Capability.ClientPublish,
-                Capability.Parameters,
-                Capability.Time,
+                cap
+                for name, cap in (
+                    ("client_publish", Capability.ClientPublish),
+                    ("parameters", Capability.Parameters),
+                    ("time", Capability.Time),
+                )
+                if name in self.caps
             ],
             server_listener=self._listener,
             supported_encodings=["cdr"],
@@ -339,6 +356,15 @@ class FoxgloveBridge(Node):
 
     # ---------------------------------------------------------- client publish
     def client_advertised(self, key: tuple[int, int], topic: str, schema: str) -> None:
+        if "client_publish" not in self.caps:
+            self._status(f"{topic}: refused: this bridge is a read-only viewer (capabilities)")
+            return
+        if topic not in self.client_topics:
+            self._status(
+                f"{topic}: refused: a client may publish only on {sorted(self.client_topics)} "
+                "(the bridge's client_topics)"
+            )
+            return
         try:
             cls = message_class(schema)
         except (ValueError, ImportError, AttributeError):
@@ -357,8 +383,26 @@ class FoxgloveBridge(Node):
 
     def client_message(self, key: tuple[int, int], data: bytes) -> None:
         pub = self.client_pubs.get(key)
-        if pub is not None:
-            pub.publish(data)
+        if pub is None:
+            return  # a channel that was refused: nothing reaches ROS
+        now = time.monotonic()
+        if len(data) > self.max_client_bytes:
+            self._drop(f"a client message of {len(data)} bytes (max_client_message_bytes)")
+            return
+        burst = max(1.0, self.client_rate)
+        tokens, last = self._client_tokens.get(key, (burst, now))
+        tokens = min(burst, tokens + (now - last) * self.client_rate)
+        if tokens < 1.0:
+            self._client_tokens[key] = (tokens, now)
+            self._drop("client messages faster than max_client_rate")
+            return
+        self._client_tokens[key] = (tokens - 1.0, now)
+        pub.publish(data)
+
+    def _drop(self, what: str) -> None:
+        self.client_dropped += 1
+        if self.client_dropped == 1 or self.client_dropped % 100 == 0:
+            self._status(f"dropped {what} ({self.client_dropped} dropped so far)")
 
     # -------------------------------------------------------------- parameters
     def _node_clients(self, node: str):
@@ -476,6 +520,13 @@ class FoxgloveBridge(Node):
         by_node: dict[str, list[RosParameter]] = {}
         for p in parameters:
             node, _, name = p.name.partition(".")
+            if "parameters" not in self.caps or not any(
+                fnmatch.fnmatchcase(p.name, w) for w in self.writable
+            ):
+                self._status(
+                    f"{p.name}: read-only here (the bridge's writable_parameters: {self.writable})"
+                )
+                continue
             with self._params_lock:
                 known = self._params.get(p.name)
             if not name or known is None:

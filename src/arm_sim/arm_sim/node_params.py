@@ -26,6 +26,7 @@ from arm_sim.world import WORLD_PARAMS, Obstacles
 __all__ = [
     "ARM_PARAMS",
     "BRINGUP",
+    "BRIDGE_CAPABILITIES",
     "FOXGLOVE_BRIDGE",
     "RECORDER",
     "SIMULATOR",
@@ -453,10 +454,21 @@ RECORDER = NodeParameters(
 )
 
 
+# what a Foxglove client may do through the bridge (its capabilities parameter)
+BRIDGE_CAPABILITIES = ("client_publish", "parameters", "time")
+
+
 def _check_bridge(p: Mapping[str, Any]) -> dict[str, Any]:
-    bad = [t for t in p["topics"] if not t.startswith("/")]
+    for key in ("topics", "client_topics"):
+        bad = [t for t in p[key] if not t.startswith("/")]
+        if bad:
+            raise ParamError(f"{key}: expected absolute topic names (/...), got {bad}")
+    unknown = [c for c in p["capabilities"] if c not in BRIDGE_CAPABILITIES]
+    if unknown:
+        raise ParamError(f"capabilities: unknown {unknown}; known: {list(BRIDGE_CAPABILITIES)}")
+    bad = [w for w in p["writable_parameters"] if "." not in w]
     if bad:
-        raise ParamError(f"topics: expected absolute topic names (/...), got {bad}")
+        raise ParamError(f"writable_parameters: patterns of <node>.<param> (fnmatch), got {bad}")
     return dict(p)
 
 
@@ -504,6 +516,48 @@ FOXGLOVE_BRIDGE = NodeParameters(
             "how often new topics and nodes are looked for [s]",
             low=0.05,
             high=60.0,
+            read_only=True,
+        ),
+        ParamSpec(
+            "client_topics",
+            "string_array",
+            ["/arm/goal"],
+            "the topics a client may publish into ROS (anything else it advertises is refused: "
+            "a client must not command torques or fake states)",
+            read_only=True,
+        ),
+        ParamSpec(
+            "writable_parameters",
+            "string_array",
+            ["controller.*", "trajectory.*"],
+            "patterns (fnmatch) of <node>.<param> a client may set; the others are shown read-only",
+            read_only=True,
+        ),
+        ParamSpec(
+            "capabilities",
+            "string_array",
+            list(BRIDGE_CAPABILITIES),
+            "what a client may do: client_publish, parameters (get and set), time; [time] is "
+            "a read-only viewer",
+            read_only=True,
+        ),
+        ParamSpec(
+            "max_client_message_bytes",
+            "integer",
+            65536,
+            "a client message larger than this is dropped (a goal is under 100 bytes)",
+            low=64,
+            high=2**24,
+            read_only=True,
+        ),
+        ParamSpec(
+            "max_client_rate",
+            "double",
+            10.0,
+            "client messages per second each client channel may publish into ROS, in bursts of "
+            "a second's worth; more are dropped (a flooding client cannot starve the graph)",
+            low=0.1,
+            high=10000.0,
             read_only=True,
         ),
     ),
