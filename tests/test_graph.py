@@ -85,7 +85,7 @@ def test_a_round_obstacle_of_100_segments_through_the_graph(tmp_path):
     assert len(world) == 100
     offline = run_scenario(scen)
     assert graph.t.shape == offline.t.shape
-    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9, err_msg=out)
     assert graph.task_errors["obstacle"].shape[1] == 400
     ee, links = clearances(graph, world)
     assert min(ee.min(), links.min()) >= world.safety_distance

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -15,7 +17,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 __all__ = [
+    "DDS_PROFILE",
     "REALTIME_SWITCH_INTERVAL",
+    "apply_dds_defaults",
     "StopFlag",
     "destroy_nodes",
     "log_at",
@@ -58,6 +62,19 @@ def make_executor(kind: str = "events"):
     return SingleThreadedExecutor()
 
 
+DDS_PROFILE = Path(__file__).with_name("dds") / "fastdds_local.xml"
+PROFILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def apply_dds_defaults(env: dict | None = None) -> None:
+    """Give this process (or ``env``, for the processes it starts) the arm nodes' default
+    Fast DDS profile (``dds/fastdds_local.xml``: 10 ms heartbeats on reliable writers),
+    unless a profile is named already.  Call it before ``rclpy.init``."""
+    env = os.environ if env is None else env
+    if not any(env.get(k) for k in PROFILE_ENV) and DDS_PROFILE.is_file():
+        env[PROFILE_ENV[0]] = str(DDS_PROFILE)
+
+
 def run_nodes(
     factories: Sequence[Callable[[], Node]],
     args: Sequence[str] | None = None,
@@ -75,6 +92,7 @@ def run_nodes(
     """
     if switch_interval is not None:
         sys.setswitchinterval(min(sys.getswitchinterval(), switch_interval))
+    apply_dds_defaults()
     flag = StopFlag()
     rclpy.init(
         args=list(args) if args is not None else sys.argv,

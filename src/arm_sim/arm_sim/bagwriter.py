@@ -4,6 +4,7 @@ and for recovery alike.  No ROS import: recovering a bag needs rosbags only.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from rosbags.interfaces import (
@@ -17,10 +18,17 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
+try:  # rosbags' own zstd: the standard library's from Python 3.14, the backport before
+    from compression import zstd
+except ImportError:
+    from backports import zstd
+
 from arm_msgs_py.names import BAG_COMPRESSIONS
 from arm_msgs_py.qos import TOPIC_QOS, QosSpec
 
-__all__ = ["BagWriter", "offered_qos", "open_writer", "rosbags_qos"]
+__all__ = ["ZSTD_LEVEL", "BagWriter", "offered_qos", "open_writer", "rosbags_qos"]
+
+ZSTD_LEVEL = 1  # the chunk compression level (rosbag2's zstd_fast preset)
 
 
 def rosbags_qos(spec: QosSpec) -> Qos:
@@ -61,6 +69,10 @@ def open_writer(path: Path, compression: str = "zstd") -> Writer:
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
     storage = writer.storage
+    if compression == "zstd":
+        # level 1, as rosbag2's zstd_fast preset: a recorder that keeps up matters more than
+        # the last few percent of size (the q5 bag: 2.6 MiB instead of 2.3)
+        storage.compressor = functools.partial(zstd.compress, level=ZSTD_LEVEL)
     close_chunk = storage.close_chunk
 
     def close_and_flush() -> None:

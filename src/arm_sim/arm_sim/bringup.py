@@ -192,6 +192,9 @@ def _signal_out(procs: dict[str, subprocess.Popen]) -> None:
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from arm_msgs_py.spin import apply_dds_defaults
+
+    apply_dds_defaults()  # for this process and the nodes it starts
     try:
         run = Run(args)
     except (ValueError, OSError) as exc:

@@ -30,11 +30,19 @@ import numpy as np
 from arm_control.errors import InvalidGain
 from arm_control.kernels import ACC, ERR, JDQ, H
 from arm_control.state import ControlState
-from arm_msgs_py.paramspec import ParamSpec
+from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_msgs_py.reference import Reference
 from arm_sim.world import Obstacles
 
-__all__ = ["GAIN_MAX", "Reference", "Task", "TaskTerms", "check_gain"]
+__all__ = [
+    "GAIN_MAX",
+    "BarrierTask",
+    "Reference",
+    "Task",
+    "TaskTerms",
+    "barrier_rates",
+    "check_gain",
+]
 
 GAIN_MAX = 1.0e6  # [1/s^2] for kp, [1/s] for kd: beyond this a 1 kHz loop cannot follow
 
@@ -197,3 +205,43 @@ class Task(ABC):
         return TaskTerms(
             out[:, :n], out[:, n + JDQ], out[:, n + ACC], out[:, n + ERR], out[:, n + H]
         )
+
+
+def barrier_rates(kp: float, kd: float, task: str = "obstacle") -> tuple[float, float]:
+    """A barrier's two rates ``g1 >= g2 > 0`` [1/s], the roots of ``s^2 + kd s + kp``
+    negated; ParamError unless they are real and positive (``kd^2 >= 4 kp > 0``)."""
+    disc = kd * kd - 4.0 * kp
+    if not (kp > 0.0 and disc >= 0.0):
+        raise ParamError(
+            f"tasks.{task}: the barrier needs kp > 0 and kd^2 >= 4 kp (an overdamped bound), "
+            f"got kp={kp!r}, kd={kd!r}: kd^2 - 4 kp = {disc:g}"
+        )
+    root = math.sqrt(disc)
+    return 0.5 * (kd + root), 0.5 * (kd - root)
+
+
+class BarrierTask(Task):
+    """A task of barrier rows (second-order control barrier functions): each row the
+    inequality ``d-ddot >= -kd d-dot - kp (d - d_b)`` with ``kd^2 >= 4 kp``, a
+    ``tasks.<name>.margin``, and no tracking error of its own."""
+
+    tracking_error = False
+    inequality = True
+    default_margin = 0.0
+    margin_help = ""
+    margin_high = 10.0
+
+    @classmethod
+    def margin_parameter(cls) -> ParamSpec:
+        return ParamSpec(
+            f"tasks.{cls.name}.margin",
+            "double",
+            cls.default_margin,
+            cls.margin_help,
+            low=0.0,
+            high=cls.margin_high,
+        )
+
+    def __init__(self, kp: float, kd: float) -> None:
+        super().__init__(kp, kd)
+        self.rates = barrier_rates(self.kp, self.kd, self.name)

@@ -25,8 +25,7 @@ import numpy as np
 
 from arm_control import kernels
 from arm_control.state import ControlState
-from arm_control.tasks.base import Reference, Task
-from arm_control.tasks.obstacle import barrier_rates
+from arm_control.tasks.base import BarrierTask, Reference
 from arm_msgs_py.names import joint_names
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.node_params import joint_limits
@@ -35,27 +34,19 @@ from arm_sim.world import Obstacles
 __all__ = ["JointLimitTask"]
 
 
-class JointLimitTask(Task):
+class JointLimitTask(BarrierTask):
     """Barrier rows: each joint against its lower and its upper limit."""
 
     name = "joint_limits"
     summary = "joint-limit barrier"
     default_kp, default_kd = 100.0, 20.0
-    tracking_error = False
-    inequality = True
+    default_margin = 0.05
+    margin_help = "the barrier stands this far inside each limit [rad]"
+    margin_high = 1.0
 
     @classmethod
     def extra_parameters(cls) -> tuple[ParamSpec, ...]:
-        return (
-            ParamSpec(
-                f"tasks.{cls.name}.margin",
-                "double",
-                0.05,
-                "the barrier stands this far inside each limit [rad]",
-                low=0.0,
-                high=1.0,
-            ),
-        )
+        return (cls.margin_parameter(),)
 
     @classmethod
     def available(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> bool:
@@ -74,7 +65,6 @@ class JointLimitTask(Task):
 
     def __init__(self, kp: float, kd: float, lower, upper, margin: float = 0.05) -> None:
         super().__init__(kp, kd)
-        self.rates = barrier_rates(self.kp, self.kd, self.name)
         self.lower = np.ascontiguousarray(lower, dtype=float)
         self.upper = np.ascontiguousarray(upper, dtype=float)
         margin = float(margin)

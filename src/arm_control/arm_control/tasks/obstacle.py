@@ -60,48 +60,30 @@ import numpy as np
 
 from arm_control import kernels
 from arm_control.state import ControlState
-from arm_control.tasks.base import Reference, Task
+from arm_control.tasks.base import BarrierTask, Reference, barrier_rates
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.world import Obstacles
 
-__all__ = ["ObstacleAvoidanceTask", "barrier_rates"]
+__all__ = ["ObstacleAvoidanceTask", "barrier_rates"]  # barrier_rates: from base, as before
 
 
-def barrier_rates(kp: float, kd: float, task: str = "obstacle") -> tuple[float, float]:
-    """The barrier's two rates ``g1 >= g2 > 0`` [1/s], the roots of ``s^2 + kd s + kp``
-    negated; ParamError unless they are real and positive (``kd^2 >= 4 kp > 0``)."""
-    disc = kd * kd - 4.0 * kp
-    if not (kp > 0.0 and disc >= 0.0):
-        raise ParamError(
-            f"tasks.{task}: the barrier needs kp > 0 and kd^2 >= 4 kp (an overdamped bound), "
-            f"got kp={kp!r}, kd={kd!r}: kd^2 - 4 kp = {disc:g}"
-        )
-    root = math.sqrt(disc)
-    return 0.5 * (kd + root), 0.5 * (kd - root)
-
-
-class ObstacleAvoidanceTask(Task):
+class ObstacleAvoidanceTask(BarrierTask):
     """Barrier rows: the end effector, then every link, against every obstacle segment."""
 
     name = "obstacle"
     summary = "obstacle barrier"
     default_kp, default_kd = 100.0, 20.0
-    tracking_error = False
     needs_obstacles = True
-    inequality = True
+    default_margin = 0.02
+    margin_help = (
+        "the barrier stands at safety_distance + margin; the margin absorbs an "
+        "unmodelled disturbance of up to kp * margin [m/s^2] [m]"
+    )
 
     @classmethod
     def extra_parameters(cls) -> tuple[ParamSpec, ...]:
         return (
-            ParamSpec(
-                f"tasks.{cls.name}.margin",
-                "double",
-                0.02,
-                "the barrier stands at safety_distance + margin; the margin absorbs an "
-                "unmodelled disturbance of up to kp * margin [m/s^2] [m]",
-                low=0.0,
-                high=10.0,
-            ),
+            cls.margin_parameter(),
             ParamSpec(
                 f"tasks.{cls.name}.whole_arm",
                 "bool",
@@ -135,7 +117,6 @@ class ObstacleAvoidanceTask(Task):
         whole_arm: bool = True,
     ) -> None:
         super().__init__(kp, kd)
-        self.rates = barrier_rates(self.kp, self.kd)
         if len(world) == 0:
             raise ParamError(
                 "task_stack: the obstacle task needs obstacles: set obstacles.segments "
