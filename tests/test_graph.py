@@ -216,7 +216,8 @@ def _outages(graph, commands):
         if found is None:
             return out
         r, answer = found
-        out.append(ControllerOutage(silent, int(answer), int(stamps[r])))
+        tau = tuple(float(v) for v in commands[answer])  # the answer as the controller gave it
+        out.append(ControllerOutage(silent, int(answer), int(stamps[r]), tau))
         k = r + 1
     return out
 
@@ -225,9 +226,10 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
     """The fault drill: the controller is stopped (SIGSTOP) mid-run, the simulator
     times out and applies the safe torque in real time, the controller is continued
     (SIGCONT) and answers, and lockstep resumes.  The bag says which state the
-    controller stopped at, which it answered on its return and which state that
-    answer was applied to; the offline runner, driving the same cores with that
-    outage, computes the same run to 1e-9."""
+    controller stopped at, which it answered on its return (and with what torque: a
+    state the stop caught waiting for its setpoint is answered with what was there) and
+    which state that answer was applied to; the offline runner, driving the same cores
+    with that outage, computes the same run to 1e-9."""
     import signal
 
     scen = FIXTURES / "q3_operational_space.yaml"
@@ -258,7 +260,7 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
     # each fault in the log is one outage in the bag (a busy machine may stall the controller
     # a second time after it came back: that one is replayed too)
     assert len(outages) == sim.text().count("applying the safe torque") >= 1, sim.text()
-    silent_from, answer, resume = outages[0]
+    silent_from, answer, resume, _ = outages[0]
     # the safe torque stepped (how many ticks depends on how fast the machine steps it)
     assert resume > silent_from, outages[0]
     assert silent_from > 100_000_000  # after a stretch of normal lockstep

@@ -27,7 +27,7 @@ from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_
 from arm_msgs_py.parse import MessageError, parse_joint_state, parse_setpoint, time_to_ns
 from arm_msgs_py.qos import QosSpec
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, VIEW_QOS, profile
+from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, TOPIC_QOS, VIEW_QOS, profile
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.registry import all_parameter_names
 
@@ -47,10 +47,12 @@ class ControllerNode(Node):
         self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = names.joint_names(self.controller.arm.n)
         self.known = names.coordinate_names(self.controller.arm.n)
-        self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, CONTROL_QOS)
+        self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, TOPIC_QOS[names.COMMANDS])
         self.command_out = JointStateFiller(self.joint_names, ("effort",))
         self._stack_changed()
-        self.pub_err = self.create_publisher(JointState, names.TASK_ERRORS, CONTROL_QOS)
+        self.pub_err = self.create_publisher(
+            JointState, names.TASK_ERRORS, TOPIC_QOS[names.TASK_ERRORS]
+        )
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
         # both inputs are read raw and decoded by arm_msgs_py.cdr: no rclpy message is built
         self.setpoint_sub = self.create_subscription(

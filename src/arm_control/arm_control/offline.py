@@ -47,6 +47,10 @@ class ControllerOutage(NamedTuple):
     silent_from_ns: int
     answer_ns: int
     resume_ns: int
+    # the torque of that answer, when it is known (a bag has it): what a stopped controller
+    # answers on its return depends on where the stop caught it (a state waiting for its
+    # setpoint is answered with what was there), so a replay may take it as given
+    answer_tau: tuple[float, ...] | None = None
 
 
 class Bus:
@@ -149,7 +153,12 @@ class Bus:
                 return  # silent
             self.outages.pop(0)  # back: the state it had first, then this one
             held, self.held_state = self.held_state, None
-            if held is not None and held[0] != stamp_ns:
+            if o.answer_tau is not None:  # the answer as it was given
+                self.loop.last_state_ns = max(self.loop.last_state_ns, o.answer_ns)
+                self.queue.append((self.sim.command, o.answer_ns, np.array(o.answer_tau)))
+                if stamp_ns == o.answer_ns:
+                    return
+            elif held is not None and held[0] != stamp_ns:
                 self.loop.state(*held, clock_ns=held[0])
         self.loop.state(stamp_ns, q, qd, clock_ns=stamp_ns)
 

@@ -49,7 +49,7 @@ class TrajectoryNode(Node):
         super().__init__("trajectory", **kwargs)
         self.reject_log = RejectLog(self.get_logger())
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
-        self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, CONTROL_QOS)
+        self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, TOPIC_QOS[names.SETPOINT])
         self.state_sub = None
         self.pose_sub = None
         self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)

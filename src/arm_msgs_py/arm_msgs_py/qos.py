@@ -15,7 +15,17 @@ from typing import NamedTuple
 
 from arm_msgs_py import names
 
-__all__ = ["CLOCK", "CONFIGURATION", "CONTROL", "GOAL", "LATEST", "TOPIC_QOS", "VIEW", "QosSpec"]
+__all__ = [
+    "CLOCK",
+    "CONFIGURATION",
+    "CONTROL",
+    "CONTROL_WRITER",
+    "GOAL",
+    "LATEST",
+    "TOPIC_QOS",
+    "VIEW",
+    "QosSpec",
+]
 
 
 class QosSpec(NamedTuple):
@@ -31,6 +41,10 @@ class QosSpec(NamedTuple):
 # a reliable writer keeps this many samples for a reader that has not acknowledged them:
 # 1 s at 1 kHz, so that a recorder a moment behind (on a busy machine) loses nothing
 CONTROL = QosSpec("keep_last", 1000)
+# what the control topics are published with: the same history, offered to late joiners
+# (transient local): a recorder whose reader matched after the first messages still gets
+# them; the nodes' own readers stay volatile (a node restarted mid-run wants the present)
+CONTROL_WRITER = QosSpec("keep_last", 1000, "reliable", "transient_local")
 # for a subscriber that acts on the newest message only: in lockstep only one is in flight,
 # and in real-time mode a controller that falls behind skips to the newest state
 LATEST = QosSpec("keep_last", 1)
@@ -47,11 +61,11 @@ GOAL = QosSpec("keep_last", 10)
 
 TOPIC_QOS: dict[str, QosSpec] = {
     names.CLOCK: CLOCK,
-    names.JOINT_STATES: CONTROL,
-    names.SETPOINT: CONTROL,
-    names.COMMANDS: CONTROL,
-    names.TASK_ERRORS: CONTROL,
-    names.EE_POSE: CONTROL,
+    names.JOINT_STATES: CONTROL_WRITER,
+    names.SETPOINT: CONTROL_WRITER,
+    names.COMMANDS: CONTROL_WRITER,
+    names.TASK_ERRORS: CONTROL_WRITER,
+    names.EE_POSE: CONTROL_WRITER,
     names.MARKERS: VIEW,
     names.DIAGNOSTICS: VIEW,
     names.GOAL: GOAL,

@@ -33,6 +33,7 @@ from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.parse import MessageError
+from arm_msgs_py.qos import TOPIC_QOS
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
@@ -100,7 +101,7 @@ class RecorderNode(Node):
                 message_class(msgtype),
                 topic,
                 lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
-                RECORD_LATCHED_QOS if topic in names.LATCHED_TOPICS else RECORD_QOS,
+                RECORD_LATCHED_QOS if _offers_history(topic) else RECORD_QOS,
                 raw=True,
             )
         self.get_logger().info(f"recording {len(topics)} topics to {self.path}")
@@ -144,6 +145,13 @@ class RecorderNode(Node):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
+
+
+def _offers_history(topic: str) -> bool:
+    """The topic's writers keep history for late joiners (transient local): the recorder
+    asks for it (a volatile writer would not match a transient-local reader)."""
+    spec = TOPIC_QOS.get(topic)
+    return spec is not None and spec.durability == "transient_local"
 
 
 def configuration_stamp(data: bytes, default: int) -> int:

@@ -78,8 +78,10 @@ class SimulatorNode(Node):
         self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state
         self.lockstep = self.p["mode"] == "lockstep"
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
-        self.pub_state = self.create_publisher(JointState, names.JOINT_STATES, CONTROL_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, CONTROL_QOS)
+        self.pub_state = self.create_publisher(
+            JointState, names.JOINT_STATES, TOPIC_QOS[names.JOINT_STATES]
+        )
+        self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, TOPIC_QOS[names.EE_POSE])
         self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
         # read raw and decoded by arm_msgs_py.cdr: no rclpy message is built per command
