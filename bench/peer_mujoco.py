@@ -59,6 +59,17 @@ def _model(h: float):
     return mujoco, m, mujoco.MjData(m)
 
 
+def _best_rate(mujoco, m, d, steps: int) -> float:
+    """``mj_step`` calls per second from a Python loop, best of three."""
+    best = 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
+
+
 def arm_xml(lengths, masses, coms, inertias, h: float, damping=0.1, friction=0.2) -> str:
     """MJCF of an N-link planar arm like ARM_XML (hinges about z, gravity -y, no contact)."""
     body = f'<site name="ee" pos="{lengths[-1]} 0 0"/>'
@@ -86,13 +97,7 @@ def step_rate_links(lengths, masses, coms, inertias, steps: int = 50_000) -> flo
     d = mujoco.MjData(m)
     d.qpos[:] = 0.1
     d.qvel[:] = 0.3
-    best = 0.0
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            mujoco.mj_step(m, d)
-        best = max(best, steps / (time.perf_counter() - t0))
-    return best
+    return _best_rate(mujoco, m, d, steps)
 
 
 def step_rate(steps: int = 100_000) -> float:
@@ -100,13 +105,7 @@ def step_rate(steps: int = 100_000) -> float:
     mujoco, m, d = _model(0.0005)
     d.qpos[:] = Q0
     d.qvel[:] = [0.5, -0.2, 0.9]
-    best = 0.0
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            mujoco.mj_step(m, d)
-        best = max(best, steps / (time.perf_counter() - t0))
-    return best
+    return _best_rate(mujoco, m, d, steps)
 
 
 def osc_real_time_factor(seconds: float = 30.0) -> float:

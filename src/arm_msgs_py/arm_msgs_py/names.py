@@ -11,7 +11,6 @@ __all__ = [
     "BAG_COMPRESSIONS",
     "CONFIGURATION",
     "INPUT_TOPICS",
-    "LATCHED_TOPICS",
     "ROBOT_DESCRIPTION",
     "JOINT_STATES",
     "MARKERS",
@@ -56,8 +55,7 @@ TOPIC_TYPES = {
     CONFIGURATION: "std_msgs/msg/String",
     ROBOT_DESCRIPTION: "std_msgs/msg/String",
 }
-# latched topics (transient local): a late subscriber (a recorder, Foxglove) gets the newest
-LATCHED_TOPICS = frozenset({CONFIGURATION, ROBOT_DESCRIPTION})
+
 # MCAP chunk compressions a recording may use: zstd (rosbag2's zstd_fast preset writes it;
 # Foxglove reads it natively), or none
 BAG_COMPRESSIONS = ("zstd", "none")
