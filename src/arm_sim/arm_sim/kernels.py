@@ -39,6 +39,7 @@ __all__ = [
     "forward_dynamics",
     "friction_torques",
     "kinematics",
+    "joint_stop",
     "kinetic_gradient",
     "njit",
     "rk4_step",
@@ -374,11 +375,13 @@ def _accel(geom, g, fric, vs, ve, q, qd, tau, tf, net, out, A, work):
 
 
 @njit
-def rk4_step(geom, g, fric, vs, ve, limits, q, qd, tau_cmd, h, substeps, tau, sat, tau_f):
+def rk4_step(geom, g, fric, vs, ve, limits, lo, hi, q, qd, tau_cmd, h, substeps, tau, sat, tau_f):
     """One control period: saturate ``tau_cmd`` to ``+-limits`` into ``tau`` (``sat``
     flags the clipped joints), then ``substeps`` classic RK4 steps of ``h`` of
     ``A qdd + b + tau_f(qd) = tau`` with ``tau`` held; ``q`` and ``qd`` advance in
-    place and ``tau_f`` gets the friction at the end.
+    place and ``tau_f`` gets the friction at the end.  After each RK4 step a joint
+    found beyond its limits ``[lo, hi]`` (``-inf``/``inf``: none) is stopped there
+    (:func:`joint_stop`).
 
     Returns 0 on success; nothing is changed and it returns 1 if ``tau_cmd`` is
     not finite, 2 if the integration diverged (a non-finite state) and 3 if the
@@ -429,6 +432,10 @@ def rk4_step(geom, g, fric, vs, ve, limits, q, qd, tau_cmd, h, substeps, tau, sa
         for i in range(n):
             qq[i] += h / 6.0 * (vv[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
             vv[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(n):
+            if qq[i] < lo[i] or qq[i] > hi[i]:
+                joint_stop(geom, g, lo, hi, qq, vv, A, work)
+                break
     for i in range(n):
         if not (math.isfinite(qq[i]) and math.isfinite(vv[i])):
             return 2
@@ -439,6 +446,93 @@ def rk4_step(geom, g, fric, vs, ve, limits, q, qd, tau_cmd, h, substeps, tau, sa
         sat[i] = ts[i] != tau_cmd[i]
     friction_torques(fric, vs, ve, qd, tau_f)
     return 0
+
+
+@njit
+def _energy(geom, g, q, qd, A, work):
+    """``T + V`` [J] of one state, ``A`` left holding the mass matrix at ``q``."""
+    n = q.shape[0]
+    dynamics(
+        geom, g, q, qd, A, work[0, :n], work[1, :n], work[2, :n], work[3, :n],
+        work[4], work[5], work[6, :n], work[7, :n], work[8, :n], work[9, :n],
+    )  # fmt: skip
+    cy = work[7, :n]
+    e = 0.0
+    for i in range(n):
+        e += geom[1, i] * g * cy[i]
+        for j in range(n):
+            e += 0.5 * qd[i] * A[i, j] * qd[j]
+    return e
+
+
+@njit
+def _project_out(Ainv, lo, hi, x, q, velocity):
+    """Sequential projections in the kinetic-energy metric: for each joint ``i`` that
+    violates its limit (a position beyond it, or, with ``velocity``, a rate pointing
+    out of it from on it), ``x -= A^-1 e_i (v_i / (A^-1)_ii)`` with ``v_i`` the excess,
+    which is what an impulse on joint ``i`` alone does; repeated until none violates.
+    ``x`` is the positions ``q`` (then ``velocity`` is False) or the rates."""
+    n = x.shape[0]
+    for _sweep in range(20 * n):
+        moved = False
+        for i in range(n):
+            if velocity:
+                out = (q[i] <= lo[i] and x[i] < 0.0) or (q[i] >= hi[i] and x[i] > 0.0)
+                excess = x[i]
+            else:
+                out = x[i] < lo[i] or x[i] > hi[i]
+                excess = x[i] - (lo[i] if x[i] < lo[i] else hi[i])
+            if out:
+                lam = excess / Ainv[i, i]
+                for j in range(n):
+                    x[j] -= Ainv[j, i] * lam
+                x[i] -= excess - Ainv[i, i] * lam  # exactly on the limit (or at rest)
+                moved = True
+        if not moved:
+            return
+
+
+@njit
+def joint_stop(geom, g, lo, hi, q, qd, A, work):
+    """The plant's hard joint stop: a perfectly inelastic (plastic) impact, applied
+    after an integration step that ended with joints beyond their limits.
+
+    1. The joints beyond their limits are put back on them by a displacement in the
+       kinetic-energy metric, ``q -= A^-1 e_i (excess_i / (A^-1)_ii)``: the free
+       joints move as the constrained system would (a joint resting on its stop lets
+       the others fall along the constraint, not along the unconstrained motion).
+    2. The rate of each joint on a limit and moving outward is removed by an impulse
+       ``qd -= A^-1 e_i (qd_i / (A^-1)_ii)`` (the impulse a rigid stop exerts on that
+       joint alone: a projection in the kinetic-energy metric, which never raises
+       ``T``).  Both repeat until no joint violates its limit.
+    3. If ``T + V`` is still above its value before the stop (the displacement can
+       raise ``V`` by the work of the last fraction of a step), the rates are scaled
+       down until it is not.  Whatever remains is clamped: no state is beyond a limit.
+
+    A joint resting on its limit under a torque that pushes outward is stopped again
+    after every step: the constrained motion in the limit of small steps (a Moreau-type
+    time stepping).  ``A (N, N)`` and ``work (10, N+1)`` are scratch; ``q`` and ``qd``
+    change in place.
+    """
+    n = q.shape[0]
+    e_before = _energy(geom, g, q, qd, A, work)  # A: the mass matrix at q
+    Ainv = np.empty((n, n))
+    spd_inverse(A, Ainv)
+    _project_out(Ainv, lo, hi, q, q, False)
+    for i in range(n):
+        q[i] = min(max(q[i], lo[i]), hi[i])
+    _energy(geom, g, q, qd, A, work)
+    spd_inverse(A, Ainv)  # the metric at the stopped pose
+    _project_out(Ainv, lo, hi, qd, q, True)
+    e_after = _energy(geom, g, q, qd, A, work)
+    if e_after > e_before:
+        rest = np.zeros(n)
+        v_only = _energy(geom, g, q, rest, A, work)
+        kinetic = e_after - v_only
+        room = e_before - v_only
+        scale = math.sqrt(room / kinetic) if room > 0.0 and kinetic > 0.0 else 0.0
+        for j in range(n):
+            qd[j] *= scale
 
 
 @njit

@@ -327,6 +327,7 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             torque_limits=p["torque_limits"] or None,
             dt=p["control_period"],
             substeps=int(p["substeps"]),
+            joint_limits=joint_limits(p, n),
         )
     except ValueError as exc:
         raise ParamError(str(exc)) from exc
@@ -336,6 +337,14 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
         raise ParamError(f"initial_positions: expected {n} values for {n} links, got {q0.size}")
     if qd0.shape != (n,):
         raise ParamError(f"initial_velocities: expected {n} values (or []), got {qd0.size}")
+    outside = np.flatnonzero((q0 < physics.lower) | (q0 > physics.upper))
+    if outside.size:
+        raise ParamError(
+            f"initial_positions: joint(s) {outside.tolist()} start beyond the joint limits "
+            f"({q0[outside].tolist()} outside lower {physics.lower[outside].tolist()}, upper "
+            f"{physics.upper[outside].tolist()}): move the start inside, or widen "
+            "arm.joint_lower_limits / arm.joint_upper_limits"
+        )
     return physics, q0, qd0
 
 

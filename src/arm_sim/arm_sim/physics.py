@@ -94,6 +94,22 @@ class Friction:
         return out
 
 
+def _limits(joint_limits, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` arrays of ``n`` [rad] (``-inf``, ``inf`` without limits)."""
+    if joint_limits is None:
+        lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+    else:
+        lower = np.array(joint_limits[0], dtype=float)
+        upper = np.array(joint_limits[1], dtype=float)
+        if lower.shape != (n,) or upper.shape != (n,) or not np.all(lower < upper):
+            raise ValueError(
+                f"joint_limits: expected {n} lower and {n} upper limits with lower < upper, "
+                f"got {lower.tolist()} and {upper.tolist()}"
+            )
+    lower.flags.writeable = upper.flags.writeable = False
+    return lower, upper
+
+
 def _read_only(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
@@ -119,7 +135,9 @@ class ArmPhysics:
     ``dt`` is the control period [s] over which a commanded torque is held;
     ``substeps`` RK4 steps of ``dt / substeps`` are taken inside it.
     ``torque_limits`` [N m] (one per joint, > 0, ``inf`` allowed) saturate the
-    command.  ``step`` never integrates a non-finite torque: it raises
+    command.  ``joint_limits`` ``(lower, upper)`` [rad] are the plant's hard stops
+    (:func:`arm_sim.kernels.joint_stop`: plastic, never adding energy; a state is
+    never beyond them); None: unlimited.  ``step`` never integrates a non-finite torque: it raises
     ValueError and leaves the state unchanged.
     """
 
@@ -130,6 +148,7 @@ class ArmPhysics:
         torque_limits: Sequence[float] | None = None,
         dt: float = 1e-3,
         substeps: int = 2,
+        joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
     ) -> None:
         self.arm = arm
         n = arm.n
@@ -152,6 +171,7 @@ class ArmPhysics:
             raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
         self.dt = float(dt)
         self.substeps = substeps
+        self.lower, self.upper = _limits(joint_limits, n)
         self.steps = 0
         self._t0 = 0.0
         # the compiled core's arguments, built once
@@ -184,7 +204,14 @@ class ArmPhysics:
     def reset(self, q, qd=None, t: float = 0.0) -> PhysicsState:
         """Set the state (qd defaults to zero) and the clock."""
         n = self.arm.n
-        self._q[:] = check_vector("q", q, n)
+        q = check_vector("q", q, n)
+        outside = np.flatnonzero((q < self.lower) | (q > self.upper))
+        if outside.size:
+            raise ValueError(
+                f"q: joint(s) {outside.tolist()} start beyond their limits "
+                f"[{self.lower.tolist()}, {self.upper.tolist()}]: {q.tolist()}"
+            )
+        self._q[:] = q
         self._qd[:] = 0.0 if qd is None else check_vector("qd", qd, n)
         self._t0 = float(t)
         self.steps = 0
@@ -240,7 +267,8 @@ class ArmPhysics:
             raise
         geom, g, fric, vs, ve = self._core
         code = kernels.rk4_step(
-            geom, g, fric, vs, ve, self.torque_limits, self._q, self._qd, cmd,
+            geom, g, fric, vs, ve, self.torque_limits, self.lower, self.upper,
+            self._q, self._qd, cmd,
             self._h, self.substeps, self._tau, self._sat, self._tau_f,
         )  # fmt: skip
         if code:
@@ -275,8 +303,9 @@ class ArmPhysics:
         """Compile (or load from the cache) the kernels of the per-tick path now, on a
         scratch copy, so that the first real step is not the one that pays for it."""
         scratch = ArmPhysics(
-            self.arm, self.friction, self.torque_limits.tolist(), self.dt, self.substeps
-        )
+            self.arm, self.friction, self.torque_limits.tolist(), self.dt, self.substeps,
+            (self.lower, self.upper),
+        )  # fmt: skip
         scratch.reset(self._q, self._qd)
         scratch.advance(np.zeros(self.arm.n))
         scratch.state()
