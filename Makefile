@@ -20,7 +20,7 @@ setup: $(VENV)/.deps build
 $(VENV)/.deps: requirements.txt
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
-	@$(VPY) -c "import rclpy, numpy, yaml, mcap, rosbags, sensor_msgs, trajectory_msgs, foxglove, websockets" \
+	@$(VPY) -c "import rclpy, numpy, yaml, mcap, rosbags, sensor_msgs, trajectory_msgs, foxglove, websockets, mujoco" \
 		|| { echo "setup: dependency install failed"; exit 1; }
 	@touch $@
 

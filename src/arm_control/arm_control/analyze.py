@@ -16,7 +16,9 @@ and PNG plots into ``DIR`` (default: ``<bag>/analysis``):
 * with obstacles in the world (Q5): ``path.png``, the end-effector path in the
   plane with the obstacle and its safety band, and ``clearance.png``, the
   distance of the end effector and of each link to the obstacles, and how many
-  barrier rows the hierarchy held, over time.
+  barrier rows the hierarchy held, over time;
+* with the MuJoCo engine (contacts): ``contact.png``, the force of the obstacles on
+  the arm over time (its magnitude and components) beside the clearance of the links.
 
 The tasks are rebuilt from the run's controller parameters through the task
 registry, and each task's coordinates are evaluated by the task itself, so a
@@ -266,6 +268,33 @@ def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
     return paths
 
 
+def _contact_plot(data: RunData, out: Path) -> Path:
+    """The contact force of the obstacles on the arm over time, under the link clearance."""
+    plt = _plt()
+    f = data.contact_force
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    a1.plot(data.t, np.hypot(f[:, 0], f[:, 1]), color="tab:purple", lw=2, label="|F|")
+    a1.plot(data.t, f[:, 0], lw=1, label="F_x")
+    a1.plot(data.t, f[:, 1], lw=1, label="F_y")
+    a1.set(ylabel="force [N]", title="contact force of the obstacles on the arm")
+    a1.legend(loc="best", fontsize=8)
+    _mark_switches(a1, data, label=True)
+    world = run_obstacles(data)
+    ee, links = clearances(data, world)
+    for k in range(links.shape[1]):
+        a2.plot(data.t, links[:, k], lw=1, label=f"link {k + 1}")
+    sim = data.params.get("simulator", {})
+    touch = float(sim.get("arm.link_radius", 0.04)) + world.radius
+    a2.axhline(touch, color="k", ls=":", label="touching (link + obstacle radius)")
+    a2.axhline(world.safety_distance, color="firebrick", ls="--", label="safety distance beta")
+    a2.set(xlabel="time [s]", ylabel="distance [m]", title="link clearance", ylim=(0.0, None))
+    a2.legend(loc="best", fontsize=8, ncol=2)
+    _mark_switches(a2, data)
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
+    return _save(fig, out / "contact.png")
+
+
 def _joint_limits_of(data: RunData):
     """The plant's joint limits of the run (None: unlimited, or not known)."""
     sim = data.params.get("simulator", {})
@@ -329,6 +358,8 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
             paths.append(_hierarchy(data, first, values, out))
     if len(run_obstacles(data)):
         paths += _obstacle_plots(data, out)
+        if data.contact_force is not None:
+            paths.append(_contact_plot(data, out))
     limits = _joint_limits_of(data)
     if limits is not None:
         paths.append(_joint_limit_plot(data, *limits, out))

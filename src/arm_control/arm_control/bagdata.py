@@ -11,6 +11,8 @@ controller's configurations split the run into :class:`Segment` s: what ran when
 
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +81,11 @@ def read_bag(path: str | Path) -> RunData:
         errors: dict[int, tuple] = {}
         poses: dict[int, tuple[float, float]] = {}
         configs: list[Configuration] = []
-        read = (names.JOINT_STATES, names.SETPOINT, names.TASK_ERRORS, names.EE_POSE)
+        contacts: dict[int, tuple[float, float]] = {}
+        read = (
+            names.JOINT_STATES, names.SETPOINT, names.TASK_ERRORS, names.EE_POSE,
+            names.CONTACT_FORCE,
+        )  # fmt: skip
         wanted = [c for c in reader.connections if c.topic in (*read, names.CONFIGURATION)]
         for conn, _, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -99,6 +105,11 @@ def read_bag(path: str | Path) -> RunData:
                     errors[te.stamp_ns] = (te.labels, te.error, te.activation)
                 elif conn.topic == names.CONFIGURATION:
                     configs.append(parse_configuration(msg.data))
+                elif conn.topic == names.CONTACT_FORCE:
+                    f = msg.wrench.force
+                    if not (math.isfinite(f.x) and math.isfinite(f.y)):
+                        raise MessageError(f"{names.CONTACT_FORCE}: non-finite force")
+                    contacts[time_to_ns(msg.header.stamp)] = (f.x, f.y)
                 else:
                     t, _, x, y = parse_pose(msg)
                     poses[t] = (x, y)
@@ -132,9 +143,13 @@ def read_bag(path: str | Path) -> RunData:
     segments = _segments(
         stamps, errors, [c for c in configs if c.node == "controller"], params["controller"]
     )
+    contact_force = None
+    if params["simulator"].get("engine") == "mujoco":
+        # published on every tick in contact and once when it ends: zero elsewhere
+        contact_force = np.array([contacts.get(s, (0.0, 0.0)) for s in stamps])
     return RunData(
         t, q, qd, tau, ee, sp, task_errors, activation, stack, params,
-        coords_of, segments, configured_by,
+        coords_of, segments, configured_by, contact_force,
     )  # fmt: skip
 
 

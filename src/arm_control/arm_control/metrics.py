@@ -168,6 +168,14 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             on = np.flatnonzero(h > 0.0)
             entry["active_fraction"] = float(on.size / h.size)
             entry["first_active_s"] = float(data.t[on[0]]) if on.size else None
+        if data.contact_force is not None:
+            norm = np.hypot(data.contact_force[:, 0], data.contact_force[:, 1])
+            touching = np.flatnonzero(norm > 0.0)
+            entry["contact"] = {
+                "peak_force_N": float(norm.max()) if norm.size else 0.0,
+                "contact_samples": int(touching.size),
+                "first_contact_s": float(data.t[touching[0]]) if touching.size else None,
+            }
         out["obstacles"] = entry
     return out
 
@@ -213,4 +221,13 @@ def format_table(metrics: dict[str, Any]) -> str:
             f"(safety {o['safety_distance_m']:.3f} m, "
             f"{'VIOLATED' if o['inside_safety_distance'] else 'kept'})"
         )
+        if "contact" in o:
+            c = o["contact"]
+            first = (
+                "never" if c["first_contact_s"] is None else f"from {c['first_contact_s']:.3f} s"
+            )
+            lines.append(
+                f"contact: {c['contact_samples']} samples in contact ({first}), peak force "
+                f"{c['peak_force_N']:.2f} N"
+            )
     return "\n".join(lines)

@@ -42,6 +42,9 @@ class RunData:
     segments: list[Segment] = field(default_factory=list)
     # where the configuration came from (the scenario files, the bag's /arm/configuration)
     configured_by: str = ""
+    # (K, 2) the net force of the obstacles on the arm [N] (the MuJoCo engine's contacts;
+    # zero out of contact), None where the run had no contacts to report (native engine)
+    contact_force: np.ndarray | None = None
 
     def stack_segments(self) -> list[Segment]:
         """The run's segments, at least one."""

@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA
@@ -39,6 +39,7 @@ __all__ = [
     "PoseFiller",
     "SetpointFiller",
     "TaskErrorsFiller",
+    "WrenchFiller",
     "clock_msg",
     "command_msg",
     "diagnostics_msg",
@@ -146,6 +147,26 @@ class PoseFiller:
         return msg
 
 
+class WrenchFiller:
+    """The net contact force on the arm in ``world``: force (fx, fy, 0) [N], and its
+    moment about the base, (0, 0, mz) [N m]."""
+
+    def __init__(self) -> None:
+        self.msg = WrenchStamped()
+        self.msg.header.frame_id = WORLD_FRAME
+
+    def fill(self, stamp_ns: int, points: np.ndarray, forces: np.ndarray) -> WrenchStamped:
+        msg = self.msg
+        _stamp(msg.header.stamp, stamp_ns)
+        fx = fy = mz = 0.0
+        for (x, y), (f, g) in zip(np.asarray(points).tolist(), np.asarray(forces).tolist()):
+            fx += f
+            fy += g
+            mz += x * g - y * f
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.torque.z = fx, fy, mz
+        return msg
+
+
 class ClockFiller:
     def __init__(self) -> None:
         self.msg = Clock()
@@ -219,6 +240,9 @@ def _marker(t: float, ns: str, mid: int, kind: int, scale: float, color: ColorRG
     return m
 
 
+CONTACT_ARROW_SCALE = 0.02  # [m/N]: a 20 N contact force is drawn 0.4 m long
+
+
 class MarkersFiller:
     """/arm/markers for a world: the obstacles and their safety band (line pieces
     ``(k, 2, 2)`` [m], built once: the world is static) and, each fill, the arm's
@@ -236,6 +260,11 @@ class MarkersFiller:
         self.ee = _marker(0.0, "end_effector", 2, Marker.SPHERE, 0.07, _color(0.9, 0.5, 0.1))
         self.trail = _marker(0.0, "path", 3, Marker.LINE_STRIP, 0.01, _color(0.9, 0.5, 0.1, 0.6))
         self.path: deque[Point] = deque(maxlen=max(0, int(path_length)))
+        self.contacts = _marker(
+            0.0, "contacts", 6, Marker.SPHERE_LIST, 0.05, _color(0.95, 0.1, 0.6)
+        )
+        self.arrows: list[Marker] = []
+        self._arrows_drawn = 0
         self.static = []
         if obstacle_lines is not None and len(obstacle_lines):
             walls = _marker(0.0, "obstacles", 4, Marker.LINE_LIST, 0.03, _color(0.8, 0.1, 0.1))
@@ -252,6 +281,29 @@ class MarkersFiller:
         if self.path.maxlen:
             self.path.append(Point(x=float(x), y=float(y)))
 
+    def set_contacts(self, points: np.ndarray, forces: np.ndarray) -> None:
+        """The contacts to draw with the next fill: a sphere at each point and an arrow of
+        its force (:data:`CONTACT_ARROW_SCALE` m per N); the arrows of contacts that ended
+        are deleted."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+        fs = np.asarray(forces, dtype=float).reshape(-1, 2).tolist()
+        self.contacts.points = [Point(x=x, y=y) for x, y in pts]
+        arrows = []
+        for k, ((x, y), (fx, fy)) in enumerate(zip(pts, fs)):
+            a = _marker(0.0, "contact_forces", 10 + k, Marker.ARROW, 0.0, _color(0.95, 0.1, 0.6))
+            a.scale.x, a.scale.y, a.scale.z = 0.02, 0.05, 0.06  # shaft, head diameter, head
+            a.points = [
+                Point(x=x, y=y),
+                Point(x=x + CONTACT_ARROW_SCALE * fx, y=y + CONTACT_ARROW_SCALE * fy),
+            ]
+            arrows.append(a)
+        for k in range(len(arrows), self._arrows_drawn):
+            gone = _marker(0.0, "contact_forces", 10 + k, Marker.ARROW, 0.0, _color(0, 0, 0))
+            gone.action = Marker.DELETE
+            arrows.append(gone)
+        self._arrows_drawn = len(pts)
+        self.arrows = arrows
+
     def fill(self, stamp_ns: int, joint_positions: np.ndarray) -> MarkerArray:
         points = [Point(x=x, y=y) for x, y in np.asarray(joint_positions, dtype=float).tolist()]
         self.links.points = points
@@ -262,6 +314,10 @@ class MarkersFiller:
         if len(self.path) >= 2:
             out.append(self.trail)
         out.extend(self.static)
+        if self.arrows or self.contacts.points:
+            out.append(self.contacts)  # (empty once: the points of an ended contact go)
+            out.extend(self.arrows)
+            self.arrows = [a for a in self.arrows if a.action == Marker.ADD]
         for m in out:
             _stamp(m.header.stamp, stamp_ns)
         return MarkerArray(markers=out)

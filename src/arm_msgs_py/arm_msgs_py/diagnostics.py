@@ -38,6 +38,9 @@ STALE_COMMANDS = "stale_commands"
 COMMAND_FAULTS = "command_faults"
 SATURATED = "saturated"
 ANSWERED = "answered"  # fraction of published states answered by their own command
+ENGINE = "engine"  # native | mujoco
+CONTACT_TICKS = "contact_ticks"  # ticks that ended with the arm touching an obstacle
+PEAK_CONTACT_FORCE = "peak_contact_force_n"  # the largest net contact force so far [N]
 
 # controller keys
 REJECTED_STATES = "rejected_states"

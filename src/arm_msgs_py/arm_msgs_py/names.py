@@ -5,6 +5,7 @@ from __future__ import annotations
 __all__ = [
     "CLOCK",
     "COMMANDS",
+    "CONTACT_FORCE",
     "DIAGNOSTICS",
     "EE_POSE",
     "GOAL",
@@ -34,6 +35,9 @@ EE_POSE = "/arm/ee_pose"
 GOAL = "/arm/goal"  # a clicked point: the trajectory re-plans x, y to it
 TASK_ERRORS = "/arm/task_errors"
 DIAGNOSTICS = "/diagnostics"
+# the net force the obstacles exert on the arm (the MuJoCo engine's contacts), in world:
+# published on every tick in contact, and once with zeros when the contact ends
+CONTACT_FORCE = "/arm/contact_force"
 # each node's configuration (its parameters, YAML in a std_msgs/String), latched: published
 # when it starts and after every change, so a bag knows what ran when
 CONFIGURATION = "/arm/configuration"
@@ -52,6 +56,7 @@ TOPIC_TYPES = {
     GOAL: "geometry_msgs/msg/PointStamped",
     TASK_ERRORS: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    CONTACT_FORCE: "geometry_msgs/msg/WrenchStamped",
     CONFIGURATION: "std_msgs/msg/String",
     ROBOT_DESCRIPTION: "std_msgs/msg/String",
 }

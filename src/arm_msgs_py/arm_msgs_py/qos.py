@@ -67,6 +67,7 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.TASK_ERRORS: CONTROL_WRITER,
     names.EE_POSE: CONTROL_WRITER,
     names.MARKERS: VIEW,
+    names.CONTACT_FORCE: CONTROL_WRITER,
     names.DIAGNOSTICS: VIEW,
     names.GOAL: GOAL,
     names.CONFIGURATION: CONFIGURATION,

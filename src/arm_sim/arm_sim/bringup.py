@@ -132,6 +132,7 @@ class Run:
         # the whole scenario, as the nodes will read it: never skipped
         built = check_scenario(scen, required=(*self.nodes, "bringup"))
         self.duration = args.duration if args.duration is not None else scen.duration()
+        self.changes = _checked_changes(scen, self.nodes, built["bringup"]["set_parameters"])
         self.dt = built["simulator"].physics.dt
         if not self.duration > 0.0:
             raise ParamError(f"--duration: must be > 0 [s], got {self.duration}")
@@ -142,8 +143,9 @@ class Run:
         overrides = {
             "simulator": {
                 "ros__parameters": {
-                    # all but itself and the bridge listen to /joint_states
-                    "wait_for_subscribers": len(self.nodes) - 1 - len(bridge),
+                    # all but itself and the bridge listen to /joint_states, and bringup
+                    # when it has parameter changes to make at set times
+                    "wait_for_subscribers": len(self.nodes) - 1 - len(bridge) + bool(self.changes),
                     "stop_time": float(self.duration),
                     **({"mode": "realtime"} if args.realtime else {}),
                 }
@@ -164,6 +166,38 @@ class Run:
         self.ros_args = ["--ros-args"]
         for f in [*files, self.override_file]:
             self.ros_args += ["--params-file", str(f.resolve())]
+
+
+def _checked_changes(scen, nodes, changes):
+    """``bringup.set_parameters`` checked as the node would check it at that time: a node
+    of this run, a parameter it declares and may change, a value it accepts with the rest
+    of its scenario (ParamError saying which and why)."""
+    from arm_msgs_py.paramspec import did_you_mean
+    from arm_sim.node_params import ParameterChange
+    from arm_sim.registry import node_parameters
+
+    tables = node_parameters()
+    out = []
+    for c in changes:
+        where = f"bringup.set_parameters: '{c.t:g} {c.node} {c.name}'"
+        if c.node not in nodes:
+            raise ParamError(f"{where}: {c.node!r} is not a node of this run ({nodes})")
+        table = tables[c.node]
+        spec = {s.name: s for s in table.specs}.get(c.name)
+        if spec is None:
+            raise ParamError(
+                f"{where}: {c.node} has no parameter {c.name!r}{did_you_mean(c.name, table.names)}"
+            )
+        if spec.read_only:
+            raise ParamError(
+                f"{where}: {c.name} is read-only (it is fixed at start-up): set it in the "
+                "scenario instead"
+            )
+        value = spec.check(c.value)
+        values = {k: v for k, v in scen.params(c.node).items() if k in table.names}
+        table.validate({**values, c.name: value}, strict=False)
+        out.append(ParameterChange(c.t, c.node, c.name, value))
+    return out
 
 
 def _stop(procs: dict[str, subprocess.Popen]) -> None:
@@ -211,7 +245,7 @@ class _Watcher:
     (1 Hz, and once more when it reaches its stop time), for the stop and the summary:
     it does not wake for every tick as a /clock subscriber would."""
 
-    def __init__(self, node) -> None:
+    def __init__(self, node, changes=()) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from arm_msgs_py import names
@@ -227,8 +261,53 @@ class _Watcher:
         self.node.create_subscription(
             DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, VIEW_QOS
         )
+        self.changes = list(changes)
+        if self.changes:
+            # sim time from the states' stamps (read raw: only the stamp), only when a change
+            # waits for it: the simulator counts this reader among those it waits for before
+            # it steps (Run), so no state of the run can pass it by, however busy the machine
+            from rclpy.parameter_client import AsyncParameterClient
+            from sensor_msgs.msg import JointState
+
+            from arm_msgs_py.ros_qos import CONTROL_QOS
+
+            self.clients = {c.node: AsyncParameterClient(node, c.node) for c in self.changes}
+            self.node.create_subscription(
+                JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS, raw=True
+            )
         self.executor = make_executor("events")
         self.executor.add_node(node)
+
+    def _on_state(self, data: bytes) -> None:
+        from rclpy.parameter import Parameter
+
+        from arm_msgs_py.cdr import header_stamp_ns
+
+        try:
+            t = header_stamp_ns(data) * 1e-9
+        except ValueError:
+            return  # not ours to reject: the controller counts malformed states
+        while self.changes and t >= self.changes[0].t - 1e-12:
+            c = self.changes.pop(0)
+            future = self.clients[c.node].set_parameters([Parameter(c.name, value=c.value)])
+            sent = time.monotonic()
+            future.add_done_callback(lambda f, c=c, t=t, w=sent: self._changed(c, t, w, f))
+
+    def _changed(self, c, t: float, sent: float, future) -> None:
+        try:
+            results = future.result().results
+            ok, reason = results[0].successful, results[0].reason
+        except Exception as exc:  # the service failed: say so, the run goes on
+            ok, reason = False, str(exc)
+        print(
+            f"bringup: t = {t:.3f} s: {c.node} {c.name} := {c.value!r}: "
+            + (
+                f"set (answered in {1e3 * (time.monotonic() - sent):.0f} ms wall)"
+                if ok
+                else f"REFUSED ({reason})"
+            ),
+            file=sys.stderr,
+        )
 
     def _on_diagnostics(self, msg) -> None:
         statuses = diag.parse_diagnostics(msg)
@@ -296,7 +375,7 @@ def _run_processes(run: Run) -> int:
 
     flag = StopFlag()
     rclpy.init(args=["--ros-args"], signal_handler_options=SignalHandlerOptions.NO)
-    watcher = _Watcher(rclpy.create_node("bringup"))
+    watcher = _Watcher(rclpy.create_node("bringup"), run.changes)
     t0 = time.monotonic()
     failed = []
     reached = False
@@ -361,7 +440,7 @@ def _run_in_process(run: Run) -> int:
         except (ValueError, ParameterException) as exc:
             print(f"bringup: {exc}", file=sys.stderr)
             return 2
-        watcher = _Watcher(rclpy.create_node("bringup"))
+        watcher = _Watcher(rclpy.create_node("bringup"), run.changes)
         watcher.executor.remove_node(watcher.node)  # one executor for everything in-process
         executor = make_executor("events")
         for node in [*nodes, watcher.node]:

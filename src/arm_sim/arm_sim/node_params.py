@@ -20,7 +20,7 @@ from arm_msgs_py import names
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 from arm_sim.model import PlanarArm
 from arm_sim.physics import STICTION_VELOCITY, STRIBECK_VELOCITY, ArmPhysics, Friction
-from arm_sim.urdf import UrdfError, planar_arm_from_urdf
+from arm_sim.urdf import DEFAULT_LINK_RADIUS, UrdfError, planar_arm_from_urdf
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
@@ -30,11 +30,13 @@ __all__ = [
     "FOXGLOVE_BRIDGE",
     "RECORDER",
     "SIMULATOR",
+    "ParameterChange",
     "SimulatorSetup",
     "arm_from_params",
     "arm_joints",
     "arm_values",
     "joint_limits",
+    "parse_parameter_change",
     "physics_from_params",
 ]
 
@@ -94,6 +96,16 @@ ARM_PARAMS = (
         "double_array",
         [],
         "upper position limit of each joint [rad]; [] = none",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.link_radius",
+        "double",
+        DEFAULT_LINK_RADIUS,
+        "radius of each link's capsule [m]: what the MuJoCo engine collides with the "
+        "obstacles, and the URDF's collision and visual geometry",
+        low=1e-4,
+        high=1.0,
         read_only=True,
     ),
     ParamSpec(
@@ -244,6 +256,16 @@ _PHYSICS_PARAMS = (
         read_only=True,
     ),
     ParamSpec(
+        "engine",
+        "string",
+        "native",
+        "native: the compiled RK4 of the seed's dynamics and friction, joint limits as "
+        "plastic stops, no contacts; mujoco: MuJoCo (RK4) from the same parameters, with "
+        "contacts between the links and the obstacles and the joint limits as its ranges",
+        choices=("native", "mujoco"),
+        read_only=True,
+    ),
+    ParamSpec(
         "mode",
         "string",
         "lockstep",
@@ -321,14 +343,27 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             stribeck_velocity=p["friction.stribeck_velocity"],
             stiction_velocity=p["friction.stiction_velocity"],
         )
-        physics = ArmPhysics(
-            arm,
-            friction,
+        common = dict(
             torque_limits=p["torque_limits"] or None,
             dt=p["control_period"],
             substeps=int(p["substeps"]),
             joint_limits=joint_limits(p, n),
         )
+        if p["engine"] == "mujoco":
+            from arm_sim.mujoco_engine import MujocoPhysics  # loads mujoco only when chosen
+
+            world = Obstacles.from_params(p)
+            physics = MujocoPhysics(
+                arm,
+                friction,
+                **common,
+                obstacles=world.segments,
+                infinite_lines=world.infinite_lines,
+                link_radius=float(p["arm.link_radius"]),
+                obstacle_radius=world.radius,
+            )
+        else:
+            physics = ArmPhysics(arm, friction, **common)
     except ValueError as exc:
         raise ParamError(str(exc)) from exc
     q0 = np.asarray(p["initial_positions"], dtype=float)
@@ -574,10 +609,46 @@ FOXGLOVE_BRIDGE = NodeParameters(
 )
 
 
+class ParameterChange(NamedTuple):
+    """One entry of ``bringup.set_parameters``: at sim time ``t`` [s], set ``node``'s
+    parameter ``name`` to ``value`` (as ``ros2 param set node name value`` would)."""
+
+    t: float
+    node: str
+    name: str
+    value: Any
+
+
+def parse_parameter_change(entry: str) -> ParameterChange:
+    """``"T NODE NAME VALUE"`` (VALUE in YAML, as ros2 param set takes it); ParamError
+    with the expected form."""
+    import yaml
+
+    form = (
+        "expected 'T NODE NAME VALUE' (sim time [s], node, parameter, YAML value), e.g. "
+        "'1.5 controller task_stack [operational, posture]'"
+    )
+    parts = str(entry).split(maxsplit=3)
+    if len(parts) != 4:
+        raise ParamError(f"set_parameters: {entry!r}: {form}")
+    try:
+        t = float(parts[0])
+        value = yaml.safe_load(parts[3])
+    except (ValueError, yaml.YAMLError) as exc:
+        raise ParamError(f"set_parameters: {entry!r}: {form} ({exc})") from exc
+    if not (math.isfinite(t) and t >= 0.0):
+        raise ParamError(f"set_parameters: {entry!r}: the time must be finite and >= 0 [s]")
+    return ParameterChange(t, parts[1], parts[2], value)
+
+
 def _check_bringup(p: Mapping[str, Any]) -> dict[str, Any]:
     if not math.isfinite(p["duration"]):
         raise ParamError(f"duration: must be finite [s], got {p['duration']!r}")
-    return dict(p)
+    out = dict(p)
+    out["set_parameters"] = sorted(
+        (parse_parameter_change(e) for e in p["set_parameters"]), key=lambda c: c.t
+    )
+    return out
 
 
 # bringup reads its own section of a scenario file (it is not a ROS node)
@@ -590,6 +661,14 @@ BRINGUP = NodeParameters(
             5.0,
             "sim time to run the scenario for [s]",
             low=1e-6,
+        ),
+        ParamSpec(
+            "set_parameters",
+            "string_array",
+            [],
+            "parameter changes at set sim times, each 'T NODE NAME VALUE' (a YAML value), "
+            "sent as ros2 param set sends them when /clock reaches T: e.g. '1.5 controller "
+            "task_stack [operational, posture]' (a drill); checked against the node's table",
         ),
     ),
     _check_bringup,

@@ -33,7 +33,15 @@ import numpy as np
 from arm_sim import kernels
 from arm_sim.model import PlanarArm, check_vector
 
-__all__ = ["STICTION_VELOCITY", "STRIBECK_VELOCITY", "ArmPhysics", "Friction", "PhysicsState"]
+__all__ = [
+    "NO_CONTACT",
+    "STICTION_VELOCITY",
+    "STRIBECK_VELOCITY",
+    "ArmPhysics",
+    "Contacts",
+    "Friction",
+    "PhysicsState",
+]
 
 STRIBECK_VELOCITY = 0.1  # v_s [rad/s], the default
 STICTION_VELOCITY = 0.02  # v_eps [rad/s], the default
@@ -92,6 +100,25 @@ class Friction:
             self.array(), self.stribeck_velocity, self.stiction_velocity, v, out
         )
         return out
+
+
+class Contacts(NamedTuple):
+    """The arm's contacts with the obstacles at the end of a step, in the world frame:
+    points ``(k, 2)`` [m], the forces the obstacles exert on the arm there ``(k, 2)`` [N],
+    the normal part of each ``(k,)`` [N], and the link of each ``(k,)`` (0-based)."""
+
+    points: np.ndarray
+    forces: np.ndarray
+    normal: np.ndarray
+    links: np.ndarray
+
+    @property
+    def total(self) -> np.ndarray:
+        """``(2,)`` the net contact force on the arm [N]."""
+        return self.forces.sum(axis=0) if len(self.forces) else np.zeros(2)
+
+
+NO_CONTACT = Contacts(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=int))
 
 
 def _limits(joint_limits, n: int) -> tuple[np.ndarray, np.ndarray]:

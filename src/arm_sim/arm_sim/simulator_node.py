@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -39,6 +39,7 @@ from arm_msgs_py.convert import (
     JointStateFiller,
     MarkersFiller,
     PoseFiller,
+    WrenchFiller,
     diagnostics_msg,
 )
 from arm_msgs_py.parse import MessageError, parse_command
@@ -92,6 +93,16 @@ class SimulatorNode(Node):
         self.markers_out = MarkersFiller(
             obstacles.drawn_lines(), obstacles.band_lines(), self.p["path_length"]
         )
+        # contacts (the MuJoCo engine's, with obstacles): the net force on its topic, the
+        # points and arrows in the markers, counted on /diagnostics
+        self.has_contacts = self.physics.engine == "mujoco" and len(obstacles) > 0
+        self.pub_contact = self.create_publisher(
+            WrenchStamped, names.CONTACT_FORCE, TOPIC_QOS[names.CONTACT_FORCE]
+        )
+        self.contact_out = WrenchFiller()
+        self.contact_ticks = 0
+        self.peak_contact_force = 0.0
+        self._in_contact = False
         self._stop_reported = False
         self.core = SteppingCore(self.physics, self, lockstep=self.lockstep, **self._protocol())
         # real-time (and fault) stepping: its own thread, on absolute deadlines
@@ -114,6 +125,7 @@ class SimulatorNode(Node):
                     self.joint_names,
                     self.p["torque_limits"] or None,
                     *(limits if limits is not None else (None, None)),
+                    radius=self.p["arm.link_radius"],
                 )
             )
         )
@@ -125,7 +137,8 @@ class SimulatorNode(Node):
         self.watch = self.create_timer(0.01, self._watch, clock=wall)
         self.diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(
-            f"{self.arm.n}-link arm, dt {self.physics.dt * 1e3:g} ms x {self.physics.substeps} RK4, "
+            f"{self.arm.n}-link arm, {self.physics.engine} engine, dt {self.physics.dt * 1e3:g} ms "
+            f"x {self.physics.substeps} RK4, "
             f"mode {self.p['mode']}; waiting for {self.p['wait_for_subscribers']} subscriber(s) on {names.JOINT_STATES}"
         )
 
@@ -153,12 +166,28 @@ class SimulatorNode(Node):
         self.arm.end_effector(ph.q, X)
         if ticks % p["pose_every"] == 0 and self.pub_pose.get_subscription_count():
             self.pub_pose.publish(self.pose_out.fill(stamp_ns, X[0], X[1], X[2]))
+        if self.has_contacts:
+            self._contacts(stamp_ns)
         if ticks % p["marker_every"] == 0:
             self.markers_out.add_path_point(X[1], X[2])
+            if self.has_contacts:
+                c = ph.contacts
+                self.markers_out.set_contacts(c.points, c.forces)
             if self.pub_markers.get_subscription_count():
                 self.pub_markers.publish(
                     self.markers_out.fill(stamp_ns, self.arm.joint_positions(ph.q))
                 )
+
+    def _contacts(self, stamp_ns: int) -> None:
+        """The net contact force on its topic: every tick in contact, and one zero after."""
+        c = self.physics.contacts
+        touching = len(c.points) > 0
+        if touching:
+            self.contact_ticks += 1
+            self.peak_contact_force = max(self.peak_contact_force, float(np.hypot(*c.total)))
+        if touching or self._in_contact:
+            self.pub_contact.publish(self.contact_out.fill(stamp_ns, c.points, c.forces))
+        self._in_contact = touching
 
     def stepping(self, on: bool) -> None:
         if on:
@@ -240,6 +269,9 @@ class SimulatorNode(Node):
                 diag.COMMAND_FAULTS: s.faults,
                 diag.SATURATED: self.physics.saturated.tolist(),
                 diag.ANSWERED: f"{core.answered():.5f}",
+                diag.ENGINE: self.physics.engine,
+                diag.CONTACT_TICKS: self.contact_ticks,
+                diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
             }
             t = self.physics.t
         message = {

@@ -52,6 +52,16 @@ WORLD_PARAMS = (
         read_only=True,
     ),
     ParamSpec(
+        "obstacles.radius",
+        "double",
+        0.01,
+        "half the thickness of each obstacle: the radius of the capsule the MuJoCo engine "
+        "collides the links with [m] (the controller keeps centre lines safety_distance apart)",
+        low=1e-4,
+        high=1.0,
+        read_only=True,
+    ),
+    ParamSpec(
         "obstacles.infinite_lines",
         "bool",
         False,
@@ -145,13 +155,19 @@ class Obstacles:
     segments: np.ndarray
     safety_distance: float = 0.1
     infinite_lines: bool = False
+    radius: float = 0.01  # [m], the contact shape's (the MuJoCo engine's)
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> Obstacles:
         """From the ``obstacles.*`` parameters (defaults where absent); ParamError if bad."""
         v = check_params(WORLD_PARAMS, {k: p[k] for k in WORLD_NAMES if k in p})
         segs = parse_segments(v["obstacles.segments"])
-        return cls(segs, float(v["obstacles.safety_distance"]), bool(v["obstacles.infinite_lines"]))
+        return cls(
+            segs,
+            float(v["obstacles.safety_distance"]),
+            bool(v["obstacles.infinite_lines"]),
+            float(v["obstacles.radius"]),
+        )
 
     def __len__(self) -> int:
         return len(self.segments)
