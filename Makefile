@@ -105,7 +105,10 @@ plots: setup
 		rm -rf bags/$${s}_observer && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/$$s.yaml \
 			--params config/observer_on.yaml --record bags/$${s}_observer --quiet \
 		&& ros2 run arm_control analyze bags/$$s --compare bags/$${s}_observer --out docs/plots/observer/$$s > /dev/null || exit 1; done
-	@echo "plots: docs/plots/<scenario>/*.png, docs/plots/observer/<scenario>/compare.png"
+	@rm -rf bags/drill && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \
+		--params config/drills/q5_lose_barrier.yaml --record bags/drill --quiet \
+		&& ros2 run arm_control analyze bags/drill --out docs/plots/drill > /dev/null
+	@echo "plots: docs/plots/<scenario>/*.png, docs/plots/observer/<scenario>/compare.png, docs/plots/drill/"
 
 clean:
 	rm -rf build install log $(VENV)

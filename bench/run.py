@@ -83,6 +83,28 @@ def bench_model() -> None:
         per_call_us(lambda: phys.step(tau), 20000),
         "us/call",
     )
+    # the simulator's MuJoCo engine (engine: mujoco): the same period, friction and state
+    from arm_sim.mujoco_engine import MujocoPhysics
+
+    native = ArmPhysics(arm, friction, dt=1e-3, substeps=2)
+    engine = MujocoPhysics(
+        arm, friction, dt=1e-3, substeps=2, obstacles=np.array([[1.45, 1.25, 2.8, 1.25]])
+    )
+    for ph in (native, engine):
+        ph.reset(q, qd)
+    us_native = per_call_us(lambda: native.advance(tau), 20000)
+    us_engine = per_call_us(lambda: engine.advance(tau), 20000)
+    row(
+        "engine native: control periods/s (2 RK4 steps each, friction)",
+        1e6 / us_native,
+        "periods/s",
+    )
+    row(
+        "engine mujoco: control periods/s (2 RK4 mj_step, friction, a wall)",
+        1e6 / us_engine,
+        "periods/s",
+        f"ratio to native {us_native / us_engine:.2f}",
+    )
     # the seven-link showcase's arm, against MuJoCo stepping the same arm
     from peer_mujoco import step_rate_links
 
@@ -278,6 +300,9 @@ def bench_graph() -> None:
     floor_in = max(_ring(env, "--shaped", "--in-process") for _ in range(2))
     g_in = max(_graph(env, "--in-process", record=False) for _ in range(2))
     g_in_rec = max(_graph(env, "--in-process") for _ in range(2))
+    mujoco = ROOT / "bench" / "engine_mujoco.yaml"
+    g_mj = max(_graph(env, "--params", str(mujoco)) for _ in range(2))
+    g_nat = max(_graph(env) for _ in range(2))  # again, alternately: the machine drifts
     bare = _ring(env, "--hops", "2")
     row("bare ring: 2 hops, separate processes", bare, "ticks/s")
     row("shaped floor: the graph's topics and fan-out, separate processes", floor, "ticks/s")
@@ -289,6 +314,14 @@ def bench_graph() -> None:
         g >= 0.85 * floor,
     )
     row("graph q5 lockstep, not recorded, separate processes", g_plain, "ticks/s")
+    native = max(g, g_nat)
+    row(
+        "graph q5 lockstep, recorded, engine mujoco",
+        g_mj,
+        "ticks/s",
+        f">= 0.9 x engine native: ratio {g_mj / native:.2f}",
+        g_mj >= 0.9 * native,
+    )
     row("shaped floor, one process", floor_in, "ticks/s")
     row("graph q5 lockstep, --in-process", g_in, "ticks/s", ">= 5,000", g_in >= 5000)
     row("graph q5 lockstep, recorded, --in-process", g_in_rec, "ticks/s")

@@ -25,14 +25,18 @@ def recorded(tmp_path, scenario, *args):
     return read_bag(bag), res.stdout
 
 
+@pytest.mark.parametrize("engine", ["native", "mujoco"])
 @pytest.mark.parametrize(
     "scenario",
     ["q2_joint_space", "q3_operational_space", "q4_task_hierarchy", "q5_obstacle_avoidance"],
 )
-def test_graph_reaches_the_offline_result_to_numerical_precision(tmp_path, scenario):
-    """In lockstep the graph computes exactly what the offline loop computes."""
-    graph, out = recorded(tmp_path, scenario)
-    offline = run_scenario(FIXTURES / f"{scenario}.yaml")
+def test_graph_reaches_the_offline_result_to_numerical_precision(tmp_path, scenario, engine):
+    """In lockstep the graph computes exactly what the offline loop computes, with either
+    engine."""
+    extra = tmp_path / "engine.yaml"
+    extra.write_text(f"simulator:\n  ros__parameters:\n    engine: {engine}\n")
+    graph, out = recorded(tmp_path, scenario, "--params", str(extra))
+    offline = run_scenario(load_scenario(FIXTURES / f"{scenario}.yaml", extra))
     assert "s (reached)" in out, out
     assert graph.t.shape == offline.t.shape
     np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)

@@ -13,7 +13,7 @@ import pytest
 from arm_control.offline import run_scenario
 from arm_sim.model import PlanarArm
 from arm_sim.mujoco_engine import LIMIT_TOLERANCE, MujocoPhysics
-from arm_sim.physics import ArmPhysics, Friction
+from arm_sim.physics import ArmPhysics
 from arm_sim.scenario import load_scenario
 from arm_sim.world import Obstacles
 

@@ -14,7 +14,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from arm_msgs_py.names import INPUT_TOPICS, TOPIC_TYPES
+from arm_msgs_py.names import EVENT_TOPICS, INPUT_TOPICS, TOPIC_TYPES
 from arm_sim.bagtools import recover
 
 from rosgraph import FIXTURES, ROOT, recorder, scenario_node, stop_all
@@ -96,7 +96,8 @@ def test_every_message_reads_back_with_rosbags_and_log_times_are_sim_time(q5_bag
     counts = read_all(q5_bag)
     assert counts["/joint_states"] == 6001
     assert counts["/arm/joint_commands"] == 6001
-    assert set(counts) == set(TOPIC_TYPES) - INPUT_TOPICS  # no goal was sent in this run
+    # no goal was sent in this run, and the native engine has no contacts
+    assert set(counts) == set(TOPIC_TYPES) - INPUT_TOPICS - EVENT_TOPICS
     # the bare .mcap reads too
     assert read_all(next(q5_bag.glob("*.mcap"))) == counts
 
@@ -116,7 +117,7 @@ def test_foxglove_parsers_decode_every_message(q5_bag):
     for topic, ch in out["channels"].items():
         assert ch["encoding"] == "ros2msg" and ch["messageEncoding"] == "cdr", topic
         assert ch["decoded"] == ch["messages"], (topic, ch)
-        assert ch["messages"] > 0 or topic in INPUT_TOPICS, (topic, ch)
+        assert ch["messages"] > 0 or topic in INPUT_TOPICS | EVENT_TOPICS, (topic, ch)
         assert ch["qos"], topic
 
 

@@ -5,7 +5,7 @@
     python tools/foxglove_layout.py --all     # config/foxglove/<scenario>.json for each shipped one
 
 It starts from the general layout (``config/foxglove/arm.json``) and rewrites
-three plots: the joint angles with the setpoints of the joints (and theta) the
+three plots (and keeps the contact force's only where the world has obstacles): the joint angles with the setpoints of the joints (and theta) the
 trajectory drives, each under its own name; the end-effector x, y with their
 setpoints where the trajectory drives them; the task errors of the tracking
 tasks, each row under ``<task>/<coordinate>`` at its index in
@@ -68,6 +68,11 @@ def layout_for(scenario: Path) -> dict:
         for i, c in enumerate(coords)
         if c in ("x", "y")
     ]
+    if not built["simulator"].obstacles.segments.size:
+        # no obstacle, no contact: the end-effector plot takes the contact plot's place
+        del panels["Plot!contact"]
+        column = layout["layout"]["second"]["second"]
+        column["second"] = "Plot!ee"
     errors = panels["Plot!errors"]
     errors["title"] = "task errors X_des - X [rad, m]"
     errors["paths"] = []

@@ -277,7 +277,18 @@ def _contact_plot(data: RunData, out: Path) -> Path:
     a1.plot(data.t, f[:, 0], lw=1, label="F_x")
     a1.plot(data.t, f[:, 1], lw=1, label="F_y")
     a1.set(ylabel="force [N]", title="contact force of the obstacles on the arm")
-    a1.legend(loc="best", fontsize=8)
+    norm = np.hypot(f[:, 0], f[:, 1])
+    touching = norm[norm > 0.0]
+    if touching.size and norm.max() > 3.0 * np.percentile(touching, 95):
+        # an impact's spike would flatten the rest: clip the axis, and say where it went
+        top = 1.5 * np.percentile(touching, 95)
+        a1.set_ylim(-top, top)
+        k = int(np.argmax(norm))
+        a1.annotate(
+            f"impact: {norm[k]:.0f} N at {data.t[k]:.3f} s (off the scale)",
+            (data.t[k], top), xytext=(8, -26), textcoords="offset points", fontsize=8,
+        )  # fmt: skip
+    a1.legend(loc="lower right", fontsize=8)
     _mark_switches(a1, data, label=True)
     world = run_obstacles(data)
     ee, links = clearances(data, world)

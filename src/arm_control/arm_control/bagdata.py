@@ -12,7 +12,6 @@ controller's configurations split the run into :class:`Segment` s: what ran when
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 
 import numpy as np

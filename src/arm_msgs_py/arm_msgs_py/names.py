@@ -11,6 +11,7 @@ __all__ = [
     "GOAL",
     "BAG_COMPRESSIONS",
     "CONFIGURATION",
+    "EVENT_TOPICS",
     "INPUT_TOPICS",
     "ROBOT_DESCRIPTION",
     "JOINT_STATES",
@@ -67,6 +68,8 @@ BAG_COMPRESSIONS = ("zstd", "none")
 
 # topics the graph reads from outside it (a user's goals): a run may have none
 INPUT_TOPICS = frozenset({GOAL})
+# topics published when something happens (a contact, in the MuJoCo engine): a run may have none
+EVENT_TOPICS = frozenset({CONTACT_FORCE})
 
 OPERATIONAL = ("theta", "x", "y")
 

@@ -44,7 +44,6 @@ so the native engine never loads it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 

@@ -164,9 +164,14 @@ class ArmPhysics:
     ``torque_limits`` [N m] (one per joint, > 0, ``inf`` allowed) saturate the
     command.  ``joint_limits`` ``(lower, upper)`` [rad] are the plant's hard stops
     (:func:`arm_sim.kernels.joint_stop`: plastic, never adding energy; a state is
-    never beyond them); None: unlimited.  ``step`` never integrates a non-finite torque: it raises
-    ValueError and leaves the state unchanged.
+    never beyond them); None: unlimited.  ``step`` never integrates a non-finite torque: it
+    raises ValueError and leaves the state unchanged.  The native engine has no contacts
+    (:attr:`contacts` stays empty: the arm passes through obstacles); the MuJoCo engine
+    (:mod:`arm_sim.mujoco_engine`) has them.
     """
+
+    engine = "native"
+    contacts = NO_CONTACT
 
     def __init__(
         self,
