@@ -301,8 +301,14 @@ def bench_graph() -> None:
     g_in = max(_graph(env, "--in-process", record=False) for _ in range(2))
     g_in_rec = max(_graph(env, "--in-process") for _ in range(2))
     mujoco = ROOT / "bench" / "engine_mujoco.yaml"
-    g_mj = max(_graph(env, "--params", str(mujoco)) for _ in range(2))
-    g_nat = max(_graph(env) for _ in range(2))  # again, alternately: the machine drifts
+    # the engines alternately, three times each (the machine drifts between runs)
+    pairs = [(_graph(env), _graph(env, "--params", str(mujoco))) for _ in range(3)]
+    g_nat, g_mj = max(p[0] for p in pairs), max(p[1] for p in pairs)
+    plain = [
+        (_graph(env, record=False), _graph(env, "--params", str(mujoco), record=False))
+        for _ in range(3)
+    ]
+    p_nat, p_mj = max(p[0] for p in plain), max(p[1] for p in plain)
     bare = _ring(env, "--hops", "2")
     row("bare ring: 2 hops, separate processes", bare, "ticks/s")
     row("shaped floor: the graph's topics and fan-out, separate processes", floor, "ticks/s")
@@ -314,13 +320,21 @@ def bench_graph() -> None:
         g >= 0.85 * floor,
     )
     row("graph q5 lockstep, not recorded, separate processes", g_plain, "ticks/s")
-    native = max(g, g_nat)
+    row("graph q5 lockstep, recorded, engine native (alternating with mujoco)", g_nat, "ticks/s")
     row(
         "graph q5 lockstep, recorded, engine mujoco",
         g_mj,
         "ticks/s",
-        f">= 0.9 x engine native: ratio {g_mj / native:.2f}",
-        g_mj >= 0.9 * native,
+        f">= 0.9 x engine native: ratio {g_mj / g_nat:.2f}",
+        g_mj >= 0.9 * g_nat,
+    )
+    row("graph q5 lockstep, not recorded, engine native (alternating)", p_nat, "ticks/s")
+    row(
+        "graph q5 lockstep, not recorded, engine mujoco",
+        p_mj,
+        "ticks/s",
+        f">= 0.9 x engine native: ratio {p_mj / p_nat:.2f}",
+        p_mj >= 0.9 * p_nat,
     )
     row("shaped floor, one process", floor_in, "ticks/s")
     row("graph q5 lockstep, --in-process", g_in, "ticks/s", ">= 5,000", g_in >= 5000)

@@ -43,6 +43,7 @@ __all__ = [
     "kinetic_gradient",
     "njit",
     "rk4_step",
+    "saturate",
     "segment_parameter",
     "solve_factored",
     "spd_inverse",
@@ -375,6 +376,22 @@ def _accel(geom, g, fric, vs, ve, q, qd, tau, tf, net, out, A, work):
 
 
 @njit
+def saturate(tau_cmd, limits, tau, sat):
+    """``tau = clip(tau_cmd, -limits, limits)``, ``sat`` flags the clipped joints.
+    Returns False (and changes nothing) if ``tau_cmd`` is not finite."""
+    n = tau_cmd.shape[0]
+    for i in range(n):
+        if not math.isfinite(tau_cmd[i]):
+            return False
+    for i in range(n):
+        v = tau_cmd[i]
+        lim = limits[i]
+        tau[i] = min(max(v, -lim), lim)
+        sat[i] = tau[i] != v
+    return True
+
+
+@njit
 def rk4_step(geom, g, fric, vs, ve, limits, lo, hi, q, qd, tau_cmd, h, substeps, tau, sat, tau_f):
     """One control period: saturate ``tau_cmd`` to ``+-limits`` into ``tau`` (``sat``
     flags the clipped joints), then ``substeps`` classic RK4 steps of ``h`` of
@@ -388,15 +405,10 @@ def rk4_step(geom, g, fric, vs, ve, limits, lo, hi, q, qd, tau_cmd, h, substeps,
     mass matrix was not positive definite.
     """
     n = q.shape[0]
-    for i in range(n):
-        v = tau_cmd[i]
-        if not math.isfinite(v):
-            return 1
     ts = np.empty(n)
-    for i in range(n):
-        v = tau_cmd[i]
-        lim = limits[i]
-        ts[i] = min(max(v, -lim), lim)
+    ss = np.empty(n, dtype=np.bool_)
+    if not saturate(tau_cmd, limits, ts, ss):
+        return 1
     vecs = np.empty((14, n))  # the stage states, slopes and friction, in one allocation
     qq, vv, q2, v2, q3, v3, q4, v4 = (
         vecs[0],
@@ -443,7 +455,7 @@ def rk4_step(geom, g, fric, vs, ve, limits, lo, hi, q, qd, tau_cmd, h, substeps,
         q[i] = qq[i]
         qd[i] = vv[i]
         tau[i] = ts[i]
-        sat[i] = ts[i] != tau_cmd[i]
+        sat[i] = ss[i]
     friction_torques(fric, vs, ve, qd, tau_f)
     return 0
 

@@ -171,6 +171,12 @@ class MujocoPhysics(ArmPhysics):
         self._dry[0] = 0.0
         self._dry_tau = np.zeros(arm.n)
         self._f6 = np.zeros(6)
+        # the per-tick path: MuJoCo's arrays looked up once (each attribute access makes a
+        # new view), and the scratch a step needs
+        d = self.data
+        self._qpos, self._qvel, self._applied = d.qpos, d.qvel, d.qfrc_applied
+        self._vs, self._ve = f.stribeck_velocity, f.stiction_velocity
+        self._q0, self._qd0 = np.zeros(arm.n), np.zeros(arm.n)
         self._obstacle_geoms = frozenset(
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{k}")
             for k in range(len(self.obstacles))
@@ -198,31 +204,27 @@ class MujocoPhysics(ArmPhysics):
         except (TypeError, ValueError):
             self._command(tau_cmd)  # raises with the reason
             raise
-        if not np.isfinite(cmd).all():
+        if not kernels.saturate(cmd, self.torque_limits, self._tau, self._sat):
             raise ValueError(f"tau: values must be finite, got {cmd.tolist()}")
-        lim = self.torque_limits
-        np.clip(cmd, -lim, lim, out=self._tau)
         mj, m, d = self._mj, self.model, self.data
-        f = self.friction
-        q0, qd0, t0 = d.qpos.copy(), d.qvel.copy(), d.time
+        qpos, qvel, applied = self._qpos, self._qvel, self._applied
+        self._q0[:] = qpos
+        self._qd0[:] = qvel
+        t0 = d.time
+        dry, vs, ve, dry_tau, tau = self._dry, self._vs, self._ve, self._dry_tau, self._tau
         for _ in range(self.substeps):
-            kernels.friction_torques(
-                self._dry, f.stribeck_velocity, f.stiction_velocity, d.qvel, self._dry_tau
-            )
-            np.subtract(self._tau, self._dry_tau, out=d.qfrc_applied)
+            kernels.friction_torques(dry, vs, ve, qvel, dry_tau)
+            np.subtract(tau, dry_tau, out=applied)
             mj.mj_step(m, d)
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            d.qpos[:], d.qvel[:], d.time = q0, qd0, t0
+        if not (kernels.all_finite(qpos) and kernels.all_finite(qvel)):
+            qpos[:], qvel[:], d.time = self._q0, self._qd0, t0
             mj.mj_forward(m, d)
             raise FloatingPointError(
                 "integration diverged (non-finite state); reduce dt or add substeps"
             )
-        self._q[:] = d.qpos
-        self._qd[:] = d.qvel
-        np.not_equal(self._tau, cmd, out=self._sat)
-        kernels.friction_torques(
-            self._core[2], f.stribeck_velocity, f.stiction_velocity, self._qd, self._tau_f
-        )
+        self._q[:] = qpos
+        self._qd[:] = qvel
+        kernels.friction_torques(self._core[2], vs, ve, self._qd, self._tau_f)
         self.contacts = self._read_contacts() if d.ncon else NO_CONTACT
         self.steps += 1
 
