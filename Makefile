@@ -11,7 +11,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
 
-.PHONY: setup build demo plots test lint format bench multihost clean clean-cache
+.PHONY: setup build demo plots test lint format bench multihost fuzz clean clean-cache
 
 FOXGLOVE := tools/foxglove-check
 setup: $(VENV)/.deps build
@@ -71,6 +71,11 @@ format: setup
 
 test: setup $(FOXGLOVE)/node_modules/.installed lint
 	$(ACTIVATE) && python -m pytest
+
+# the fuzz suites with many more cases than make test's 500 per surface (ARM_FUZZ_EXAMPLES)
+ARM_FUZZ_EXAMPLES ?= 20000
+fuzz: setup
+	$(ACTIVATE) && ARM_FUZZ_EXAMPLES=$(ARM_FUZZ_EXAMPLES) python -m pytest -q tests/test_fuzz.py tests/test_fuzz_live.py
 
 bench: setup $(VENV)/.bench-deps
 	$(ACTIVATE) && python bench/run.py

@@ -114,8 +114,16 @@ class _Reader:
         self.pos += 8 * count
         return arr
 
+    def stamp(self) -> Stamp:
+        """A point in time (a header's stamp, /clock): ``sec >= 0``, ``nanosec < 1e9``, as
+        rclpy's Time requires (a negative one raises inside rclpy's own callbacks)."""
+        t = self.time()
+        if t.sec < 0 or not 0 <= t.nanosec < 1_000_000_000:
+            raise ValueError(f"bad stamp {t.sec} s {t.nanosec} ns")
+        return t
+
     def header(self) -> Header:
-        stamp = self.time()
+        stamp = self.stamp()
         return Header(stamp, self.string())
 
 
@@ -127,7 +135,10 @@ def header_stamp_ns(data: bytes, topic: str = JOINT_STATES) -> int:
     r = _Reader(data, topic, what)
     if len(data) < 12:
         raise MessageError(f"{topic}: not {what} ({len(data)} bytes)")
-    stamp = r.time()
+    try:
+        stamp = r.stamp()
+    except ValueError as exc:
+        raise MessageError(f"{topic}: {exc}") from exc
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 __all__ = [
+    "CallbackGuard",
     "DDS_PROFILE",
     "REALTIME_SWITCH_INTERVAL",
     "apply_dds_defaults",
@@ -110,8 +111,9 @@ def run_nodes(
         executor = make_executor(executor_kind)
         for node in nodes:
             executor.add_node(node)
+        guard = CallbackGuard(nodes[0].get_logger() if nodes else None)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
-            executor.spin_once(timeout_sec=0.05)
+            guard.spin_once(executor, 0.05)
         status = stop_nodes(executor, nodes, destroy=False)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -119,6 +121,32 @@ def run_nodes(
         status = max(status, destroy_nodes(nodes))
         rclpy.try_shutdown()
     return status
+
+
+class CallbackGuard:
+    """``spin_once`` that survives a callback it cannot trust: one that rclpy itself runs on
+    a message from outside (its TimeSource takes any /clock: a negative one raises in
+    rclpy's own code, and would end the process).  The error is logged with its reason,
+    once a second per kind, and counted (:attr:`errors`); the node runs on.  Our own
+    callbacks refuse bad input with a reason before it gets this far (and tests hold
+    them to it: tests/test_fuzz_live.py fails on any such log line)."""
+
+    PREFIX = "a callback failed"
+
+    def __init__(self, logger) -> None:
+        self.logger = logger
+        self.errors = 0
+
+    def spin_once(self, executor, timeout: float) -> None:
+        try:
+            executor.spin_once(timeout_sec=timeout)
+        except (ValueError, TypeError, OverflowError, KeyError, IndexError, RuntimeError) as exc:
+            self.errors += 1
+            message = f"{self.PREFIX} ({type(exc).__name__}: {exc}); the message is dropped, the node runs on"
+            if self.logger is not None:
+                self.logger.error(message, throttle_duration_sec=1.0)
+            else:
+                print(message, file=sys.stderr)
 
 
 ACK_LIMIT_S = 3.0  # the longest a stopping node waits for its messages to be acknowledged

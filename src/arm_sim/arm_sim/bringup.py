@@ -272,11 +272,20 @@ class _Watcher:
             from arm_msgs_py.ros_qos import CONTROL_QOS
 
             self.clients = {c.node: AsyncParameterClient(node, c.node) for c in self.changes}
-            self.node.create_subscription(
+            self._subscribe = lambda: self.node.create_subscription(
                 JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS, raw=True
             )
+        self.state_sub = None
         self.executor = make_executor("events")
         self.executor.add_node(node)
+
+    def poll(self) -> None:
+        """Once every node whose parameters change has its parameter services discovered,
+        listen to the states (the simulator waits for this reader before it steps: no
+        request is sent before its service can take it)."""
+        if self.changes and self.state_sub is None:
+            if all(c.services_are_ready() for c in self.clients.values()):
+                self.state_sub = self._subscribe()
 
     def _on_state(self, data: bytes) -> None:
         from rclpy.parameter import Parameter
@@ -391,6 +400,7 @@ def _run_processes(run: Run) -> int:
                 print("bringup: interrupted", file=sys.stderr)
                 break
             watcher.spin_once(0.05)
+            watcher.poll()
             if watcher.stopped:
                 reached = watcher.sim_time >= run.duration - 1e-9
                 break
@@ -423,7 +433,13 @@ def _run_in_process(run: Run) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from arm_msgs_py.spin import REALTIME_SWITCH_INTERVAL, StopFlag, make_executor, stop_nodes
+    from arm_msgs_py.spin import (
+        REALTIME_SWITCH_INTERVAL,
+        CallbackGuard,
+        StopFlag,
+        make_executor,
+        stop_nodes,
+    )
 
     if run.args.realtime:  # the process's setting, as the simulator's main makes it
         sys.setswitchinterval(min(sys.getswitchinterval(), REALTIME_SWITCH_INTERVAL))
@@ -446,9 +462,11 @@ def _run_in_process(run: Run) -> int:
         for node in [*nodes, watcher.node]:
             executor.add_node(node)
         deadline = t0 + run.args.timeout
+        guard = CallbackGuard(watcher.node.get_logger())
         try:
             while rclpy.ok() and time.monotonic() < deadline and not flag.stop:
-                executor.spin_once(timeout_sec=0.05)
+                guard.spin_once(executor, 0.05)
+                watcher.poll()
                 if watcher.stopped:
                     reached = watcher.sim_time >= run.duration - 1e-9
                     break

@@ -16,6 +16,12 @@ disk (:mod:`arm_sim.bagwriter` flushes each) but the summary and metadata.yaml
 are missing: :func:`arm_sim.bagtools.recover`
 (or ``ros2 run arm_sim recorder --recover DIR``) reads every complete chunk back
 and writes a valid bag beside it.
+
+A write that fails (the disk is full, the device is gone) stops the recording, not
+the graph: the recorder says so once, with the sim time it reached and what to do,
+writes nothing more, tries to finish the bag when it stops, and exits with status 1
+(``bringup`` then reports ``recording FAILED``).  What reached the disk is every
+chunk finished before the failure: ``--recover`` makes a valid bag of them.
 """
 
 from __future__ import annotations
@@ -88,6 +94,7 @@ class RecorderNode(Node):
         self.counts = dict.fromkeys(topics, 0)
         self.last_ns = 0
         self.closed = False
+        self.failed = ""  # why the recording stopped ("": it did not)
         self.last_message_wall = time.monotonic()
         self.cpu_start: float | None = None  # the process's CPU time at the first message
         for topic in topics:
@@ -127,13 +134,45 @@ class RecorderNode(Node):
             t = configuration_stamp(data, t)
         if stamped and topic != names.DIAGNOSTICS:
             self.last_ns = max(self.last_ns, t)
-        self.writer.write(self.connections[topic], t, data)
+        try:
+            self.writer.write(self.connections[topic], t, data)
+        except OSError as exc:
+            self._fail(exc)
+            return
         self.counts[topic] += 1
 
+    def _fail(self, exc: OSError) -> None:
+        """Stop recording after a failed write (once): say why, and what is kept."""
+        self.closed = True
+        self.failed = f"{exc.strerror or exc} (errno {exc.errno})" if exc.errno else str(exc)
+        self.get_logger().error(
+            f"recording stopped at sim time {self.last_ns * 1e-9:.3f} s: {self.path}: "
+            f"{self.failed}; nothing more is written, the graph runs on. The chunks finished "
+            f"before this are on disk: free some space, then `ros2 run arm_sim recorder "
+            f"--recover {self.path}` makes a valid bag of them"
+        )
+
     def close(self) -> None:
+        if self.failed:
+            if self.writer is not None:
+                writer, self.writer = self.writer, None
+                try:
+                    writer.close()  # finishing needs space too: it may fail again
+                except OSError as exc:
+                    self.get_logger().error(f"{self.path}: the bag could not be finished ({exc})")
+            raise RuntimeError(f"recording failed: {self.path}: {self.failed}")
         if not self.closed:
             self.closed = True
-            self.writer.close()
+            try:
+                self.writer.close()
+            except OSError as exc:  # the summary and metadata.yaml could not be written
+                self.failed = str(exc)
+                self.writer = None
+                self.get_logger().error(
+                    f"{self.path}: the bag could not be finished ({exc}): `ros2 run arm_sim "
+                    f"recorder --recover {self.path}` makes a valid bag of its chunks"
+                )
+                raise RuntimeError(f"recording failed: {self.path}: {exc}") from exc
             total = sum(self.counts.values())
             cpu = time.process_time() - (self.cpu_start or time.process_time())
             size = sum(f.stat().st_size for f in self.path.glob("*.mcap"))
@@ -143,8 +182,10 @@ class RecorderNode(Node):
             )
 
     def destroy_node(self) -> None:
-        self.close()
-        super().destroy_node()
+        try:
+            self.close()
+        finally:
+            super().destroy_node()
 
 
 def _offers_history(topic: str) -> bool:
