@@ -69,6 +69,22 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         log="probe.log",
     )
     sim = scenario_node("arm_sim", "simulator", tmp_path, Q4, "mode:=realtime")
+    # and a simulator whose command input only this test feeds (a second publisher of the
+    # real simulator's commands would be refused as a second graph: arm_msgs_py.sources)
+    sim_probe = scenario_node(
+        "arm_sim",
+        "simulator",
+        tmp_path,
+        Q4,
+        "mode:=realtime",
+        "wait_for_subscribers:=0",
+        "-r:__node:=simulator_probe",
+        "-r:/arm/joint_commands:=/probe/sim_commands",
+        "-r:/joint_states:=/probe/sim_states",
+        "-r:/clock:=/probe/clock",
+        "-r:/arm/ee_pose:=/probe/ee_pose",
+        log="sim_probe.log",
+    )
     diag: dict[str, dict[str, str]] = {}
     states = []
 
@@ -83,7 +99,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         JointState, "/joint_states", lambda m: states.append(m), CONTROL_QOS
     )
     pub_state = ros_node.create_publisher(JointState, "/probe/joint_states", CONTROL_QOS)
-    pub_cmd = ros_node.create_publisher(JointState, "/arm/joint_commands", CONTROL_QOS)
+    pub_cmd = ros_node.create_publisher(JointState, "/probe/sim_commands", CONTROL_QOS)
     pub_sp = ros_node.create_publisher(JointTrajectory, "/arm/setpoint", CONTROL_QOS)
     try:
         assert sim.wait_for("starting"), sim.text()
@@ -100,7 +116,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         deadline = time.monotonic() + 20  # discovery of the new publishers, both ways
         while time.monotonic() < deadline and not (
             pub_state.get_subscription_count() >= 1
-            and pub_cmd.get_subscription_count() >= 1  # the simulator
+            and pub_cmd.get_subscription_count() >= 1  # the probe simulator
             and pub_sp.get_subscription_count() >= 1
         ):
             spin_for(ros_node, 0.05)
@@ -131,7 +147,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         def counted() -> bool:
             try:
                 return (
-                    int(diag["arm/simulator"]["rejected_commands"]) >= len(cases["command"])
+                    _refused(diag["arm/simulator_probe"]) >= len(cases["command"])
                     and int(diag["arm/controller_probe"]["rejected_states"]) - before
                     >= len(cases["state"])
                     and int(diag["arm/controller"]["rejected_setpoints"]) >= len(cases["setpoint"])
@@ -149,11 +165,16 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             diag["arm/controller"],
             diag["arm/controller_probe"],
         )
-        assert int(sim_d["rejected_commands"]) >= len(cases["command"]), sim_d
+        sim_probe_d = diag["arm/simulator_probe"]
+        # (a probe without a controller is in its fault state: an old command is stale there)
+        assert _refused(sim_probe_d) >= len(cases["command"]), sim_probe_d
         assert int(probe_d["rejected_states"]) - before >= len(cases["state"]), probe_d
         assert int(ctrl_d["rejected_setpoints"]) >= len(cases["setpoint"]), ctrl_d
         assert (
-            sim.p.poll() is None and ctrl.p.poll() is None and probe.p.poll() is None
+            sim.p.poll() is None
+            and ctrl.p.poll() is None
+            and probe.p.poll() is None
+            and sim_probe.p.poll() is None
         )  # all keep running
         assert int(sim_d["command_faults"]) == 0  # the controller kept commanding throughout
         # the simulator kept stepping, and only finite torques were ever integrated
@@ -161,7 +182,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]
         assert len(states) > 500 and np.all(np.diff(stamps) > 0)
         assert np.isfinite(arr).all()
-        logs = ctrl.text() + sim.text() + probe.text()
+        logs = ctrl.text() + sim.text() + probe.text() + sim_probe.text()
         for reason in (
             "must be finite",
             "unknown name",
@@ -171,8 +192,13 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         ):
             assert reason in logs, reason
     finally:
-        codes = stop_all(ctrl, sim, probe)
-    assert codes == [0, 0, 0]
+        codes = stop_all(ctrl, sim, probe, sim_probe)
+    assert codes == [0, 0, 0, 0]
+
+
+def _refused(status: dict[str, str]) -> int:
+    """The commands a simulator refused: rejected, or stale (answers to older states)."""
+    return int(status["rejected_commands"]) + int(status["stale_commands"])
 
 
 def _held(bag) -> float:

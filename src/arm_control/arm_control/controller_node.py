@@ -28,6 +28,7 @@ from arm_msgs_py.parse import MessageError, parse_joint_state, parse_setpoint, t
 from arm_msgs_py.qos import QosSpec
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CONTROL_QOS, LATEST_QOS, TOPIC_QOS, VIEW_QOS, profile
+from arm_msgs_py.sources import SinglePublisher
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.registry import all_parameter_names
 
@@ -68,6 +69,7 @@ class ControllerNode(Node):
         # with require_setpoint, a setpoint publisher is there: a simulator that waits for
         # its subscribers never starts before commands and setpoints can flow.
         self.state_sub = None
+        self.simulators = SinglePublisher(names.JOINT_STATES, "the simulator")
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         # timeouts only (setpoints wake a waiting state themselves): no need to poll fast
         self.create_timer(0.01, self._watch, clock=wall)
@@ -121,6 +123,9 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ inputs
     def _on_state_bytes(self, data: bytes) -> None:
         loop = self.loop
+        if self.simulators.mixed:  # two graphs on one domain: never mixed
+            self.reject_log(loop.reject(diag.REJECTED_STATES, self.simulators.reason))
+            return
         try:
             msg = read_joint_state(data, names.JOINT_STATES)
             _, q, qd, _ = parse_joint_state(msg, self.joint_names)
@@ -159,6 +164,13 @@ class ControllerNode(Node):
         )
 
     def _watch(self) -> None:
+        if self.state_sub is not None:
+            line = self.simulators.update(self.state_sub.get_publisher_count())
+            if line is not None:
+                if self.simulators.mixed:  # one call site per severity (rclpy requires it)
+                    self.get_logger().error(line)
+                else:
+                    self.get_logger().info(line)
         if self.state_sub is None and self._ready_to_answer():
             self.get_logger().info("command subscriber matched: listening to states")
             self._listen_to_states()
@@ -172,14 +184,17 @@ class ControllerNode(Node):
     def _publish_diagnostics(self) -> None:
         loop = self.loop
         lost = loop.simulator_lost
+        mixed = self.simulators.mixed
+        message = diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names)
         self.pub_diag.publish(
             diagnostics_msg(
                 loop.last_state_ns / 1e9 if loop.last_state_ns >= 0 else 0.0,
                 self.get_name(),
-                diag.ERROR if lost else diag.OK,
-                diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names),
+                diag.ERROR if lost or mixed else diag.OK,
+                self.simulators.reason if mixed else message,
                 {
                     **loop.counts,
+                    diag.STATE_PUBLISHERS: self.simulators.publishers,
                     diag.LEVELS_CUT: " ".join(loop.levels_cut) or "none",
                     diag.DISTURBANCE: "off"
                     if loop.disturbance is None

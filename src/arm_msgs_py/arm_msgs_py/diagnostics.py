@@ -39,6 +39,8 @@ COMMAND_FAULTS = "command_faults"
 SATURATED = "saturated"
 ANSWERED = "answered"  # fraction of published states answered by their own command
 ENGINE = "engine"  # native | mujoco
+COMMAND_PUBLISHERS = "command_publishers"  # publishers of /arm/joint_commands (one: the controller)
+STATE_PUBLISHERS = "state_publishers"  # publishers of /joint_states (one: the simulator)
 CONTACT_TICKS = "contact_ticks"  # ticks that ended with the arm touching an obstacle
 PEAK_CONTACT_FORCE = "peak_contact_force_n"  # the largest net contact force so far [N]
 

@@ -45,6 +45,7 @@ from arm_msgs_py.convert import (
 from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, VIEW_QOS
+from arm_msgs_py.sources import SinglePublisher
 from arm_msgs_py.spin import REALTIME_SWITCH_INTERVAL, RejectLog, log_at, run_nodes
 from arm_sim.deadline import DeadlineLoop
 from arm_sim.node_params import SIMULATOR, joint_limits
@@ -104,6 +105,7 @@ class SimulatorNode(Node):
         self.peak_contact_force = 0.0
         self._in_contact = False
         self._stop_reported = False
+        self.commanders = SinglePublisher(names.COMMANDS, "the controller")
         self.core = SteppingCore(self.physics, self, lockstep=self.lockstep, **self._protocol())
         # real-time (and fault) stepping: its own thread, on absolute deadlines
         self.stepper = DeadlineLoop(
@@ -200,6 +202,10 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_command_bytes(self, data: bytes) -> None:
+        if self.commanders.mixed:  # two graphs on one domain: never mixed
+            self.core.reject()
+            self.reject_log(f"command: {self.commanders.reason}")
+            return
         try:
             msg = read_joint_state(data, names.COMMANDS)
             stamp_ns, tau = parse_command(msg, self.joint_names)
@@ -212,6 +218,12 @@ class SimulatorNode(Node):
             self.reject_log(f"command: {names.COMMANDS}: {reason}")
 
     def _watch(self) -> None:
+        line = self.commanders.update(self.sub_cmd.get_publisher_count())
+        if line is not None:
+            if self.commanders.mixed:  # one call site per severity (rclpy requires it)
+                self.get_logger().error(line)
+            else:
+                self.get_logger().info(line)
         core = self.core
         if core.stopped:  # keep the final time visible to late or lossy /clock subscribers
             self.pub_clock.publish(self.clock_out.fill(core.stamp_ns))
@@ -270,6 +282,7 @@ class SimulatorNode(Node):
                 diag.SATURATED: self.physics.saturated.tolist(),
                 diag.ANSWERED: f"{core.answered():.5f}",
                 diag.ENGINE: self.physics.engine,
+                diag.COMMAND_PUBLISHERS: self.commanders.publishers,
                 diag.CONTACT_TICKS: self.contact_ticks,
                 diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
             }
@@ -279,7 +292,9 @@ class SimulatorNode(Node):
             "fault": "no command: safe torque applied",
         }.get(status, status)
         level = diag.ERROR if status == "fault" else diag.OK
-        self.pub_diag.publish(diagnostics_msg(t, diag.SIMULATOR, level, message, values))
+        if self.commanders.mixed:
+            level, message = diag.ERROR, self.commanders.reason
+        self.pub_diag.publish(diagnostics_msg(t, self.get_name(), level, message, values))
 
 
 def main(args=None) -> int:
