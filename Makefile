@@ -11,7 +11,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
 
-.PHONY: setup build demo plots test lint format bench multihost fuzz clean clean-cache
+.PHONY: setup build demo plots test lint format bench multihost fuzz soak clean clean-cache
 
 FOXGLOVE := tools/foxglove-check
 setup: $(VENV)/.deps build
@@ -76,6 +76,12 @@ test: setup $(FOXGLOVE)/node_modules/.installed lint
 ARM_FUZZ_EXAMPLES ?= 20000
 fuzz: setup
 	$(ACTIVATE) && ARM_FUZZ_EXAMPLES=$(ARM_FUZZ_EXAMPLES) python -m pytest -q tests/test_fuzz.py tests/test_fuzz_live.py
+
+# real time at 1 kHz, recorded, with the bridge and a client reading everything, for
+# SOAK_MINUTES: a row a minute (memory, descriptors, late ticks, answered share)
+SOAK_MINUTES ?= 30
+soak: setup
+	$(ACTIVATE) && python tools/soak.py --minutes $(SOAK_MINUTES) --json bags/soak.json
 
 bench: setup $(VENV)/.bench-deps
 	$(ACTIVATE) && python bench/run.py
