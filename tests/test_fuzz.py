@@ -279,3 +279,11 @@ def test_scenario_documents_of_any_shape_are_refused_not_crashed():
             assert str(exc)
 
     shape()
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, 2.5])
+def test_an_integer_parameter_refuses_what_is_not_an_integer(value):
+    """Found by the fuzzing: NaN and infinity raised ValueError/OverflowError, not the reason."""
+    spec = {s.name: s for s in node_parameters()["simulator"].specs}["path_length"]
+    with pytest.raises(ParamError, match="path_length: expected an integer"):
+        spec.check(value)

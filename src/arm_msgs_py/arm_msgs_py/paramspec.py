@@ -101,7 +101,7 @@ class ParamSpec:
         ):
             raise ParamError(f"{name}: expected a number, got {v!r}")
         if t == "integer":
-            if float(v) != int(v):
+            if not math.isfinite(float(v)) or float(v) != int(v):
                 raise ParamError(f"{name}: expected an integer, got {v!r}")
             x = int(v)
         else:
