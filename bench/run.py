@@ -300,6 +300,8 @@ def bench_graph() -> None:
     floor_in = max(_ring(env, "--shaped", "--in-process") for _ in range(2))
     g_in = max(_graph(env, "--in-process", record=False) for _ in range(2))
     g_in_rec = max(_graph(env, "--in-process") for _ in range(2))
+    g_co = max(_graph(env, "--composed", record=False) for _ in range(2))
+    g_co_rec = max(_graph(env, "--composed") for _ in range(2))
     mujoco = ROOT / "bench" / "engine_mujoco.yaml"
     # the engines alternately, three times each (the machine drifts between runs)
     pairs = [(_graph(env), _graph(env, "--params", str(mujoco))) for _ in range(3)]
@@ -339,6 +341,18 @@ def bench_graph() -> None:
     row("shaped floor, one process", floor_in, "ticks/s")
     row("graph q5 lockstep, --in-process", g_in, "ticks/s", ">= 5,000", g_in >= 5000)
     row("graph q5 lockstep, recorded, --in-process", g_in_rec, "ticks/s")
+    row(
+        "graph q5 lockstep, --composed (controller in the simulator's loop)",
+        g_co,
+        "ticks/s",
+        f"ratio to separate processes {g_co / g_plain:.2f}",
+    )
+    row(
+        "graph q5 lockstep, recorded, --composed",
+        g_co_rec,
+        "ticks/s",
+        f"ratio to separate processes {g_co_rec / g:.2f}",
+    )
 
 
 def bench_recording() -> None:
@@ -376,66 +390,85 @@ def bench_recording() -> None:
     row("recording q5, zstd chunks: bag", size_zstd, "MiB", "<= 4 MB", size_zstd * 2**20 <= 4e6)
 
 
-def bench_load() -> None:
-    """Real-time mode at 1 kHz, recorded, alone and with the other core fully loaded by a
-    busy process: the simulator's own late ticks, state-to-command latency and the share
-    of states answered by their own command."""
+# the goals of real time at 1 kHz, recorded: (late ticks %, state->command p99 us, answered %)
+REALTIME_GOALS = {
+    ("composed", False): (0.1, 200.0, 99.9),
+    ("composed", True): (0.5, 500.0, 99.5),
+    ("processes", False): (0.1, 1000.0, 99.0),  # the stretch goal of separate processes
+    ("processes", True): (1.0, None, None),
+}
+REALTIME_RUNS = 3  # runs of each case, alternating; the median is reported (noisy machine)
+
+
+def _realtime_figures(env, composed: bool, loaded: bool) -> tuple[float, ...] | None:
+    """(ticks, late %, p50 us, p99 us, answered %) of one recorded real-time q5 run."""
     import re
+    import subprocess
 
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if loaded else None
+    try:
+        out = _realtime(env, *(["--composed"] if composed else []))
+    finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
+    m = re.search(
+        r"stopping after (\d+) ticks: (\d+) ticks/s, late ticks (\d+), state-to-command "
+        r"latency p50 (\S+) us, p99 (\S+) us, answered (\S+) %",
+        out,
+    )
+    if not m:
+        print(out[-2000:], file=sys.stderr)
+        return None
+    ticks, _, late, p50, p99, answered = m.groups()
+    return (
+        float(ticks),
+        100.0 * int(late) / max(int(ticks), 1),
+        float(p50),
+        float(p99),
+        float(answered),
+    )
+
+
+def bench_load() -> None:
+    """Real-time mode at 1 kHz, recorded, composed (the controller in the simulator's
+    loop) and as separate processes, alone and with the other core fully loaded by a busy
+    process: the simulator's own late ticks, state-to-command latency and the share of
+    states answered by their own command while still current.  Each case runs
+    REALTIME_RUNS times, the cases alternating; the median of each figure is reported."""
     env = _ros_env(150)
-
-    def run(loaded: bool) -> None:
-        import subprocess
-
-        hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if loaded else None
-        try:
-            out = _realtime(env)
-        finally:
-            if hog is not None:
-                hog.kill()
-                hog.wait()
-        tag = "other core busy" if loaded else "idle"
-        m = re.search(
-            r"stopping after (\d+) ticks: (\d+) ticks/s, late ticks (\d+), state-to-command "
-            r"latency p50 (\S+) us, p99 (\S+) us, answered (\S+) %",
-            out,
-        )
-        if not m:
-            row(f"real-time 1 kHz, recorded, {tag}: no summary", float("nan"), "", out[-200:])
-            return
-        ticks, rate, late, p50, p99, answered = m.groups()
-        late_pct = 100.0 * int(late) / max(int(ticks), 1)
-        late_goal = 1.0 if loaded else 0.1
-        row(f"real-time 1 kHz, recorded, {tag}: ticks", float(ticks), "ticks")
-        row(
-            f"real-time 1 kHz, recorded, {tag}: late ticks",
-            late_pct,
-            "%",
-            f"<= {late_goal:g} %",
-            late_pct <= late_goal,
-        )
-        row(f"real-time 1 kHz, recorded, {tag}: state->command p50", float(p50), "us")
-        if loaded:
-            row(f"real-time 1 kHz, recorded, {tag}: state->command p99", float(p99), "us")
-            row(f"real-time 1 kHz, recorded, {tag}: states answered", float(answered), "%")
+    cases = [(mode, loaded) for loaded in (False, True) for mode in ("composed", "processes")]
+    runs: dict[tuple[str, bool], list[tuple[float, ...]]] = {c: [] for c in cases}
+    for _ in range(REALTIME_RUNS):
+        for mode, loaded in cases:
+            got = _realtime_figures(env, mode == "composed", loaded)
+            if got is not None:
+                runs[(mode, loaded)].append(got)
+    for mode, loaded in cases:
+        tag = f"real-time 1 kHz, recorded, {mode}, {'other core busy' if loaded else 'idle'}"
+        got = runs[(mode, loaded)]
+        if not got:
+            row(f"{tag}: no summary", float("nan"), "")
+            continue
+        ticks, late, p50, p99, answered = np.median(np.array(got), axis=0)
+        late_goal, p99_goal, answered_goal = REALTIME_GOALS[(mode, loaded)]
+        row(f"{tag}: ticks (median of {len(got)} runs)", ticks, "ticks")
+        row(f"{tag}: late ticks", late, "%", f"<= {late_goal:g} %", late <= late_goal)
+        row(f"{tag}: state->command p50", p50, "us")
+        if p99_goal is None:
+            row(f"{tag}: state->command p99", p99, "us")
+        else:
+            row(f"{tag}: state->command p99", p99, "us", f"<= {p99_goal:,.0f}", p99 <= p99_goal)
+        if answered_goal is None:
+            row(f"{tag}: states answered while still current", answered, "%")
         else:
             row(
-                f"real-time 1 kHz, recorded, {tag}: state->command p99",
-                float(p99),
-                "us",
-                "<= 1,000",
-                float(p99) <= 1000.0,
-            )
-            row(
-                f"real-time 1 kHz, recorded, {tag}: states answered",
-                float(answered),
+                f"{tag}: states answered while still current",
+                answered,
                 "%",
-                ">= 99.9 %",
-                float(answered) >= 99.9,
+                f">= {answered_goal:g} %",
+                answered >= answered_goal,
             )
-
-    run(False)
-    run(True)
 
 
 def _client(port: int, stop, subscribed, reads: bool) -> None:
@@ -550,9 +583,9 @@ def bench_foxglove() -> None:
             "<= 0.5 %", pct <= 0.5)  # fmt: skip
 
 
-def _realtime(env, seconds: float = 6.0) -> str:
+def _realtime(env, *extra: str, seconds: float = 6.0) -> str:
     """The simulator's closing summary of a recorded real-time run through bringup."""
-    return _bringup(env, "--realtime", "--duration", str(seconds))
+    return _bringup(env, "--realtime", "--duration", str(seconds), *extra)
 
 
 def bench_startup() -> None:

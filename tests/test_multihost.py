@@ -20,8 +20,8 @@ import pytest
 from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 
-from multihost import ROOT, Hosts, Unavailable, available
-from rosgraph import FIXTURES
+from multihost import ROOT, Hosts, Proc, Unavailable, available
+from rosgraph import FIXTURES, stop_all
 
 pytestmark = [pytest.mark.ros, pytest.mark.multihost]
 
@@ -90,6 +90,53 @@ def graph(hosts, placement, tag, duration, realtime=False, during=None, timeout=
         for name in ("simulator", "controller", "trajectory", "recorder"):
             procs[name].stop()
     return procs, bag
+
+
+def bringup_on(hosts, host: str, tag: str, *args: str) -> Proc:
+    """bringup of q4 on one host (its nodes there), the caller's options after."""
+    return hosts.run(
+        host, f"bringup_{tag}", "ros2", "run", "arm_sim", "bringup", str(Q4), *args,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("mode", ["composed", "processes"])
+def test_real_time_steps_on_time_when_the_hosts_own_nic_goes_down(hosts, mode):
+    """The loop on host a (bringup --realtime, composed or separate processes), a recorder
+    of everything on host c; host a's own link goes down (no carrier) for 2 s and comes
+    back.  Composed, the stepping thread never waits on the transport: it keeps its
+    deadlines through it.  Measured for both modes (make multihost prints them)."""
+    bag = hosts.workdir / f"bag_nic_{mode}"
+    rec = hosts.run(
+        "c", f"recorder_nic_{mode}", "ros2", "run", "arm_sim", "recorder",
+        "--ros-args", "-p", f"output:={bag}", "-p", f"scenario_files:=[{Q4}]",
+    )  # fmt: skip
+    run = bringup_on(
+        hosts, "a", f"nic_{mode}", "--realtime", "--duration", "9",
+        *(["--composed"] if mode == "composed" else []),
+    )  # fmt: skip
+    marks = {}
+    try:
+        assert run.wait_for("starting:", 90.0), run.text()[-3000:]
+        time.sleep(3.0)
+        marks["down"] = time.monotonic()
+        hosts.link(False, own_nic=True)
+        try:
+            time.sleep(2.0)
+        finally:
+            hosts.link(True, own_nic=True)
+        marks["up"] = time.monotonic()
+        run.p.wait(timeout=120.0)
+    finally:
+        stop_all(run, rec)
+    text = run.text()
+    s = summary(text)
+    worst = float(re.search(r"worst lateness (\d+) us", text).group(1))
+    FIGURES[f"own NIC down 2 s, real time, {mode}"] = {**s, "worst_lateness_us": worst}
+    assert "(reached)" in text, text[-3000:]
+    assert "applying the safe torque" not in text, text[-3000:]  # the loop never broke
+    if mode == "composed":
+        # every deadline kept through it: no tick started a period late
+        assert s["late_pct"] < 1.0 and worst < 20_000.0, (s, worst)
 
 
 def summary(sim_log: str) -> dict[str, float]:

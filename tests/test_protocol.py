@@ -181,8 +181,11 @@ def test_a_stale_answer_does_not_end_a_fault_and_a_fresh_one_resumes_lockstep():
 
 def test_real_time_holds_the_latest_command_and_faults_when_it_stops():
     core, out, clock = started(lockstep=False, command_timeout=0.5)
-    assert out.stepping_on  # real time steps on the wall clock
+    assert not out.stepping_on  # the arm holds until the first command...
+    core.realtime_tick()
+    assert core.stats.ticks == 0
     core.command(0, TAU)
+    assert out.stepping_on  # ...which starts real time on the wall clock
     for _ in range(3):
         clock.now += 1e-3
         core.realtime_tick()
@@ -199,6 +202,17 @@ def test_real_time_holds_the_latest_command_and_faults_when_it_stops():
     assert not core.fault and core.stats.ticks == 4  # real time: the next tick applies it
     core.realtime_tick()
     np.testing.assert_array_equal(core.physics.tau_applied, 2 * TAU)
+
+
+def test_real_time_without_any_command_faults_and_steps_with_the_safe_torque():
+    core, out, clock = started(lockstep=False, command_timeout=0.5)
+    clock.now += 0.6
+    core.watch()
+    assert core.fault and out.stepping_on  # the fault steps, on the wall clock
+    core.realtime_tick()
+    assert core.stats.ticks == 1
+    ph = core.physics
+    assert np.all(np.isfinite(ph.tau_applied)) and np.any(ph.tau_applied != 0.0)
 
 
 def test_it_holds_at_the_stop_time():
@@ -306,6 +320,34 @@ def test_it_learns_the_period_and_keeps_lookahead_periods_published():
     sch.state(4 * MS)
     assert out.stamps[-1] == 8 * MS
     assert out.stamps == sorted(set(out.stamps))
+
+
+def test_a_period_told_ahead_publishes_the_whole_lookahead_at_the_start():
+    """The simulator's control_period (its configuration) before the first state: the
+    start publishes t_0 .. t_0 + lookahead at once, as a real-time loop needs them."""
+    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch.period(MS)
+    sch.state(0, Q0)
+    assert out.stamps == [k * MS for k in range(5)]
+    sch.state(MS)  # the states agree: nothing new until the burst is due
+    assert out.stamps[-1] == 4 * MS
+
+
+def test_a_period_told_after_the_start_fills_the_lookahead_then():
+    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch.state(0, Q0)
+    assert out.stamps == [0]
+    sch.period(MS)
+    assert out.stamps == [k * MS for k in range(5)]
+
+
+def test_a_wrong_period_told_ahead_gives_way_to_the_states():
+    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch.period(10 * MS)
+    sch.state(0, Q0)
+    sch.state(MS)  # the states' step is smaller: it wins
+    assert sch.dt_ns == MS
+    assert {2 * MS, 3 * MS, 4 * MS, 5 * MS} <= set(out.stamps)
 
 
 def test_a_shorter_step_republishes_on_the_finer_grid():

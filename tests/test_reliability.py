@@ -134,6 +134,21 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             pub_state.publish(good)
             spin_for(ros_node, 0.5)
         assert int(diag["arm/controller_probe"]["ticks"]) == 1, diag
+        # and one good command to the probe simulator (stamped 0: it starts its real time, or
+        # ends a fault that began at the first state), then its fault after 1 s without one:
+        # from then on "in the past" is older than the state that fault began at
+        good_cmd = joint_state_msg(0.0, malformed.JOINTS, [], [], [0.0, 0.0, 0.0])
+        faults0 = None
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            d = diag.get("arm/simulator_probe")
+            if d is not None and faults0 is None:
+                faults0 = int(d["command_faults"])
+                pub_cmd.publish(good_cmd)
+            elif d is not None and int(d["command_faults"]) > faults0:
+                break
+            spin_for(ros_node, 0.25)
+        assert faults0 is not None and int(diag["arm/simulator_probe"]["command_faults"]) > faults0
         before = int(
             diag["arm/controller_probe"]["rejected_states"]
         )  # resent copies: not after the last

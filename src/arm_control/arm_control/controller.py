@@ -212,6 +212,13 @@ class Controller:
 
     def reconfigure(self, changes: Mapping[str, Any]) -> None:
         """Apply parameter changes atomically (ParamError leaves everything as it was)."""
+        self.commit(self.prepare(changes))
+
+    def prepare(self, changes: Mapping[str, Any]) -> tuple:
+        """Check parameter changes and build what they make (the new stack), without
+        touching the running controller: ParamError with the reason.  :meth:`commit`
+        then swaps it in, in no time (a loop on another thread takes it under its lock
+        between two ticks)."""
         fixed = sorted(k for k in changes if k in read_only_names())
         if fixed:
             raise ParamError(
@@ -225,7 +232,12 @@ class Controller:
             obs = None
         elif obs is None:
             obs = self._new_observer(p)
-        else:
+        return p, stack, limits, obs
+
+    def commit(self, prepared: tuple) -> None:
+        """Swap in what :meth:`prepare` built."""
+        p, stack, limits, obs = prepared
+        if obs is not None and obs is self._observer:
             obs.gain = float(p["disturbance_observer.gain"])
         self.params = p
         self._limits = limits

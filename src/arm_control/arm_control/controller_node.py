@@ -6,16 +6,27 @@ otherwise it waits up to ``setpoint_timeout`` of wall time, then holds the
 latest one) and publishes /arm/joint_commands stamped t_k.  The stack and every
 gain change with ``ros2 param set``: a bad value is rejected with its reason
 and the running stack is untouched; a good one takes effect on the next tick.
+
+Composed (``bringup --composed``, :meth:`ControllerNode.attach`): the node lives in
+the simulator's process and its loop runs in the simulator's
+(:class:`arm_control.composed.ComposedLoop`): it hears no /joint_states, the loop
+hands it each state; it still owns its parameters (checked and built on the
+executor thread, swapped in under the loop's lock between two ticks) and still
+publishes the commands, task errors and diagnostics, in real time through the
+simulator's publishing thread.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -39,12 +50,23 @@ class ControllerNode(Node):
     """The ROS adapter of :class:`~arm_control.control_loop.ControlLoop`: states and
     setpoints in, the loop's calls, commands (and task errors, diagnostics) out."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, composed: bool = False, **kwargs) -> None:
         super().__init__("controller", **kwargs)
+        self.composed = None  # the ComposedLoop, once attached
+        self.is_composed = bool(composed)
+        self.handoff = None  # composed real time: the simulator's publishing thread
+        self._lock = contextlib.nullcontext()  # composed: the loop's lock
+        if composed and self.get_parameter("use_sim_time").value:
+            # the simulator in this process is the clock; the loop hands over each state
+            # with its stamp, so the node need not wake up for every /clock
+            self.set_parameters([Parameter("use_sim_time", value=False)])
         self.reject_log = RejectLog(self.get_logger())
         values = declare_specs(self, CONTROLLER.specs, self._on_params, all_parameter_names)
         setup = CONTROLLER.validate(values)
         self.controller, self.opts = setup.controller, setup.options
+        # the thread that answers the states: the executor's (run_nodes applies it); composed,
+        # the loop runs on the simulator's stepping thread instead
+        self.executor_priority = 0 if composed else int(self.opts["realtime_priority"])
         self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = names.joint_names(self.controller.arm.n)
         self.known = names.coordinate_names(self.controller.arm.n)
@@ -76,25 +98,50 @@ class ControllerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
         # what runs, for every bag: now and after each change
-        self.config_out = ConfigurationPublisher(self, values)
+        self.config_out = ConfigurationPublisher(self, values, self._now_ns)
         self.config_out.publish()
+
+    def attach(self, composed, handoff=None) -> None:
+        """Composed mode: states come from ``composed`` (an
+        :class:`arm_control.composed.ComposedLoop` around this node's loop), answers go
+        back to it; ``handoff``: the publishing thread for the topics (real time)."""
+        if not self.is_composed:
+            raise RuntimeError("attach: this controller was not built composed")
+        self.composed = composed
+        self.handoff = handoff
+        self._lock = composed.locked()
+
+    def _now_ns(self) -> int:
+        """Sim time: the simulator's own when composed (this node then follows no /clock),
+        else this node's clock (/clock with use_sim_time)."""
+        if self.is_composed:  # sim time 0 until the loop is attached
+            return self.composed.core.stamp_ns if self.composed is not None else 0
+        return self.get_clock().now().nanoseconds
+
+    def ready_for_states(self) -> bool:
+        """Composed: the simulator may start (the setpoints can come, when required)."""
+        return not self.opts["require_setpoint"] or self.setpoint_sub.get_publisher_count() > 0
 
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
         node_opts = {k: v for k, v in changes.items() if k in OPTION_NAMES}
         core = {k: v for k, v in changes.items() if k not in OPTION_NAMES}
         before = self.controller.stack.names
-        if core:
-            self.controller.reconfigure(core)  # ConfigError (a ValueError) rejects it all
-        self.opts.update(node_opts)
-        if hasattr(self, "loop"):
-            if "setpoint_timeout" in node_opts:
-                self.loop.setpoints.timeout = node_opts["setpoint_timeout"]
-            if "state_timeout" in node_opts:
-                self.loop.state_timeout = node_opts["state_timeout"]
+        # checked and built here (ConfigError, a ValueError, rejects it all), swapped in
+        # under the loop's lock: never halfway through a tick
+        prepared = self.controller.prepare(core) if core else None
+        with self._lock:
+            if prepared is not None:
+                self.controller.commit(prepared)
+            self.opts.update(node_opts)
+            if hasattr(self, "loop"):
+                if "setpoint_timeout" in node_opts:
+                    self.loop.setpoints.timeout = node_opts["setpoint_timeout"]
+                if "state_timeout" in node_opts:
+                    self.loop.state_timeout = node_opts["state_timeout"]
+            self._stack_changed()  # the labels of the stack the next tick runs
         if self.controller.stack.names != before:
             self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
-        self._stack_changed()
         if hasattr(self, "config_out"):
             self.config_out.publish(changes)
 
@@ -105,14 +152,24 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------- loop outputs
     def command(self, stamp_ns: int, out, tick: int) -> None:
-        # the command first: the simulator waits for it; the rest is off the loop
-        self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=out.tau))
-        if (
+        errors = (
             out.result is not None
             and tick % self.opts["task_errors_every"] == 0
             and self.pub_err.get_subscription_count()
-        ):
-            self.pub_err.publish(self.errors_out.fill(stamp_ns, *out.result.columns()))
+        )
+        if self.composed is not None:
+            self.composed.command(stamp_ns, out.tau)  # to the simulator, in this tick
+            if self.handoff is not None:  # real time: the topics off the stepping thread
+                columns = tuple(np.array(c) for c in out.result.columns()) if errors else None
+                self.handoff.defer(self._publish, stamp_ns, out.tau, columns, self.errors_out)
+                return
+        # the command first: the simulator waits for it; the rest is off the loop
+        self._publish(stamp_ns, out.tau, out.result.columns() if errors else None, self.errors_out)
+
+    def _publish(self, stamp_ns: int, tau, columns, errors_out) -> None:
+        self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=tau))
+        if columns is not None:
+            self.pub_err.publish(errors_out.fill(stamp_ns, *columns))
 
     def log(self, level: str, message: str, every_tick: bool = False) -> None:
         if every_tick:
@@ -143,9 +200,13 @@ class ControllerNode(Node):
             msg = read_joint_trajectory(data, names.SETPOINT)
             stamp_ns, sp = parse_setpoint(msg, self.known)
         except MessageError as exc:
-            self.reject_log(self.loop.reject(diag.REJECTED_SETPOINTS, str(exc)))
+            with self._lock:
+                self.reject_log(self.loop.reject(diag.REJECTED_SETPOINTS, str(exc)))
             return
-        self.loop.setpoint(stamp_ns, sp)
+        if self.composed is not None:
+            self.composed.setpoint(stamp_ns, sp)  # a state waiting for it goes on now
+        else:
+            self.loop.setpoint(stamp_ns, sp)
 
     def _setpoints_expected(self) -> bool:
         if self.opts["require_setpoint"]:
@@ -164,6 +225,10 @@ class ControllerNode(Node):
         )
 
     def _watch(self) -> None:
+        if self.is_composed:
+            if self.composed is not None:
+                self.composed.loop_watch()
+            return
         if self.state_sub is not None:
             line = self.simulators.update(self.state_sub.get_publisher_count())
             if line is not None:
@@ -183,23 +248,27 @@ class ControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         loop = self.loop
-        lost = loop.simulator_lost
-        mixed = self.simulators.mixed
-        message = diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names)
+        with self._lock:  # one consistent snapshot of the loop
+            lost = loop.simulator_lost
+            mixed = self.simulators.mixed
+            message = diag.SIMULATOR_LOST if lost else " > ".join(self.controller.stack.names)
+            t = loop.last_state_ns / 1e9 if loop.last_state_ns >= 0 else 0.0
+            values = {
+                **loop.counts,
+                diag.STATE_PUBLISHERS: self.simulators.publishers,
+                diag.LOOP: "composed" if self.is_composed else "separate",
+                diag.LEVELS_CUT: " ".join(loop.levels_cut) or "none",
+                diag.DISTURBANCE: "off"
+                if loop.disturbance is None
+                else " ".join(f"{v:.4f}" for v in loop.disturbance),
+            }
         self.pub_diag.publish(
             diagnostics_msg(
-                loop.last_state_ns / 1e9 if loop.last_state_ns >= 0 else 0.0,
+                t,
                 self.get_name(),
                 diag.ERROR if lost or mixed else diag.OK,
                 self.simulators.reason if mixed else message,
-                {
-                    **loop.counts,
-                    diag.STATE_PUBLISHERS: self.simulators.publishers,
-                    diag.LEVELS_CUT: " ".join(loop.levels_cut) or "none",
-                    diag.DISTURBANCE: "off"
-                    if loop.disturbance is None
-                    else " ".join(f"{v:.4f}" for v in loop.disturbance),
-                },
+                values,
             )
         )
 

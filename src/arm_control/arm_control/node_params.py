@@ -77,6 +77,17 @@ CONTROLLER_NODE_OPTIONS = (
         low=1,
         high=100000,
     ),
+    ParamSpec(
+        "realtime_priority",
+        "integer",
+        0,
+        "SCHED_FIFO priority of the thread that answers the states (the process's executor), as "
+        "ros2_control runs its update thread; bringup --realtime sets it just below the "
+        "simulator's.  0 = the normal scheduler.  Without the permission it says so once",
+        low=0,
+        high=99,
+        read_only=True,
+    ),
 )
 OPTION_NAMES = frozenset(s.name for s in CONTROLLER_NODE_OPTIONS)
 

@@ -92,6 +92,16 @@ class SetpointSchedule:
         return not self.clock_driven
 
     # ------------------------------------------------------------------ events
+    def period(self, dt_ns: int) -> None:
+        """The control period, told ahead of the states (the simulator's
+        ``control_period``, from its configuration): the start then publishes the whole
+        lookahead at once, so that a real-time loop has its first setpoints before it
+        needs them.  The states still have the last word (a smaller step wins)."""
+        if dt_ns > 0 and self.dt_ns is None:
+            self.dt_ns = int(dt_ns)
+            if self.started:
+                self._publish_ahead(max(self.published_ns, 0))
+
     def state(self, stamp_ns: int, q: np.ndarray | None = None) -> None:
         """A state stamped ``stamp_ns``; its joint angles ``q`` are needed until the start."""
         if not self.started:
@@ -168,6 +178,16 @@ class SetpointSchedule:
         self._first = None
         self.out.log("info", f"started at t = {stamp_ns / 1e9:.6f} s from the measured state")
         self._publish(stamp_ns)
+        if self.dt_ns is not None:  # the period is known: the whole lookahead now
+            self._publish_ahead(stamp_ns)
+
+    def _publish_ahead(self, stamp_ns: int) -> None:
+        """The setpoints after the one published, to ``lookahead`` periods past ``stamp_ns``."""
+        dt_ns = self.dt_ns
+        k = self.published_ns + dt_ns
+        while k <= stamp_ns + dt_ns * self.lookahead and not self.stopped:
+            self._publish(k)
+            k += dt_ns
 
     def _note_period(self, stamp_ns: int) -> None:
         if self.prev_ns is not None and stamp_ns > self.prev_ns:

@@ -18,12 +18,14 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_control.goals import GoalError, plan_to_goal
 from arm_control.node_params import TRAJECTORY, trajectory_joints
-from arm_msgs_py import names
+from arm_msgs_py import names, qos
 from arm_msgs_py.cdr import header_stamp_ns
+from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.convert import SetpointFiller
 from arm_msgs_py.parse import (
     MessageError,
@@ -32,13 +34,15 @@ from arm_msgs_py.parse import (
     time_to_ns,
 )
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS
+from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, profile
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.node_params import arm_values
 from arm_sim.registry import all_parameter_names
 from arm_sim.world import Obstacles
 
 __all__ = ["TrajectoryNode", "main"]
+
+CONFIGURATION_READER = qos.QosSpec("keep_last", 20, "reliable", "transient_local")
 
 
 class TrajectoryNode(Node):
@@ -47,6 +51,7 @@ class TrajectoryNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("trajectory", **kwargs)
+        self.period_ns: int | None = None  # the simulator's control period, once heard
         self.reject_log = RejectLog(self.get_logger())
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, TOPIC_QOS[names.SETPOINT])
@@ -54,6 +59,12 @@ class TrajectoryNode(Node):
         self.pose_sub = None
         self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
         self.create_subscription(PointStamped, names.GOAL, self._on_goal, TOPIC_QOS[names.GOAL])
+        # the simulator's control period, from its configuration (latched): with it the
+        # start publishes the whole lookahead at once (the states still confirm it)
+        # (deeper than the writers' one sample: every node's newest arrives at once on joining)
+        self.config_sub = self.create_subscription(
+            String, names.CONFIGURATION, self._on_configuration, profile(CONFIGURATION_READER)
+        )
         self.goals_taken = 0
         self.rejected = 0
         self._configure(TRAJECTORY.validate(self.p))
@@ -71,6 +82,8 @@ class TrajectoryNode(Node):
         joint names of the states and whether the start needs the pose."""
         self.setup = setup
         self.schedule = setup.schedule(self)
+        if self.period_ns is not None:
+            self.schedule.period(self.period_ns)
         setup.trajectory.sample(setup.trajectory.t0)  # compiled now, not on the start
         self.joint_names = names.joint_names(trajectory_joints(self.p))
         coords = setup.trajectory.coordinates
@@ -171,6 +184,24 @@ class TrajectoryNode(Node):
             self._reject(str(exc))
             return
         self._after_event()
+
+    def _on_configuration(self, msg: String) -> None:
+        try:
+            config = parse_configuration(msg.data)
+        except MessageError:
+            return  # not ours to judge: the recorder keeps it, analyze reports it
+        period = config.parameters.get("control_period")
+        if config.node != "simulator" or not isinstance(period, (int, float)):
+            return
+        if not (1e-6 <= period <= 1.0):  # math.isfinite too: NaN fails both
+            return
+        if self.period_ns is None:
+            self.get_logger().info(
+                f"control period {period * 1e3:g} ms (the simulator's): the start publishes "
+                f"{self.p['lookahead']} periods ahead at once"
+            )
+        self.period_ns = int(round(period * 1e9))
+        self.schedule.period(self.period_ns)
 
     def _on_raw_clock(self, data: bytes) -> None:
         try:

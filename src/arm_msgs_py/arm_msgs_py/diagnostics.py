@@ -43,6 +43,9 @@ COMMAND_PUBLISHERS = "command_publishers"  # publishers of /arm/joint_commands (
 STATE_PUBLISHERS = "state_publishers"  # publishers of /joint_states (one: the simulator)
 CONTACT_TICKS = "contact_ticks"  # ticks that ended with the arm touching an obstacle
 PEAK_CONTACT_FORCE = "peak_contact_force_n"  # the largest net contact force so far [N]
+LOOP = "loop"  # composed (the controller in the simulator's loop) | separate
+PUBLISH_DROPPED = "publish_batches_dropped"  # real-time ticks whose messages the hand-off dropped
+PUBLISH_ERRORS = "publish_errors"  # publications that raised on the publishing thread
 
 # controller keys
 REJECTED_STATES = "rejected_states"

@@ -22,6 +22,7 @@ __all__ = [
     "REALTIME_SWITCH_INTERVAL",
     "apply_dds_defaults",
     "StopFlag",
+    "apply_executor_priority",
     "destroy_nodes",
     "log_at",
     "stop_nodes",
@@ -111,6 +112,7 @@ def run_nodes(
         executor = make_executor(executor_kind)
         for node in nodes:
             executor.add_node(node)
+        apply_executor_priority(nodes)
         guard = CallbackGuard(nodes[0].get_logger() if nodes else None)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             guard.spin_once(executor, 0.05)
@@ -121,6 +123,22 @@ def run_nodes(
         status = max(status, destroy_nodes(nodes))
         rclpy.try_shutdown()
     return status
+
+
+def apply_executor_priority(nodes: Sequence[Node]) -> int:
+    """Run the calling thread (the one that spins the executor) under SCHED_FIFO at the
+    highest ``executor_priority`` the nodes ask for (a real-time simulator, a controller
+    with ``realtime_priority``); says so once if it cannot.  Returns the priority set."""
+    from arm_msgs_py.handoff import set_fifo_priority
+
+    wanted = max((int(getattr(n, "executor_priority", 0)) for n in nodes), default=0)
+    if wanted <= 0:
+        return 0
+    error = set_fifo_priority(wanted)
+    if error is not None:
+        nodes[0].get_logger().warning(f"executor thread: {error}")
+        return 0
+    return wanted
 
 
 class CallbackGuard:
@@ -176,7 +194,13 @@ def stop_nodes(executor, nodes: Sequence[Node], destroy: bool = True) -> int:
     """The one shutdown sequence of a process's nodes: wait (bounded) until the recorder
     has acknowledged every message, spinning so that a recorder in this process can;
     let the recorder take what is still queued; destroy the nodes, the last built first.
-    Returns 1 if a node failed to stop, else 0."""
+    Returns 1 if a node failed to stop, else 0.  A node with a ``quiesce()`` (the
+    real-time simulator: its stepping thread and its publishing thread) is quiesced
+    first, so that everything it stepped is published before the flush."""
+    for node in nodes:
+        quiesce = getattr(node, "quiesce", None)
+        if quiesce is not None:
+            quiesce()
     end = time.monotonic() + ACK_LIMIT_S
     while time.monotonic() < end and not flush_publishers(nodes, 0.05):
         executor.spin_once(timeout_sec=0.01)

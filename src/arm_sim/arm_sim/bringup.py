@@ -1,13 +1,17 @@
 """bringup: run a scenario as a ROS 2 graph, to a duration in sim time, then stop cleanly.
 
     ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \\
-        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process] [--realtime]
-        [--foxglove [PORT]]
+        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process | --composed]
+        [--realtime] [--foxglove [PORT]]
 
 Starts the controller, trajectory, (recorder) and simulator nodes as separate
 processes with the scenario file (and the extra files, later ones override),
 or all in this process on one executor with ``--in-process`` (as ROS 2
-composition does: same topics, same results).  It watches /clock, and when sim
+composition does: same topics, same results).  ``--composed`` runs the simulator
+and the controller in this process with the controller's loop inside the
+simulator's, as ros2_control's controller manager runs ``update()``
+(:mod:`arm_control.composed`): the command path never leaves the loop; the
+trajectory, the recorder and the bridge stay processes of their own.  It watches /clock, and when sim
 time reaches the duration (default: the scenario's ``bringup.duration``) it
 stops every node it started: SIGINT, then SIGTERM, then SIGKILL, each after a
 grace period.  It exits non-zero if a node failed, and prints a summary.
@@ -83,6 +87,13 @@ def parse_args(argv):
         "--in-process", action="store_true", help="all nodes in this process on one executor"
     )
     parser.add_argument(
+        "--composed",
+        action="store_true",
+        help="the simulator and the controller in this process, the controller's loop in the "
+        "simulator's (read -> update -> write in one tick, as ros2_control); the other nodes "
+        "as processes",
+    )
+    parser.add_argument(
         "--realtime",
         action="store_true",
         help="the simulator steps on the wall clock at its control period (mode realtime) "
@@ -102,6 +113,11 @@ def parse_args(argv):
     )
     parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
     args = parser.parse_args(argv)
+    if args.composed and args.in_process:
+        parser.error(
+            "--composed and --in-process: choose one (--composed runs the simulator "
+            "and the controller here, --in-process every node)"
+        )
     if args.scenario is None:
         # "--params X.yaml scenario.yaml": the scenario is the file after the --params files
         if len(args.params) < 2:
@@ -134,23 +150,48 @@ class Run:
         self.duration = args.duration if args.duration is not None else scen.duration()
         self.changes = _checked_changes(scen, self.nodes, built["bringup"]["set_parameters"])
         self.dt = built["simulator"].physics.dt
+        sim_priority = built["simulator"].params["realtime_priority"]
         if not self.duration > 0.0:
             raise ParamError(f"--duration: must be > 0 [s], got {self.duration}")
-        self.commands = (
-            {} if args.in_process else {n: find_executable(node_package(n), n) for n in self.nodes}
+        # the nodes this process runs itself
+        self.local = (
+            list(self.nodes)
+            if args.in_process
+            else ["controller", "simulator"]
+            if args.composed
+            else []
         )
+        self.commands = {
+            n: find_executable(node_package(n), n) for n in self.nodes if n not in self.local
+        }
         self.tmp = tempfile.TemporaryDirectory(prefix="arm_bringup_")
         overrides = {
             "simulator": {
                 "ros__parameters": {
-                    # all but itself and the bridge listen to /joint_states, and bringup
-                    # when it has parameter changes to make at set times
-                    "wait_for_subscribers": len(self.nodes) - 1 - len(bridge) + bool(self.changes),
+                    # all but itself and the bridge listen to /joint_states (composed, the
+                    # controller hears them in the loop), and bringup when it has parameter
+                    # changes to make at set times
+                    "wait_for_subscribers": len(self.nodes)
+                    - 1
+                    - len(bridge)
+                    - bool(args.composed)
+                    + bool(self.changes),
                     "stop_time": float(self.duration),
                     **({"mode": "realtime"} if args.realtime else {}),
                 }
             },
-            "controller": {"ros__parameters": {"require_setpoint": True}},
+            "controller": {
+                "ros__parameters": {
+                    "require_setpoint": True,
+                    # real time, separate processes: the controller's answering thread just
+                    # below the simulator's stepping thread (composed: the stepping thread)
+                    **(
+                        {"realtime_priority": max(0, int(sim_priority) - 1)}
+                        if args.realtime and "realtime_priority" not in scen.params("controller")
+                        else {}
+                    ),
+                }
+            },
         }
         if bridge:
             overrides["foxglove_bridge"] = {"ros__parameters": {"port": int(args.foxglove)}}
@@ -198,13 +239,6 @@ def _checked_changes(scen, nodes, changes):
         table.validate({**values, c.name: value}, strict=False)
         out.append(ParameterChange(c.t, c.node, c.name, value))
     return out
-
-
-def _stop(procs: dict[str, subprocess.Popen]) -> None:
-    """Stop the processes this run started: the graph first, then the recorder, so that
-    it takes everything the graph published (it drains its queue when it stops)."""
-    _signal_out({k: p for k, p in procs.items() if k != "recorder"})
-    _signal_out({k: p for k, p in procs.items() if k == "recorder"})
 
 
 def _signal_out(procs: dict[str, subprocess.Popen]) -> None:
@@ -346,9 +380,14 @@ def _summary(
 ) -> None:
     ticks = int(round(watcher.sim_time / run.dt)) if run.dt else 0
     print("bringup summary")
-    print(
-        f"  scenario   {run.args.scenario}  ({'in-process' if run.args.in_process else 'separate processes'})"
+    mode = (
+        "in-process"
+        if run.args.in_process
+        else "composed: the controller in the simulator's loop"
+        if run.args.composed
+        else "separate processes"
     )
+    print(f"  scenario   {run.args.scenario}  ({mode})")
     print(
         f"  sim time   {watcher.sim_time:.3f} s of {run.duration:g} s ({'reached' if reached else 'NOT reached'})"
     )
@@ -372,24 +411,70 @@ def _summary(
         print(f"  {name:<11} exit {code}")
 
 
+def _compose(run: Run):
+    """The simulator and the controller of a ``--composed`` run, the controller's loop in
+    the simulator's (:class:`arm_control.composed.ComposedLoop`)."""
+    from arm_control.composed import ComposedLoop
+
+    sim = node_class("simulator")(composed=True)
+    try:
+        ctl = node_class("controller")(composed=True)
+    except Exception:
+        sim.destroy_node()
+        raise
+    composed = ComposedLoop(sim.core, ctl.loop)
+    ctl.attach(composed, sim.handoff)
+    sim.attach(composed, ready=ctl.ready_for_states)
+    return [ctl, sim]
+
+
 def _run_processes(run: Run) -> int:
     import rclpy
 
     env = dict(os.environ)
     procs: dict[str, subprocess.Popen] = {}
     out = subprocess.DEVNULL if run.args.quiet else None
+    from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
-    from arm_msgs_py.spin import StopFlag
+    from arm_msgs_py.spin import (
+        REALTIME_SWITCH_INTERVAL,
+        CallbackGuard,
+        StopFlag,
+        apply_executor_priority,
+        stop_nodes,
+    )
 
     flag = StopFlag()
-    rclpy.init(args=["--ros-args"], signal_handler_options=SignalHandlerOptions.NO)
+    if run.local and run.args.realtime:  # the process's setting, as the simulator's main makes it
+        sys.setswitchinterval(min(sys.getswitchinterval(), REALTIME_SWITCH_INTERVAL))
+    rclpy.init(
+        args=run.ros_args if run.local else ["--ros-args"],
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    local = []
+    if run.local:
+        try:
+            local = _compose(run)
+        except (ValueError, ParameterException) as exc:
+            print(f"bringup: {exc}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2
     watcher = _Watcher(rclpy.create_node("bringup"), run.changes)
+    for node in local:  # one executor for this process: the watcher's
+        watcher.executor.add_node(node)
+    # the executor thread takes the interpreter lock the stepping thread needs: in real time
+    # no other process may preempt it while it holds it (docs/realtime.md)
+    apply_executor_priority(local)
+    guard = CallbackGuard(watcher.node.get_logger())
     t0 = time.monotonic()
     failed = []
     reached = False
+    local_status = 0
     try:
         for name in run.nodes:
+            if name in run.local:
+                continue
             cmd = [*run.commands[name], *run.ros_args]
             procs[name] = subprocess.Popen(
                 cmd, env=env, stdout=out, stderr=None, start_new_session=True
@@ -399,7 +484,7 @@ def _run_processes(run: Run) -> int:
             if flag.stop:
                 print("bringup: interrupted", file=sys.stderr)
                 break
-            watcher.spin_once(0.05)
+            guard.spin_once(watcher.executor, 0.05)
             watcher.poll()
             if watcher.stopped:
                 reached = watcher.sim_time >= run.duration - 1e-9
@@ -417,11 +502,17 @@ def _run_processes(run: Run) -> int:
     except KeyboardInterrupt:
         print("bringup: interrupted", file=sys.stderr)
     finally:
-        _stop(procs)
+        # the graph first (the nodes here among it: their last messages acknowledged by the
+        # recorder before it goes), then the recorder
+        _signal_out({k: p for k, p in procs.items() if k != "recorder"})
+        if local:
+            local_status = stop_nodes(watcher.executor, local)
+        _signal_out({k: p for k, p in procs.items() if k == "recorder"})
         wall = time.monotonic() - t0  # shutdown and the bag's finishing included
         watcher.close()
         rclpy.try_shutdown()
     statuses = {n: p.returncode for n, p in procs.items()}
+    statuses.update({n: local_status for n in run.local})
     _summary(run, watcher, wall, statuses, reached)
     bad = [n for n, c in statuses.items() if c not in (0, -signal.SIGINT)]
     return 0 if reached and not bad and not failed else 1

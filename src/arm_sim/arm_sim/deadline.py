@@ -13,10 +13,11 @@ processes do not delay it either.
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections.abc import Callable
+
+from arm_msgs_py.handoff import set_fifo_priority
 
 __all__ = ["DeadlineLoop"]
 
@@ -77,14 +78,11 @@ class DeadlineLoop:
 
     def _set_priority(self) -> None:
         """Run this thread under SCHED_FIFO at :attr:`priority` (Linux), if allowed."""
-        if self.priority <= 0:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
-        except (AttributeError, OSError) as exc:  # no permission, or not Linux
+        error = set_fifo_priority(self.priority)
+        if error is not None:  # no permission, or not Linux
             self.priority = 0
             if self._on_priority_error is not None:
-                self._on_priority_error(f"SCHED_FIFO priority not set ({exc}): normal scheduling")
+                self._on_priority_error(error)
 
     def _run(self) -> None:
         self._set_priority()

@@ -15,6 +15,13 @@ rejected with the reason and counted; nothing non-finite is ever integrated.
 
 Joint-state ``effort`` is the torque actually applied over the period that
 ended at the state's stamp (after actuator saturation).
+
+Composed (``bringup --composed``): the controller node lives in this process and
+its loop runs inside the simulator's (:class:`arm_control.composed.ComposedLoop`,
+attached with :meth:`SimulatorNode.attach`): no command subscription, the
+command path never leaves the loop.  In real time (either way) what a tick
+publishes goes through a bounded hand-off (:class:`arm_msgs_py.handoff.Handoff`)
+to a publishing thread: the stepping thread never waits on the transport.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ from arm_msgs_py.convert import (
     WrenchFiller,
     diagnostics_msg,
 )
+from arm_msgs_py.handoff import Handoff
 from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, VIEW_QOS
@@ -60,8 +68,10 @@ class SimulatorNode(Node):
     """The ROS adapter of :class:`~arm_sim.stepping.SteppingCore`: commands in, the
     core's calls, states (and clock, pose, markers, diagnostics) out."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, composed: bool = False, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
+        self.composed = None  # the ComposedLoop, once attached (composed mode)
+        self._composed_ready = lambda: True
         self.reject_log = RejectLog(self.get_logger())
         if self.get_parameter("use_sim_time").value:
             # the simulator is the clock: it stamps everything with its own time and
@@ -77,8 +87,23 @@ class SimulatorNode(Node):
         self.state_out = JointStateFiller(self.joint_names)
         self.pose_out = PoseFiller()
         self.clock_out = ClockFiller()
-        self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state
+        # the executor thread's own (the watch's): never filled while the publisher fills
+        self.watch_pose_out = PoseFiller()
+        self.watch_clock_out = ClockFiller()
+        self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state (the watch's)
+        self.X_out = np.zeros(3)  # the same, for the published messages
         self.lockstep = self.p["mode"] == "lockstep"
+        # real time: the executor thread (commands; composed, setpoints and parameters) takes
+        # the interpreter lock the stepping thread needs: just below it, so that no other
+        # process preempts it while it holds the lock (run_nodes and bringup apply it)
+        self.executor_priority = 0 if self.lockstep else max(0, self.p["realtime_priority"] - 2)
+        # real time: what a tick publishes, handed to a publishing thread at its end
+        # (its thread just below the stepping thread's priority: see docs/realtime.md)
+        self.handoff = (
+            None
+            if self.lockstep
+            else Handoff(name="simulator-publish", priority=max(0, self.p["realtime_priority"] - 1))
+        )
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
         self.pub_state = self.create_publisher(
             JointState, names.JOINT_STATES, TOPIC_QOS[names.JOINT_STATES]
@@ -86,9 +111,15 @@ class SimulatorNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, TOPIC_QOS[names.EE_POSE])
         self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
-        # read raw and decoded by arm_msgs_py.cdr: no rclpy message is built per command
-        self.sub_cmd = self.create_subscription(
-            JointState, names.COMMANDS, self._on_command_bytes, CONTROL_QOS, raw=True
+        # read raw and decoded by arm_msgs_py.cdr: no rclpy message is built per command;
+        # composed, the commands come from the loop itself (the controller's are published
+        # for the recorder and anyone watching, never taken back)
+        self.sub_cmd = (
+            None
+            if composed
+            else self.create_subscription(
+                JointState, names.COMMANDS, self._on_command_bytes, CONTROL_QOS, raw=True
+            )
         )
         # the world is static: its markers are built once
         self.markers_out = MarkersFiller(
@@ -110,7 +141,7 @@ class SimulatorNode(Node):
         # real-time (and fault) stepping: its own thread, on absolute deadlines
         self.stepper = DeadlineLoop(
             self.physics.dt,
-            self.core.realtime_tick,
+            self._tick,
             "simulator-steps",
             priority=self.p["realtime_priority"] if not self.lockstep else 0,
             on_priority_error=self.get_logger().warning,
@@ -147,6 +178,27 @@ class SimulatorNode(Node):
     def _protocol(self) -> dict:
         return {k: self.p[k] for k in PROTOCOL_PARAMS}
 
+    def attach(self, composed, ready=lambda: True) -> None:
+        """Composed mode: run ``composed`` (an :class:`arm_control.composed.ComposedLoop`
+        around this node's core) in the stepping loop; ``ready()``: the controller's side
+        of the start (its setpoint publisher is there)."""
+        if self.sub_cmd is not None:
+            raise RuntimeError("attach: this simulator was not built composed")
+        self.composed = composed
+        self._composed_ready = ready
+
+    def _tick(self) -> None:
+        """One real-time period (the stepping thread): the step (composed: and the
+        controller's answer), then the tick's publications handed over."""
+        core = self.core
+        with core.lock:
+            if self.composed is not None:
+                self.composed.tick()
+            else:
+                core.realtime_tick()
+            if self.handoff is not None:
+                self.handoff.send()
+
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
         self.p.update(changes)  # the physics parameters are read-only; the rest apply at once
@@ -157,32 +209,48 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------- core outputs
     def state(self, stamp_ns: int, ticks: int) -> None:
-        """Publish the current state (called by the core, under its lock)."""
+        """Publish the current state (called by the core, under its lock): composed, to
+        the controller's loop first; in real time through the hand-off (copies: the
+        physics steps on), else at once."""
         ph = self.physics
+        if self.composed is not None:
+            self.composed.state(stamp_ns, ph.q, ph.qd)
+        if self.handoff is not None:
+            self.handoff.defer(
+                self._emit,
+                stamp_ns,
+                ticks,
+                ph.q.copy(),
+                ph.qd.copy(),
+                ph.tau_applied.copy(),
+                ph.contacts,  # a new object each step
+            )
+        else:
+            self._emit(stamp_ns, ticks, ph.q, ph.qd, ph.tau_applied, ph.contacts)
+
+    def _emit(self, stamp_ns: int, ticks: int, q, qd, tau, contacts) -> None:
         # the state first: it is what the controller waits for
-        self.pub_state.publish(self.state_out.fill(stamp_ns, ph.q, ph.qd, ph.tau_applied))
+        self.pub_state.publish(self.state_out.fill(stamp_ns, q, qd, tau))
         p = self.p
         if ticks % p["clock_every"] == 0:
             self.pub_clock.publish(self.clock_out.fill(stamp_ns))
-        X = self.X
-        self.arm.end_effector(ph.q, X)
+        X = self.X_out
+        self.arm.end_effector(q, X)
         if ticks % p["pose_every"] == 0 and self.pub_pose.get_subscription_count():
             self.pub_pose.publish(self.pose_out.fill(stamp_ns, X[0], X[1], X[2]))
         if self.has_contacts:
-            self._contacts(stamp_ns)
+            self._contacts(stamp_ns, contacts)
         if ticks % p["marker_every"] == 0:
             self.markers_out.add_path_point(X[1], X[2])
             if self.has_contacts:
-                c = ph.contacts
-                self.markers_out.set_contacts(c.points, c.forces)
+                self.markers_out.set_contacts(contacts.points, contacts.forces)
             if self.pub_markers.get_subscription_count():
                 self.pub_markers.publish(
-                    self.markers_out.fill(stamp_ns, self.arm.joint_positions(ph.q))
+                    self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
                 )
 
-    def _contacts(self, stamp_ns: int) -> None:
+    def _contacts(self, stamp_ns: int, c) -> None:
         """The net contact force on its topic: every tick in contact, and one zero after."""
-        c = self.physics.contacts
         touching = len(c.points) > 0
         if touching:
             self.contact_ticks += 1
@@ -218,24 +286,33 @@ class SimulatorNode(Node):
             self.reject_log(f"command: {names.COMMANDS}: {reason}")
 
     def _watch(self) -> None:
-        line = self.commanders.update(self.sub_cmd.get_publisher_count())
-        if line is not None:
-            if self.commanders.mixed:  # one call site per severity (rclpy requires it)
-                self.get_logger().error(line)
-            else:
-                self.get_logger().info(line)
+        if self.sub_cmd is not None:
+            line = self.commanders.update(self.sub_cmd.get_publisher_count())
+            if line is not None:
+                if self.commanders.mixed:  # one call site per severity (rclpy requires it)
+                    self.get_logger().error(line)
+                else:
+                    self.get_logger().info(line)
         core = self.core
         if core.stopped:  # keep the final time visible to late or lossy /clock subscribers
-            self.pub_clock.publish(self.clock_out.fill(core.stamp_ns))
+            self.pub_clock.publish(self.watch_clock_out.fill(core.stamp_ns))
             if not self._stop_reported:  # the stop on /diagnostics at once, not within 1 s
                 self._stop_reported = True
                 self._publish_diagnostics()
             return
-        ready = self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"] and (
-            not self.lockstep or self.sub_cmd.get_publisher_count() > 0
-        )
+        subscribed = self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"]
+        if self.sub_cmd is None:  # composed: the controller is here; its setpoints?
+            ready = subscribed and self.composed is not None and self._composed_ready()
+        else:
+            ready = subscribed and (not self.lockstep or self.sub_cmd.get_publisher_count() > 0)
         was_started = core.started
-        core.watch(ready)
+        with core.lock:
+            if self.composed is not None:
+                self.composed.watch(ready)
+            else:
+                core.watch(ready)
+            if self.handoff is not None:
+                self.handoff.send()
         if core.started and not was_started:
             subs = self.pub_state.get_subscription_count()
             self.get_logger().info(f"starting: {subs} subscriber(s) on {names.JOINT_STATES}")
@@ -245,7 +322,7 @@ class SimulatorNode(Node):
                 # pose subscription matched after the first state went out (it starts from it)
                 X = self.X
                 self.arm.end_effector(self.physics.q, X)
-                self.pub_pose.publish(self.pose_out.fill(core.stamp_ns, X[0], X[1], X[2]))
+                self.pub_pose.publish(self.watch_pose_out.fill(core.stamp_ns, X[0], X[1], X[2]))
 
     # ------------------------------------------------------------------ figures
     @property
@@ -253,13 +330,29 @@ class SimulatorNode(Node):
         """Real-time steps that started more than one period after their deadline."""
         return self.stepper.late
 
+    def quiesce(self) -> None:
+        """No step after this, and everything stepped is published (before the graph's
+        messages are flushed to the recorder at a stop)."""
+        self.stepper.close()
+        if self.handoff is not None:
+            with self.core.lock:
+                self.handoff.send()
+            self.handoff.close()
+
     def destroy_node(self) -> None:
-        self.stepper.close()  # no step (and no publish) after this
+        self.quiesce()  # no step (and no publish) after this
         core = self.core
         self.get_logger().info(
             f"stopping after {core.stats.ticks} ticks: {core.rate():.0f} ticks/s, late ticks {self.late_ticks}, "
             f"state-to-command latency p50 {core.latency(50):.0f} us, p99 {core.latency(99):.0f} us, "
-            f"answered {100.0 * core.answered():.2f} %"
+            f"answered {100.0 * core.answered():.2f} %, "
+            f"worst lateness {self.stepper.max_lateness * 1e6:.0f} us"
+            + (
+                f", publish batches dropped {self.handoff.dropped}, publish errors {self.handoff.errors}"
+                + (f" (last: {self.handoff.last_error})" if self.handoff.errors else "")
+                if self.handoff is not None
+                else ""
+            )
         )
         super().destroy_node()
 
@@ -283,6 +376,9 @@ class SimulatorNode(Node):
                 diag.ANSWERED: f"{core.answered():.5f}",
                 diag.ENGINE: self.physics.engine,
                 diag.COMMAND_PUBLISHERS: self.commanders.publishers,
+                diag.LOOP: "separate" if self.sub_cmd is not None else "composed",
+                diag.PUBLISH_DROPPED: self.handoff.dropped if self.handoff else 0,
+                diag.PUBLISH_ERRORS: self.handoff.errors if self.handoff else 0,
                 diag.CONTACT_TICKS: self.contact_ticks,
                 diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
             }

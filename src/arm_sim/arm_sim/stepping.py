@@ -10,11 +10,16 @@ The protocol:
 
 * **Start.**  :meth:`SteppingCore.watch` is told whether the graph is ready (the
   subscribers there); ready for ``start_delay`` seconds, it publishes the state
-  for t_0 and, in real time, starts the stepping.
+  for t_0.  The arm holds there (as a robot's brakes hold it until a controller
+  is active) until the first command: in real time the stepping on the wall
+  clock starts with it, so the first period is stepped with a controller's
+  torque, never with none (and a controller whose first setpoint is a few
+  periods away does not meet an arm already falling).  No command within
+  ``command_timeout``: the fault below, which steps.
 * **Lockstep.**  The state for t_k is out; the command stamped t_k steps the arm
   one control period with that torque, and the state for t_k+1 goes out.
-* **Real time.**  :meth:`SteppingCore.realtime_tick` (every period of the wall
-  clock) steps with the latest command held.
+* **Real time.**  From the first command on, :meth:`SteppingCore.realtime_tick`
+  (every period of the wall clock) steps with the latest command held.
 * **Fault.**  No command for ``command_timeout`` of wall time: the safe torque
   ``g(q) - D qd`` (:func:`arm_sim.model.safe_torque`), stepping in real time,
   until a command answers a state from the fault on (an answer to an older one
@@ -105,6 +110,7 @@ class SteppingCore:
         self.lock = threading.RLock()
         self.stats = SteppingStats()
         self.started = False
+        self.stepping_on = False  # stepping on the wall clock (real time, or a fault)
         self.stopped = False
         self.fault = False
         self.fault_ns = 0  # the state current when the fault began
@@ -153,9 +159,7 @@ class SteppingCore:
                 if now - self._ready_since >= self.start_delay:
                     self.started = True
                     self.start_wall = self.last_command_wall = now
-                    self._publish()
-                    if not self.lockstep:
-                        self.out.stepping(True)
+                    self._publish()  # real time: the stepping starts with the first command
                 return
             if not self.fault and now - self.last_command_wall > self.command_timeout:
                 self.fault = True
@@ -166,8 +170,8 @@ class SteppingCore:
                     f"no command for {self.command_timeout:g} s at t = {self.physics.t:.3f} s: "
                     "applying the safe torque (gravity compensation + damping)",
                 )
-                if self.lockstep:
-                    self.out.stepping(True)
+                if not self.stepping_on:
+                    self._stepping(True)
 
     def command(self, stamp_ns: int, tau: np.ndarray) -> str | None:
         """A parsed command (finite, one torque per joint) answering the state stamped
@@ -199,11 +203,14 @@ class SteppingCore:
                 self.fault = False
                 self.out.log("info", "controller is back: commands resumed")
                 if self.lockstep:
-                    self.out.stepping(False)
+                    self._stepping(False)
                     self._step(tau)
                 return None
             if self.lockstep and self.started:
                 self._step(tau)
+            elif not self.lockstep and self.started and not self.stopped and not self.stepping_on:
+                self.start_wall = now  # the first command: real time starts now
+                self._stepping(True)
             return None
 
     def reject(self) -> None:
@@ -221,8 +228,9 @@ class SteppingCore:
             if self.fault:
                 ph = self.physics
                 tau = safe_torque(ph.arm.gravity_torques(ph.q), ph.qd, self.safe_damping)
-            elif self.lockstep:
-                return  # a tick that raced the resume: lockstep steps on commands
+            elif self.lockstep or not self.stepping_on:
+                return  # lockstep steps on commands (a tick raced the resume), and real
+                # time waits for the first one
             else:
                 if self.clock() - self.last_command_wall > self.command_timeout:
                     return  # the watch declares the fault
@@ -230,13 +238,17 @@ class SteppingCore:
             self._step(tau)
 
     # ------------------------------------------------------------------ internals
+    def _stepping(self, on: bool) -> None:
+        self.stepping_on = on
+        self.out.stepping(on)
+
     def _step(self, tau) -> None:
         ph = self.physics
         if self.stop_time > 0.0 and ph.t >= self.stop_time - 0.5 * ph.dt:
             if not self.stopped:
                 self.stopped = True
                 self.stop_wall = self.clock()
-                self.out.stepping(False)
+                self._stepping(False)
                 self.out.log(
                     "info",
                     f"stop_time {self.stop_time:g} s reached after {self.stats.ticks} ticks: holding",

@@ -1,0 +1,192 @@
+"""``bringup --composed``: the simulator and the controller in one process, the controller's
+loop inside the simulator's (read -> update -> write), the trajectory, the recorder and
+the bridge as processes.  Lockstep equals the offline loop; in real time the stack
+switches from ``ros2 param set`` and from Foxglove, and every topic is still published
+and recorded; Q5's barrier holds at speed with the other core busy, in both modes.
+
+Every wait is bounded; each test run has its own ROS_DOMAIN_ID and stops only the
+processes it started."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from arm_control.bagdata import read_bag
+from arm_control.metrics import clearances
+from arm_control.offline import run_scenario
+from arm_msgs_py import diagnostics as diag
+from arm_sim.scenario import load_scenario
+from arm_sim.world import Obstacles
+
+from foxglove_client import FoxgloveClient
+from rosgraph import FIXTURES, Proc, bringup, ros2, stop_all
+
+pytestmark = pytest.mark.ros
+
+
+def recorded(tmp_path, scenario, *args):
+    bag = tmp_path / f"{scenario}_bag"
+    res = bringup(scenario, "--record", str(bag), *args)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return read_bag(bag), res.stdout + res.stderr
+
+
+@pytest.mark.parametrize(
+    "scenario,engine",
+    [
+        ("q2_joint_space", "native"),
+        ("q3_operational_space", "native"),
+        ("q4_task_hierarchy", "native"),
+        ("q5_obstacle_avoidance", "native"),
+        ("q5_obstacle_avoidance", "mujoco"),
+    ],
+)
+def test_composed_lockstep_equals_the_offline_loop(tmp_path, scenario, engine):
+    extra = tmp_path / "engine.yaml"
+    extra.write_text(f"simulator:\n  ros__parameters:\n    engine: {engine}\n")
+    graph, out = recorded(tmp_path, scenario, "--composed", "--params", str(extra))
+    assert "composed: the controller in the simulator's loop" in out and "(reached)" in out, out
+    offline = run_scenario(load_scenario(FIXTURES / f"{scenario}.yaml", extra))
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.t, offline.t, atol=1e-12)
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(graph.qd, offline.qd, atol=1e-9)
+    np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
+    # the controller still publishes its task errors for the recorder, one row a state
+    first = next(iter(graph.task_errors.values()))
+    assert np.isfinite(first[:-1]).all()
+
+
+def test_two_composed_runs_give_identical_joint_states(tmp_path):
+    a, _ = recorded(tmp_path / "a", "q5_obstacle_avoidance", "--duration", "1.0", "--composed")
+    b, _ = recorded(tmp_path / "b", "q5_obstacle_avoidance", "--duration", "1.0", "--composed")
+    assert a.t.size == b.t.size == 1001
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _connect(port: int, proc: Proc, timeout: float = 60.0) -> FoxgloveClient:
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return FoxgloveClient(f"ws://127.0.0.1:{port}")
+        except OSError:
+            if time.monotonic() > deadline or proc.p.poll() is not None:
+                raise
+            time.sleep(0.2)
+
+
+def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove(tmp_path):
+    """Real time, recorded, with the bridge: the controller in the simulator's loop keeps
+    its parameters (the same validation and reasons), takes a change at the next tick,
+    and still publishes commands, task errors and diagnostics for the recorder."""
+    port = _free_port()
+    bag = tmp_path / "bag"
+    proc = Proc(
+        "ros2", "run", "arm_sim", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
+        "--composed", "--realtime", "--duration", "25", "--record", str(bag),
+        "--foxglove", str(port),
+        log=tmp_path / "bringup.log",
+    )  # fmt: skip
+    client = None
+    try:
+        assert proc.wait_for("starting", 90.0), proc.text()[-3000:]
+        ok = ros2("param", "set", "/controller", "task_stack", "[operational, posture]")
+        assert ok.returncode == 0 and "Set parameter successful" in ok.stdout, ok.stdout + ok.stderr
+        assert proc.wait_for("task stack: operational > posture", 10.0), proc.text()[-2000:]
+        bad = ros2("param", "set", "/controller", "task_stack", "[operational, flying]")
+        assert bad.returncode != 0 and "unknown task" in bad.stdout, bad.stdout
+        bad = ros2("param", "set", "/controller", "tasks.posture.kp", "nan")
+        assert bad.returncode != 0 and "tasks.posture.kp" in bad.stdout, bad.stdout
+        client = _connect(port, proc)
+        assert client.wait_for(
+            lambda: (
+                "controller.task_stack" in {p["name"] for p in (client.get_parameters([]) or [])}
+            ),
+            20.0,
+        )
+        back = ["obstacle", "operational", "posture"]
+        reply = client.set_parameters({"controller.task_stack": back})
+        assert reply == [{"name": "controller.task_stack", "value": back}], reply
+        assert proc.wait_for("task stack: obstacle > operational > posture", 10.0)
+        reply = client.set_parameters({"controller.task_stack": ["operational", "flying"]})
+        assert reply[0]["value"] == back  # refused: unchanged
+        client.close()
+        client = None
+        proc.p.wait(timeout=60.0)  # to the end of the run: 25 s of sim time
+    finally:
+        if client is not None:
+            client.close()
+        codes = stop_all(proc)
+    text = proc.text()
+    assert codes == [0] and "(reached)" in text, text[-3000:]
+    assert "composed" in text and "recorded" in text, text[-3000:]
+    data = read_bag(bag)
+    stacks = [s.task_stack for s in data.segments]
+    assert stacks == [
+        ("obstacle", "operational", "posture"),
+        ("operational", "posture"),
+        ("obstacle", "operational", "posture"),
+    ], stacks
+    # the commands on their topic, one for each state, and the loop's figures
+    from rosbags.highlevel import AnyReader
+
+    commands, states, loops = set(), set(), []
+    with AnyReader([bag]) as reader:
+        wanted = [
+            c
+            for c in reader.connections
+            if c.topic in ("/joint_states", "/arm/joint_commands", "/diagnostics")
+        ]
+        for conn, _, raw in reader.messages(connections=wanted):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/diagnostics":
+                for st in msg.status:
+                    values = {kv.key: kv.value for kv in st.values}
+                    if diag.LOOP in values:
+                        loops.append((st.name, values[diag.LOOP]))
+                continue
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            (states if conn.topic == "/joint_states" else commands).add(stamp)
+    assert len(states) > 1000 and states - commands <= {max(states)}, len(states - commands)
+    assert ("arm/simulator", "composed") in loops and ("arm/controller", "composed") in loops
+
+
+SAFETY_TRAJECTORY = "trajectory:\n  ros__parameters:\n    times: [0.0, 0.5]\n"
+
+
+@pytest.mark.parametrize("mode", ["processes", "composed"])
+def test_real_time_q5_at_speed_with_the_other_core_busy_keeps_the_barrier(tmp_path, mode):
+    """Q5's path in 0.5 s (the end effector at up to ~6 m/s), in real time, recorded, with
+    a busy loop on the other core: the end effector and every link stay outside
+    obstacles.safety_distance, and the arm reaches the goal."""
+    fast = tmp_path / "fast.yaml"
+    fast.write_text(SAFETY_TRAJECTORY)
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        graph, out = recorded(
+            tmp_path, "q5_obstacle_avoidance", "--realtime", "--duration", "3.0",
+            "--params", str(fast), *(["--composed"] if mode == "composed" else []),
+        )  # fmt: skip
+    finally:
+        hog.kill()
+        hog.wait()
+    assert "(reached)" in out, out
+    scen = load_scenario(FIXTURES / "q5_obstacle_avoidance.yaml", fast)
+    world = Obstacles.from_params(scen.common)
+    ee, links = clearances(graph, world)
+    assert ee.min() >= world.safety_distance, (ee.min(), out[-2000:])
+    assert links.min() >= world.safety_distance, (links.min(axis=0), out[-2000:])
+    np.testing.assert_allclose(graph.ee[-1, 1:], [0.8, 2.0], atol=0.02, err_msg=out[-2000:])
