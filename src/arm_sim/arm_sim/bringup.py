@@ -43,6 +43,9 @@ from arm_sim.scenario import check_scenario, load_scenario
 __all__ = ["main"]
 
 GRACE_S = 5.0
+PUBLICATION_MODE = (
+    "RMW_FASTRTPS_PUBLICATION_MODE"  # rmw_fastrtps: SYNCHRONOUS (Jazzy) | ASYNCHRONOUS
+)
 
 
 def find_executable(package: str, executable: str) -> list[str]:
@@ -151,6 +154,8 @@ class Run:
         self.changes = _checked_changes(scen, self.nodes, built["bringup"]["set_parameters"])
         self.dt = built["simulator"].physics.dt
         sim_priority = built["simulator"].params["realtime_priority"]
+        # real time: the trajectory process below the simulator's threads (0: normal)
+        self.trajectory_priority = max(0, int(sim_priority) - 3) if sim_priority else 0
         if not self.duration > 0.0:
             raise ParamError(f"--duration: must be > 0 [s], got {self.duration}")
         # the nodes this process runs itself
@@ -411,6 +416,20 @@ def _summary(
         print(f"  {name:<11} exit {code}")
 
 
+def _realtime_process(pid: int, priority: int, name: str) -> None:
+    """Give a process of the loop SCHED_FIFO (as a launch file's ``chrt -f`` prefix would):
+    in real time the trajectory feeds every tick's setpoint, and a normal process is
+    preempted by the recorder for milliseconds at a time.  Its threads, made later,
+    inherit it; its children do not."""
+    if priority <= 0:
+        return
+    try:
+        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+        os.sched_setscheduler(pid, policy, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        print(f"bringup: {name}: SCHED_FIFO priority {priority} not set ({exc})", file=sys.stderr)
+
+
 def _compose(run: Run):
     """The simulator and the controller of a ``--composed`` run, the controller's loop in
     the simulator's (:class:`arm_control.composed.ComposedLoop`)."""
@@ -448,6 +467,11 @@ def _run_processes(run: Run) -> int:
     flag = StopFlag()
     if run.local and run.args.realtime:  # the process's setting, as the simulator's main makes it
         sys.setswitchinterval(min(sys.getswitchinterval(), REALTIME_SWITCH_INTERVAL))
+        # this process's writers hand each sample to Fast DDS's own sending thread: rclpy
+        # holds the interpreter lock through a publish, and a synchronous send that blocks
+        # (a dead interface) would hold it from the stepping thread (docs/realtime.md); the
+        # nodes it starts keep the default (env was copied above)
+        os.environ.setdefault(PUBLICATION_MODE, "ASYNCHRONOUS")
     rclpy.init(
         args=run.ros_args if run.local else ["--ros-args"],
         signal_handler_options=SignalHandlerOptions.NO,
@@ -479,6 +503,8 @@ def _run_processes(run: Run) -> int:
             procs[name] = subprocess.Popen(
                 cmd, env=env, stdout=out, stderr=None, start_new_session=True
             )
+            if run.args.realtime and name == "trajectory":
+                _realtime_process(procs[name].pid, run.trajectory_priority, name)
         deadline = t0 + run.args.timeout
         while time.monotonic() < deadline:
             if flag.stop:

@@ -46,6 +46,7 @@ class DeadlineLoop:
         self.late = 0  # calls that started more than one period after their deadline
         self.skipped = 0  # whole periods skipped after falling behind
         self.max_lateness = 0.0  # [s] the worst start after a deadline
+        self.max_lateness_at = 0.0  # [s] when it was (time.monotonic: system-wide)
         self._go = threading.Event()
         self._closed = False
         self._lock = threading.RLock()  # held while fn runs
@@ -97,7 +98,8 @@ class DeadlineLoop:
                     time.sleep(deadline - now)
                     now = time.monotonic()
                 behind = now - deadline
-                self.max_lateness = max(self.max_lateness, behind)
+                if behind > self.max_lateness:
+                    self.max_lateness, self.max_lateness_at = behind, now
                 if behind > period:
                     self.late += 1
                     skip = int(behind / period)

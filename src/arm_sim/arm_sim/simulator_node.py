@@ -346,7 +346,8 @@ class SimulatorNode(Node):
             f"stopping after {core.stats.ticks} ticks: {core.rate():.0f} ticks/s, late ticks {self.late_ticks}, "
             f"state-to-command latency p50 {core.latency(50):.0f} us, p99 {core.latency(99):.0f} us, "
             f"answered {100.0 * core.answered():.2f} %, "
-            f"worst lateness {self.stepper.max_lateness * 1e6:.0f} us"
+            f"worst lateness {self.stepper.max_lateness * 1e6:.0f} us "
+            f"(at monotonic {self.stepper.max_lateness_at:.3f} s)"
             + (
                 f", publish batches dropped {self.handoff.dropped}, publish errors {self.handoff.errors}"
                 + (f" (last: {self.handoff.last_error})" if self.handoff.errors else "")
