@@ -156,6 +156,7 @@ class Run:
         sim_priority = built["simulator"].params["realtime_priority"]
         # real time: the trajectory process below the simulator's threads (0: normal)
         self.trajectory_priority = max(0, int(sim_priority) - 3) if sim_priority else 0
+        self.executor_priority = max(0, int(sim_priority) - 2) if sim_priority else 0
         if not self.duration > 0.0:
             raise ParamError(f"--duration: must be > 0 [s], got {self.duration}")
         # the nodes this process runs itself
@@ -472,6 +473,13 @@ def _run_processes(run: Run) -> int:
         # (a dead interface) would hold it from the stepping thread (docs/realtime.md); the
         # nodes it starts keep the default (env was copied above)
         os.environ.setdefault(PUBLICATION_MODE, "ASYNCHRONOUS")
+        # and the DDS threads rclpy.init makes (they deliver the setpoints) inherit the
+        # executor thread's priority: a normal thread is preempted by the recorder
+        from arm_msgs_py.handoff import set_fifo_priority
+
+        error = set_fifo_priority(run.executor_priority)
+        if error is not None:
+            print(f"bringup: {error}", file=sys.stderr)
     rclpy.init(
         args=run.ros_args if run.local else ["--ros-args"],
         signal_handler_options=SignalHandlerOptions.NO,
