@@ -79,9 +79,11 @@ fuzz: setup
 
 # real time at 1 kHz, recorded, with the bridge and a client reading everything, for
 # SOAK_MINUTES: a row a minute (memory, descriptors, late ticks, answered share)
+# (SOAK_ARGS=--composed: the controller in the simulator's loop)
 SOAK_MINUTES ?= 30
+SOAK_ARGS ?=
 soak: setup
-	$(ACTIVATE) && python tools/soak.py --minutes $(SOAK_MINUTES) --json bags/soak.json
+	$(ACTIVATE) && python tools/soak.py --minutes $(SOAK_MINUTES) --json bags/soak.json $(SOAK_ARGS)
 
 bench: setup $(VENV)/.bench-deps
 	$(ACTIVATE) && python bench/run.py

@@ -312,3 +312,37 @@ def test_cdr_readers_decode_what_rclpy_serializes(rng):
             continue
         assert cut >= len(data) - 7 and part.joint_names == full.joint_names
         np.testing.assert_array_equal(part.points[0].positions, full.points[0].positions)
+
+
+@pytest.mark.parametrize("path_points", [0, 1, 5, 300])
+@pytest.mark.parametrize("contacts", [0, 1, 3])
+def test_our_marker_array_cdr_is_rclpys(path_points, contacts):
+    """The real-time simulator publishes its markers serialized by arm_msgs_py.cdr (Python,
+    interruptible) instead of rclpy's conversion (C, with the interpreter lock held): the
+    bytes must be rclpy's (but the padding, which rclpy leaves uninitialised) and decode to
+    the same message, for any path length, contacts coming and going, text, colors and
+    odd-length strings (the alignment after them)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    from arm_msgs_py.cdr import marker_array_bytes
+    from arm_msgs_py.convert import MarkersFiller
+
+    walls = np.array([[[1.45, 1.25], [2.8, 1.25]], [[0.0, 2.5], [0.5, 2.5]]])
+    band = walls + 0.05
+    f = MarkersFiller(walls, band, 200)
+    for i in range(path_points):
+        f.add_path_point(0.01 * i, 0.2 - 0.001 * i)
+    rng = np.random.default_rng(path_points + 10 * contacts)
+    for stamp in (0, 123_456_789, 5 * 10**9 + 1):
+        f.set_contacts(rng.normal(size=(contacts, 2)), rng.normal(size=(contacts, 2)) * 20)
+        msg = f.fill(stamp, rng.normal(size=(4, 2)))
+        msg.markers[0].text = "odd"  # strings of every length mod 4 before 8-aligned fields
+        msg.markers[0].colors = msg.markers[0].colors + [msg.markers[0].color]
+        msg.markers[1].ns = "ns5"
+        ours, theirs = marker_array_bytes(msg), bytes(serialize_message(msg))
+        assert len(ours) == len(theirs)
+        # the same message (float32 colours rounded alike)
+        assert deserialize_message(ours, MarkerArray) == deserialize_message(theirs, MarkerArray)
+        # every byte but padding: rclpy's bytes decoded and written again by us are ours
+        assert marker_array_bytes(deserialize_message(theirs, MarkerArray)) == ours

@@ -71,7 +71,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def soak(minutes: float, every: float, bag: Path) -> dict:
+def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dict:
     from foxglove_client import FoxgloveClient
 
     port = _free_port()
@@ -86,6 +86,7 @@ def soak(minutes: float, every: float, bag: Path) -> dict:
             str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
             "--realtime", "--duration", str(seconds + 30.0), "--foxglove", str(port),
             "--record", str(bag), "--timeout", str(seconds + 300.0),
+            *(["--composed"] if composed else []),
         ],
         env=env, stdout=log, stderr=subprocess.STDOUT,
     )  # fmt: skip
@@ -131,6 +132,8 @@ def soak(minutes: float, every: float, bag: Path) -> dict:
             if proc.poll() is not None:
                 break
             pids = _children(proc.pid)
+            if composed:  # the simulator and the controller live in bringup itself
+                pids["simulator"] = pids["controller"] = proc.pid
             ticks, late = int(status.get("ticks", 0)), int(status.get("late_ticks", 0))
             answered = float(status.get("answered", 0.0))
             row = {
@@ -191,10 +194,13 @@ def main(argv=None) -> int:
     parser.add_argument("--minutes", type=float, default=30.0)
     parser.add_argument("--every", type=float, default=60.0, help="seconds between rows")
     parser.add_argument("--json", default=None, help="write the rows and the summary here")
+    parser.add_argument(
+        "--composed", action="store_true", help="the controller in the simulator's loop"
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="arm-soak-") as tmp:
         bag = Path(tmp) / "bag"
-        result = soak(args.minutes, args.every, bag)
+        result = soak(args.minutes, args.every, bag, args.composed)
         s = summary(result)
         bag_ok = (bag / "metadata.yaml").is_file()
         s["bag_valid"] = bag_ok

@@ -24,7 +24,7 @@ import numpy as np
 from arm_msgs_py.names import JOINT_STATES, SETPOINT
 from arm_msgs_py.parse import MessageError
 
-__all__ = ["header_stamp_ns", "read_joint_state", "read_joint_trajectory"]
+__all__ = ["header_stamp_ns", "marker_array_bytes", "read_joint_state", "read_joint_trajectory"]
 
 _LE = (struct.Struct("<I"), struct.Struct("<iI"), np.dtype("<f8"))
 _BE = (struct.Struct(">I"), struct.Struct(">iI"), np.dtype(">f8"))
@@ -186,3 +186,95 @@ def read_joint_state(data: bytes, topic: str = JOINT_STATES) -> JointStateView:
 def read_joint_trajectory(data: bytes, topic: str = SETPOINT) -> JointTrajectoryView:
     """The fields of a serialized trajectory_msgs/JointTrajectory (MessageError if malformed)."""
     return _read(data, topic, "JointTrajectory", _joint_trajectory)
+
+
+# ------------------------------------------------------------------ writing
+class _Writer:
+    """Little-endian XCDR1, the bytes rclpy's serializer makes, built in Python: unlike a
+    ``publish`` of an rclpy message (converted in C with the interpreter lock held), this
+    work can be interrupted by a thread that needs the lock (a real-time stepping thread)."""
+
+    __slots__ = ("buf",)
+
+    def __init__(self) -> None:
+        self.buf = bytearray(b"\x00\x01\x00\x00")
+
+    def _align(self, n: int) -> None:
+        pad = (-(len(self.buf) - 4)) % n
+        if pad:
+            self.buf += b"\x00" * pad
+
+    def u32(self, v: int) -> None:
+        self._align(4)
+        self.buf += struct.pack("<I", v)
+
+    def i32(self, v: int) -> None:
+        self._align(4)
+        self.buf += struct.pack("<i", v)
+
+    def boolean(self, v: bool) -> None:
+        self.buf.append(1 if v else 0)
+
+    def string(self, s: str) -> None:
+        raw = s.encode()
+        self.u32(len(raw) + 1)
+        self.buf += raw + b"\x00"
+
+    def f64s(self, values) -> None:
+        self._align(8)
+        self.buf += np.asarray(values, dtype="<f8").tobytes()
+
+    def f32s(self, values) -> None:
+        self._align(4)
+        self.buf += np.asarray(values, dtype="<f4").tobytes()
+
+    def time(self, sec: int, nanosec: int) -> None:
+        self._align(4)
+        self.buf += struct.pack("<iI", sec, nanosec)
+
+    def header(self, h) -> None:
+        self.time(h.stamp.sec, h.stamp.nanosec)
+        self.string(h.frame_id)
+
+
+def _write_marker(w: _Writer, m) -> None:
+    w.header(m.header)
+    w.string(m.ns)
+    w.i32(m.id)
+    w.i32(m.type)
+    w.i32(m.action)
+    p, o, s, c = m.pose.position, m.pose.orientation, m.scale, m.color
+    w.f64s((p.x, p.y, p.z, o.x, o.y, o.z, o.w, s.x, s.y, s.z))
+    w.f32s((c.r, c.g, c.b, c.a))
+    w.time(m.lifetime.sec, m.lifetime.nanosec)
+    w.boolean(m.frame_locked)
+    w.u32(len(m.points))
+    if m.points:
+        w.f64s([(q.x, q.y, q.z) for q in m.points])
+    w.u32(len(m.colors))
+    if m.colors:
+        w.f32s([(q.r, q.g, q.b, q.a) for q in m.colors])
+    w.string(m.texture_resource)
+    w.header(m.texture.header)
+    w.string(m.texture.format)
+    w.u32(len(m.texture.data))
+    w.buf += bytes(m.texture.data)
+    w.u32(len(m.uv_coordinates))
+    if m.uv_coordinates:
+        w.f32s([(q.u, q.v) for q in m.uv_coordinates])
+    w.string(m.text)
+    w.string(m.mesh_resource)
+    w.string(m.mesh_file.filename)
+    w.u32(len(m.mesh_file.data))
+    w.buf += bytes(m.mesh_file.data)
+    w.boolean(m.mesh_use_embedded_materials)
+
+
+def marker_array_bytes(msg) -> bytes:
+    """The CDR of a visualization_msgs/MarkerArray (any object with its fields), as
+    ``rclpy.serialization.serialize_message`` makes it (tested byte for byte)."""
+    w = _Writer()
+    w.u32(len(msg.markers))
+    for m in msg.markers:
+        _write_marker(w, m)
+    return bytes(w.buf)

@@ -40,7 +40,7 @@ from visualization_msgs.msg import MarkerArray
 
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
-from arm_msgs_py.cdr import read_joint_state
+from arm_msgs_py.cdr import marker_array_bytes, read_joint_state
 from arm_msgs_py.convert import (
     ClockFiller,
     JointStateFiller,
@@ -245,9 +245,10 @@ class SimulatorNode(Node):
             if self.has_contacts:
                 self.markers_out.set_contacts(contacts.points, contacts.forces)
             if self.pub_markers.get_subscription_count():
-                self.pub_markers.publish(
-                    self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
-                )
+                msg = self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
+                # real time: serialized here, in Python, where the stepping thread can take
+                # the interpreter lock back; rclpy's own conversion holds it for ~0.3 ms
+                self.pub_markers.publish(marker_array_bytes(msg) if self.handoff else msg)
 
     def _contacts(self, stamp_ns: int, c) -> None:
         """The net contact force on its topic: every tick in contact, and one zero after."""
