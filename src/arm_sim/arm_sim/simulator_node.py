@@ -360,17 +360,16 @@ class SimulatorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         core = self.core
-        with core.lock:  # one consistent snapshot of the core
+        with core.lock:  # one consistent snapshot of the core (the percentiles after it)
             status = core.status()
             s = core.stats
+            latencies = s.latencies.values()
             values = {
                 diag.SIM_TIME: f"{self.physics.t:.6f}",
                 diag.TICKS: s.ticks,
                 diag.TICKS_PER_S: f"{core.rate():.1f}",
                 diag.LATE_TICKS: self.late_ticks,
                 diag.MAX_LATENESS_US: f"{self.stepper.max_lateness * 1e6:.0f}",
-                diag.LATENCY_P50_US: f"{core.latency(50):.0f}",
-                diag.LATENCY_P99_US: f"{core.latency(99):.0f}",
                 diag.REJECTED_COMMANDS: s.rejected,
                 diag.STALE_COMMANDS: s.stale,
                 diag.COMMAND_FAULTS: s.faults,
@@ -385,6 +384,8 @@ class SimulatorNode(Node):
                 diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
             }
             t = self.physics.t
+        values[diag.LATENCY_P50_US] = f"{core.latency(50, latencies):.0f}"
+        values[diag.LATENCY_P99_US] = f"{core.latency(99, latencies):.0f}"
         message = {
             "stopped": diag.STOPPED,
             "fault": "no command: safe torque applied",

@@ -71,6 +71,31 @@ class StepOutputs(Protocol):
         """``level``: ``info``, ``warning`` or ``error``."""
 
 
+class Window:
+    """The last ``size`` values in a preallocated array: :meth:`append` is O(1) and
+    allocates nothing (it runs on the stepping thread, under the core's lock), and
+    :meth:`values` is one array copy, so the percentiles are computed from a snapshot
+    outside the lock (sorting 100,000 samples under it stalled the stepping once a
+    second)."""
+
+    def __init__(self, size: int) -> None:
+        self._a = np.empty(int(size))
+        self._n = 0
+
+    def append(self, value: float) -> None:
+        self._a[self._n % len(self._a)] = value
+        self._n += 1
+
+    def __len__(self) -> int:
+        return min(self._n, len(self._a))
+
+    def __iter__(self):
+        return iter(self.values())
+
+    def values(self) -> np.ndarray:
+        return self._a[: len(self)].copy()
+
+
 class SteppingStats:
     """The counters the simulator reports (read under the lock, or after the run)."""
 
@@ -81,7 +106,7 @@ class SteppingStats:
         self.rejected = 0  # commands that could not be used
         self.stale = 0  # commands for a state already handled (or from before a fault)
         self.faults = 0  # command timeouts
-        self.latencies: deque[float] = deque(maxlen=100_000)  # state -> its command [s]
+        self.latencies = Window(100_000)  # state -> its command [s], the newest
 
 
 class SteppingCore:
@@ -275,10 +300,11 @@ class SteppingCore:
         end = self.stop_wall if self.stop_wall is not None else self.clock()
         return self.stats.ticks / max(end - self.start_wall, 1e-9)
 
-    def latency(self, pct: float) -> float:
-        """Percentile of the state-to-command latency [us] (wall time)."""
-        lat = self.stats.latencies
-        return float(np.percentile(np.array(lat), pct) * 1e6) if lat else float("nan")
+    def latency(self, pct: float, values: np.ndarray | None = None) -> float:
+        """Percentile of the state-to-command latency [us] (wall time), of ``values`` (a
+        snapshot: ``stats.latencies.values()``, taken under the lock) or of all kept."""
+        lat = self.stats.latencies.values() if values is None else values
+        return float(np.percentile(lat, pct) * 1e6) if len(lat) else float("nan")
 
     def answered(self) -> float:
         """The fraction of published states that their own command answered."""
