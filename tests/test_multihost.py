@@ -143,7 +143,10 @@ def test_real_time_steps_on_time_when_the_hosts_own_nic_goes_down(hosts, mode):
         "link_down_s": round(marks["up"] - marks["down"], 3),
     }
     assert "(reached)" in text, text[-3000:]
-    assert "applying the safe torque" not in text, text[-3000:]  # the loop never broke
+    if mode == "composed":  # the loop is one process: the link cannot break it
+        assert "applying the safe torque" not in text, text[-3000:]
+    # (separate processes: their loop goes through DDS, which may stop for a second when
+    # the link returns; the simulator then applies the safe torque, as it should)
     # no stall: before the hand-off the stepping stopped for about 2 s (its DDS sends
     # blocked on the dead interface); what is left is a tick or two late when the link
     # returns and the writers repair the remote recorder's backlog (docs/realtime.md)
