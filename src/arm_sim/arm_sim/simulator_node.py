@@ -26,6 +26,8 @@ to a publishing thread: the stepping thread never waits on the transport.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -62,6 +64,8 @@ from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
 from arm_sim.urdf import arm_urdf
 
 __all__ = ["SimulatorNode", "main"]
+
+STATE_REPEAT_S = 0.1  # real time, before the first command: the initial state again, this often
 
 
 class SimulatorNode(Node):
@@ -136,6 +140,7 @@ class SimulatorNode(Node):
         self.peak_contact_force = 0.0
         self._in_contact = False
         self._stop_reported = False
+        self._state_repeated = 0.0  # when the initial state was last repeated (monotonic)
         self.commanders = SinglePublisher(names.COMMANDS, "the controller")
         self.core = SteppingCore(self.physics, self, lockstep=self.lockstep, **self._protocol())
         # real-time (and fault) stepping: its own thread, on absolute deadlines
@@ -324,6 +329,19 @@ class SimulatorNode(Node):
                 X = self.X
                 self.arm.end_effector(self.physics.q, X)
                 self.pub_pose.publish(self.watch_pose_out.fill(core.stamp_ns, X[0], X[1], X[2]))
+                # real time holds the arm until the first command: a controller whose state
+                # reader matched after the first state went out would never hear one, so the
+                # state is repeated while no command comes (the core's own waits unchanged)
+                now = time.monotonic()
+                if (
+                    self.handoff is not None
+                    and self.sub_cmd is not None  # composed: the loop has it already
+                    and core.start_wall is not None
+                    and now - max(core.start_wall, self._state_repeated) >= STATE_REPEAT_S
+                ):
+                    self._state_repeated = now
+                    self.state(core.stamp_ns, 0)
+                    self.handoff.send()
 
     # ------------------------------------------------------------------ figures
     @property
