@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
+from test_foxglove_bridge import connect, free_port
 
 from arm_control.bagdata import read_bag
 from arm_control.metrics import clearances
@@ -23,7 +23,6 @@ from arm_msgs_py import diagnostics as diag
 from arm_sim.scenario import load_scenario
 from arm_sim.world import Obstacles
 
-from foxglove_client import FoxgloveClient
 from rosgraph import FIXTURES, Proc, bringup, ros2, stop_all
 
 pytestmark = pytest.mark.ros
@@ -69,30 +68,11 @@ def test_two_composed_runs_give_identical_joint_states(tmp_path):
     assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _connect(port: int, proc: Proc, timeout: float = 60.0) -> FoxgloveClient:
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            return FoxgloveClient(f"ws://127.0.0.1:{port}")
-        except OSError:
-            if time.monotonic() > deadline or proc.p.poll() is not None:
-                raise
-            time.sleep(0.2)
-
-
 def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove(tmp_path):
     """Real time, recorded, with the bridge: the controller in the simulator's loop keeps
     its parameters (the same validation and reasons), takes a change at the next tick,
     and still publishes commands, task errors and diagnostics for the recorder."""
-    port = _free_port()
+    port = free_port()
     bag = tmp_path / "bag"
     proc = Proc(
         "ros2", "run", "arm_sim", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
@@ -110,7 +90,7 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
         assert bad.returncode != 0 and "unknown task" in bad.stdout, bad.stdout
         bad = ros2("param", "set", "/controller", "tasks.posture.kp", "nan")
         assert bad.returncode != 0 and "tasks.posture.kp" in bad.stdout, bad.stdout
-        client = _connect(port, proc)
+        client = connect(f"ws://127.0.0.1:{port}", proc)
         assert client.wait_for(
             lambda: (
                 "controller.task_stack" in {p["name"] for p in (client.get_parameters([]) or [])}
