@@ -373,9 +373,6 @@ class _Watcher:
         self.rate = status.number(diag.TICKS_PER_S, self.rate)
         self.stopped = self.stopped or status.message == diag.STOPPED
 
-    def spin_once(self, timeout: float) -> None:
-        self.executor.spin_once(timeout_sec=timeout)
-
     def close(self) -> None:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
