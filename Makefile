@@ -6,7 +6,7 @@ VPY := $(VENV)/bin/python
 ROOT := $(abspath .)
 SITE = $(shell $(VPY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 PYVER = $(shell $(VPY) -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}")')
-PACKAGES := arm_msgs_py arm_sim arm_control
+PACKAGES := arm_msgs_py arm_sim arm_control arm_bringup
 SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
@@ -103,7 +103,7 @@ $(VENV)/.bench-deps: bench/requirements.txt $(VENV)/.deps
 DEMO_SCENARIO ?= config/scenarios/q5_obstacle_avoidance.yaml
 demo: setup
 	@rm -rf bags/demo
-	$(ACTIVATE) && ros2 run arm_sim bringup $(DEMO_SCENARIO) --record bags/demo --quiet
+	$(ACTIVATE) && ros2 run arm_bringup bringup $(DEMO_SCENARIO) --record bags/demo --quiet
 	$(ACTIVATE) && ros2 run arm_control analyze bags/demo --out bags/demo/analysis
 	@echo "demo: bag in bags/demo (open it in Foxglove with config/foxglove/arm.json), plots in bags/demo/analysis"
 
@@ -111,14 +111,14 @@ demo: setup
 SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance redundant_7link
 plots: setup
 	@for s in $(SCENARIOS); do \
-		rm -rf bags/$$s && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/$$s.yaml --record bags/$$s --quiet \
+		rm -rf bags/$$s && $(ACTIVATE) && ros2 run arm_bringup bringup config/scenarios/$$s.yaml --record bags/$$s --quiet \
 		&& ros2 run arm_control analyze bags/$$s --out docs/plots/$$s > /dev/null || exit 1; \
 		rm -f docs/plots/$$s/metrics.json.tmp; done
 	@for s in q2_joint_space q3_operational_space q4_task_hierarchy; do \
-		rm -rf bags/$${s}_observer && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/$$s.yaml \
+		rm -rf bags/$${s}_observer && $(ACTIVATE) && ros2 run arm_bringup bringup config/scenarios/$$s.yaml \
 			--params config/observer_on.yaml --record bags/$${s}_observer --quiet \
 		&& ros2 run arm_control analyze bags/$$s --compare bags/$${s}_observer --out docs/plots/observer/$$s > /dev/null || exit 1; done
-	@rm -rf bags/drill && $(ACTIVATE) && ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \
+	@rm -rf bags/drill && $(ACTIVATE) && ros2 run arm_bringup bringup config/scenarios/q5_obstacle_avoidance.yaml \
 		--params config/drills/q5_lose_barrier.yaml --record bags/drill --quiet \
 		&& ros2 run arm_control analyze bags/drill --out docs/plots/drill > /dev/null
 	@echo "plots: docs/plots/<scenario>/*.png, docs/plots/observer/<scenario>/compare.png, docs/plots/drill/"

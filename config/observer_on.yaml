@@ -1,5 +1,5 @@
 # Overlay: the controller's generalized-momentum disturbance observer on.
-#   ros2 run arm_sim bringup config/scenarios/q4_task_hierarchy.yaml --params config/observer_on.yaml
+#   ros2 run arm_bringup bringup config/scenarios/q4_task_hierarchy.yaml --params config/observer_on.yaml
 controller:
   ros__parameters:
     disturbance_observer:

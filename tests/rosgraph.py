@@ -46,7 +46,7 @@ def ros2(*args: str, timeout: float = 60.0, check: bool = False) -> subprocess.C
 def bringup(scenario: str, *args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
     return ros2(
         "run",
-        "arm_sim",
+        "arm_bringup",
         "bringup",
         str(FIXTURES / f"{scenario}.yaml"),
         "--quiet",

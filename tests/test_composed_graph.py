@@ -75,7 +75,7 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
     port = free_port()
     bag = tmp_path / "bag"
     proc = Proc(
-        "ros2", "run", "arm_sim", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
+        "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
         "--composed", "--realtime", "--duration", "25", "--record", str(bag),
         "--foxglove", str(port),
         log=tmp_path / "bringup.log",
@@ -140,10 +140,17 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
                 continue
             stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             (states if conn.topic == "/joint_states" else commands).add(stamp)
-    # (the recorder, a normal process beside three real-time ones on two cores, may lose a
-    # stretch of both topics when the machine is busy: its reader keeps 1,000 samples)
-    missing = states - commands - {max(states)}
-    assert len(states) > 1000 and len(missing) <= 0.05 * len(states), len(missing)
+    # every command answers a state of the run (a stamp on the state grid, not beyond the
+    # last), and the controller commanded in every stretch of the stack.  How many a bag
+    # holds is not asserted: the recorder, a normal process beside three real-time ones on
+    # two cores, loses stretches of both topics on a busy machine (its reader keeps 1,000
+    # samples); the figures of a loaded machine are make bench's
+    dt_ns = 1_000_000
+    assert len(states) > 1000 and len(commands) > 1000, (len(states), len(commands))
+    assert all(c % dt_ns == 0 and c <= max(states) for c in commands)
+    starts = [s.start for s in data.segments] + [25.0]
+    for t0, t1 in zip(starts, starts[1:]):
+        assert any(t0 * 1e9 <= c < t1 * 1e9 for c in commands), (t0, t1)
     assert ("arm/simulator", "composed") in loops and ("arm/controller", "composed") in loops
 
 

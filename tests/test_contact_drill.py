@@ -10,6 +10,8 @@ import subprocess
 
 import numpy as np
 import pytest
+from arm_bringup.cli import parse_args
+from arm_bringup.plan import Run
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -17,7 +19,6 @@ from arm_control.bagdata import read_bag
 from arm_control.metrics import clearances, compute_metrics, run_obstacles
 from arm_msgs_py import names
 from arm_msgs_py.paramspec import ParamError
-from arm_sim.bringup import Run, parse_args
 
 from rosgraph import FIXTURES, ROOT, bringup
 

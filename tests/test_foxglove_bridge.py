@@ -51,7 +51,7 @@ def live(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("foxglove")
     port = free_port()
     proc = Proc(
-        "ros2", "run", "arm_sim", "bringup",
+        "ros2", "run", "arm_bringup", "bringup",
         str(FIXTURES / "q5_obstacle_avoidance.yaml"),
         "--realtime", "--duration", "120", "--foxglove", str(port),
         log=tmp / "bringup.log",

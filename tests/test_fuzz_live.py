@@ -68,7 +68,7 @@ def graph(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fuzz")
     port = free_port()
     proc = Proc(
-        "ros2", "run", "arm_sim", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
+        "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
         "--realtime", "--duration", "90", "--foxglove", str(port), "--record", str(tmp / "bag"),
         log=tmp / "bringup.log",
     )  # fmt: skip

@@ -290,7 +290,7 @@ def test_bringup_checks_the_bag_directory_first_and_takes_the_scenario_after_par
     extra.write_text("bringup:\n  ros__parameters:\n    duration: 0.2\n")
     t0 = time.monotonic()
     res = ros2(
-        "run", "arm_sim", "bringup", "--params", str(extra),
+        "run", "arm_bringup", "bringup", "--params", str(extra),
         str(FIXTURES / "q2_joint_space.yaml"), "--quiet", timeout=120,
     )  # fmt: skip
     wall = time.monotonic() - t0

@@ -95,7 +95,7 @@ def graph(hosts, placement, tag, duration, realtime=False, during=None, timeout=
 def bringup_on(hosts, host: str, tag: str, *args: str) -> Proc:
     """bringup of q4 on one host (its nodes there), the caller's options after."""
     return hosts.run(
-        host, f"bringup_{tag}", "ros2", "run", "arm_sim", "bringup", str(Q4), *args,
+        host, f"bringup_{tag}", "ros2", "run", "arm_bringup", "bringup", str(Q4), *args,
     )  # fmt: skip
 
 

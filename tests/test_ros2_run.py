@@ -16,6 +16,7 @@ pytestmark = pytest.mark.ros
 EXECUTABLES = {
     "arm_sim": ["simulator", "recorder", "bringup", "foxglove_bridge"],
     "arm_control": ["trajectory", "controller", "analyze", "offline"],
+    "arm_bringup": ["bringup"],
 }
 
 
@@ -48,7 +49,7 @@ def workspace(tmp_path_factory):
 
 
 def env_for(install: Path) -> dict[str, str]:
-    prefixes = [str(install / p) for p in ("arm_msgs_py", "arm_sim", "arm_control")]
+    prefixes = [str(install / p) for p in ("arm_msgs_py", "arm_sim", "arm_control", "arm_bringup")]
     site = [
         str(
             install
@@ -57,7 +58,7 @@ def env_for(install: Path) -> dict[str, str]:
             / f"python{sys.version_info[0]}.{sys.version_info[1]}"
             / "site-packages"
         )
-        for p in ("arm_msgs_py", "arm_sim", "arm_control")
+        for p in ("arm_msgs_py", "arm_sim", "arm_control", "arm_bringup")
     ]
     return ros_env(
         AMENT_PREFIX_PATH=os.pathsep.join([*prefixes, str(VENV_BIN.parent)]),
@@ -142,7 +143,12 @@ def _exe_of(pid: int) -> str:
 
 @pytest.mark.parametrize(
     ("package", "exe"),
-    [("arm_sim", "bringup"), ("arm_control", "analyze"), ("arm_control", "offline")],
+    [
+        ("arm_bringup", "bringup"),
+        ("arm_sim", "bringup"),  # the alias, for one release
+        ("arm_control", "analyze"),
+        ("arm_control", "offline"),
+    ],
 )
 def test_command_line_tools_answer_help(workspace, package, exe):
     res = subprocess.run(
@@ -154,6 +160,9 @@ def test_command_line_tools_answer_help(workspace, package, exe):
     )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "usage" in res.stdout.lower()
+    # the alias says once what the command is now; the others say nothing of it
+    renamed = "is now 'ros2 run arm_bringup bringup'"
+    assert res.stderr.count(renamed) == (1 if package == "arm_sim" else 0), res.stderr
 
 
 @pytest.mark.parametrize(
@@ -192,7 +201,7 @@ def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
 
     bag = tmp_path / "bag"
     graph = Proc(
-        "ros2", "run", "arm_sim", "bringup", str(SCENARIOS / "q4_task_hierarchy.yaml"),
+        "ros2", "run", "arm_bringup", "bringup", str(SCENARIOS / "q4_task_hierarchy.yaml"),
         "--realtime", "--duration", "120", "--record", str(bag),
         log=tmp_path / "bringup.log",
     )  # fmt: skip

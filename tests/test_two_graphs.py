@@ -28,7 +28,7 @@ def wait_for(pred, timeout: float) -> bool:
 
 def test_a_second_simulator_or_controller_is_refused_not_mixed(tmp_path):
     graph = Proc(
-        "ros2", "run", "arm_sim", "bringup", str(Q5), "--realtime", "--duration", "120",
+        "ros2", "run", "arm_bringup", "bringup", str(Q5), "--realtime", "--duration", "120",
         log=tmp_path / "bringup.log",
     )  # fmt: skip
     second = None

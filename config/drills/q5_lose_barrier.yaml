@@ -1,6 +1,6 @@
 # The contact drill, over Q5 (the arm in MuJoCo, with contacts; the stack loses its barrier):
 #
-#   ros2 run arm_sim bringup config/scenarios/q5_obstacle_avoidance.yaml \
+#   ros2 run arm_bringup bringup config/scenarios/q5_obstacle_avoidance.yaml \
 #       --params config/drills/q5_lose_barrier.yaml --record bags/drill
 #
 # At t = 1.5 s sim time bringup sets the controller's task_stack to [operational, posture]

@@ -20,7 +20,7 @@ setup(
         "console_scripts": [
             "simulator = arm_sim.simulator_node:main",
             "recorder = arm_sim.recorder_node:main",
-            "bringup = arm_sim.bringup:main",
+            "bringup = arm_sim.bringup:main",  # the alias of arm_bringup bringup (one release)
             "foxglove_bridge = arm_sim.foxglove_bridge:main",
         ],
         # the declared registry of the graph's nodes (arm_sim.registry)

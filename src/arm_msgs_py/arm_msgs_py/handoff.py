@@ -17,27 +17,13 @@ reason in :attr:`last_error`) and the thread goes on.
 
 from __future__ import annotations
 
-import os
 import queue
 import threading
 from collections.abc import Callable
 
-__all__ = ["Handoff", "set_fifo_priority"]
+from arm_msgs_py.realtime import set_fifo
 
-
-def set_fifo_priority(priority: int) -> str | None:
-    """Run the calling thread under SCHED_FIFO at ``priority`` (Linux; 0: leave it); the
-    processes it starts do not inherit it (SCHED_RESET_ON_FORK).  Returns None, or why it
-    could not (no permission, not Linux)."""
-    if priority <= 0:
-        return None
-    try:
-        # a child process started from this thread runs at normal priority again
-        policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
-        os.sched_setscheduler(0, policy, os.sched_param(int(priority)))
-    except (AttributeError, OSError) as exc:
-        return f"SCHED_FIFO priority {priority} not set ({exc}): normal scheduling"
-    return None
+__all__ = ["Handoff"]
 
 
 class Handoff:
@@ -55,8 +41,10 @@ class Handoff:
         self.last_error = ""
         self._batch: list[tuple[Callable, tuple]] = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._idle = threading.Event()
-        self._idle.set()
+        # batches handed over and batches finished (run to their last call): flush() waits
+        # for the two to meet, so it never reports idle while a batch still runs
+        self._done = 0
+        self._finished = threading.Condition()
         self._closed = False
         # a thread that takes the interpreter lock from a real-time thread's process must
         # not be preempted while it holds it: a priority of its own (below the stepping's)
@@ -81,10 +69,14 @@ class Handoff:
             self.dropped += 1
             self.dropped_calls += len(batch)
             return False
-        self._idle.clear()
+        self.sent += 1  # the sender's own counter (one thread, or under its lock)
         self._queue.put(batch)
-        self.sent += 1
         return True
+
+    def take(self) -> list[tuple[Callable, tuple]]:
+        """This tick's batch, taken back (the caller runs it itself, on its own thread)."""
+        batch, self._batch = self._batch, []
+        return batch
 
     @property
     def backlog(self) -> int:
@@ -92,9 +84,12 @@ class Handoff:
         return self._queue.qsize()
 
     def flush(self, timeout: float = 2.0) -> bool:
-        """Wait until every batch handed over has run (at most ``timeout`` s); True if so."""
+        """Wait until every batch handed over has run to its end (at most ``timeout`` s);
+        True if so.  Call it from the thread that sends."""
         self.send()
-        return self._idle.wait(timeout) and self._queue.empty()
+        target = self.sent
+        with self._finished:
+            return self._finished.wait_for(lambda: self._done >= target, timeout)
 
     def close(self, timeout: float = 2.0) -> None:
         """Run what was handed over (at most ``timeout`` s), then end the thread; later
@@ -106,12 +101,11 @@ class Handoff:
             self._thread.join(timeout)
 
     def _loop(self) -> None:
-        self.priority_error = set_fifo_priority(self.priority)
+        self.priority_error = set_fifo(self.priority)
         q = self._queue
         while True:
             batch = q.get()
             if batch is None:
-                self._idle.set()
                 return
             for fn, args in batch:
                 try:
@@ -120,5 +114,6 @@ class Handoff:
                 except Exception as exc:  # a publish that failed: counted, the rest go on
                     self.errors += 1
                     self.last_error = f"{type(exc).__name__}: {exc}"
-            if q.empty():
-                self._idle.set()
+            with self._finished:  # the publishing thread is this counter's one writer
+                self._done += 1
+                self._finished.notify_all()

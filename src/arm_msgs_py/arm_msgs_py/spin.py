@@ -16,10 +16,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from arm_msgs_py.realtime import ProcessPolicy, configure_process
+
 __all__ = [
     "CallbackGuard",
     "DDS_PROFILE",
-    "REALTIME_SWITCH_INTERVAL",
     "apply_dds_defaults",
     "StopFlag",
     "apply_executor_priority",
@@ -32,9 +33,6 @@ __all__ = [
     "run_nodes",
 ]
 
-# the interpreter's switch interval [s] for a process with a real-time thread: a thread
-# waiting for the interpreter lock gets it within a quarter of a 1 ms period
-REALTIME_SWITCH_INTERVAL = 2.5e-4
 DRAIN_LIMIT_S = 1.0  # the longest a stopping node may keep taking what is still queued
 
 
@@ -82,24 +80,22 @@ def run_nodes(
     args: Sequence[str] | None = None,
     executor_kind: str = "events",
     until: Callable[[], bool] | None = None,
-    switch_interval: float | None = None,
+    policy: Callable[[list[str]], ProcessPolicy] | None = None,
 ) -> int:
     """Init rclpy, build the nodes, spin until shutdown (or ``until()``), clean up.
 
     A node whose construction fails (bad parameters) prints the reason and the
-    process exits with status 2.  ``switch_interval``: the interpreter's thread
-    switch interval for this process (:data:`REALTIME_SWITCH_INTERVAL` where a node
-    runs a real-time thread); a process-wide setting, so it is the process's
-    ``main`` that asks for it, never a node.
+    process exits with status 2.  ``policy(args)``: the real-time set-up of this
+    process (:mod:`arm_msgs_py.realtime`), from the parameters the nodes will read; a
+    process-wide setting, so it is the process's ``main`` that asks for it, never a node.
     """
-    if switch_interval is not None:
-        sys.setswitchinterval(min(sys.getswitchinterval(), switch_interval))
+    args = list(args) if args is not None else list(sys.argv)
+    if policy is not None:
+        for problem in configure_process(policy(args)):
+            print(f"warning: {problem}", file=sys.stderr)
     apply_dds_defaults()
     flag = StopFlag()
-    rclpy.init(
-        args=list(args) if args is not None else sys.argv,
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     status = 0
     try:
@@ -129,12 +125,12 @@ def apply_executor_priority(nodes: Sequence[Node]) -> int:
     """Run the calling thread (the one that spins the executor) under SCHED_FIFO at the
     highest ``executor_priority`` the nodes ask for (a real-time simulator, a controller
     with ``realtime_priority``); says so once if it cannot.  Returns the priority set."""
-    from arm_msgs_py.handoff import set_fifo_priority
+    from arm_msgs_py.realtime import set_fifo
 
     wanted = max((int(getattr(n, "executor_priority", 0)) for n in nodes), default=0)
     if wanted <= 0:
         return 0
-    error = set_fifo_priority(wanted)
+    error = set_fifo(wanted)
     if error is not None:
         nodes[0].get_logger().warning(f"executor thread: {error}")
         return 0

@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from arm_msgs_py.handoff import set_fifo_priority
+from arm_msgs_py.realtime import set_fifo
 
 __all__ = ["DeadlineLoop"]
 
@@ -79,7 +79,7 @@ class DeadlineLoop:
 
     def _set_priority(self) -> None:
         """Run this thread under SCHED_FIFO at :attr:`priority` (Linux), if allowed."""
-        error = set_fifo_priority(self.priority)
+        error = set_fifo(self.priority)
         if error is not None:  # no permission, or not Linux
             self.priority = 0
             if self._on_priority_error is not None:

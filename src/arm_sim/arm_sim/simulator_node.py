@@ -16,17 +16,20 @@ rejected with the reason and counted; nothing non-finite is ever integrated.
 Joint-state ``effort`` is the torque actually applied over the period that
 ended at the state's stamp (after actuator saturation).
 
-Composed (``bringup --composed``): the controller node lives in this process and
-its loop runs inside the simulator's (:class:`arm_control.composed.ComposedLoop`,
-attached with :meth:`SimulatorNode.attach`): no command subscription, the
-command path never leaves the loop.  In real time (either way) what a tick
-publishes goes through a bounded hand-off (:class:`arm_msgs_py.handoff.Handoff`)
-to a publishing thread: the stepping thread never waits on the transport.
+The node is built with its command path (:mod:`arm_sim.command_paths`): over DDS
+from a controller elsewhere (the default), or the controller's loop inside the
+simulator's tick (``bringup --composed``).
+
+Threads: the core's outputs (states, logs) are collected under the core's lock
+into an outbox and published after it is released: by the executor thread itself
+in lockstep, by a publishing thread (:class:`arm_msgs_py.handoff.Handoff`) when
+the stepping thread ticks (real time, a fault).  Nothing is published or logged
+under the core's lock, and the stepping thread never waits on the transport.
 """
 
 from __future__ import annotations
 
-import time
+import threading
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -42,7 +45,7 @@ from visualization_msgs.msg import MarkerArray
 
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
-from arm_msgs_py.cdr import marker_array_bytes, read_joint_state
+from arm_msgs_py.cdr import marker_array_bytes
 from arm_msgs_py.convert import (
     ClockFiller,
     JointStateFiller,
@@ -52,11 +55,12 @@ from arm_msgs_py.convert import (
     diagnostics_msg,
 )
 from arm_msgs_py.handoff import Handoff
-from arm_msgs_py.parse import MessageError, parse_command
+from arm_msgs_py.paramspec import defaults
+from arm_msgs_py.realtime import ProcessPolicy, effective_parameters, priority
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, VIEW_QOS
-from arm_msgs_py.sources import SinglePublisher
-from arm_msgs_py.spin import REALTIME_SWITCH_INTERVAL, RejectLog, log_at, run_nodes
+from arm_msgs_py.ros_qos import CLOCK_QOS, TOPIC_QOS, VIEW_QOS
+from arm_msgs_py.spin import RejectLog, log_at, run_nodes
+from arm_sim.command_paths import CommandPath, DdsCommands
 from arm_sim.deadline import DeadlineLoop
 from arm_sim.node_params import SIMULATOR, joint_limits
 from arm_sim.registry import all_parameter_names
@@ -72,10 +76,9 @@ class SimulatorNode(Node):
     """The ROS adapter of :class:`~arm_sim.stepping.SteppingCore`: commands in, the
     core's calls, states (and clock, pose, markers, diagnostics) out."""
 
-    def __init__(self, composed: bool = False, **kwargs) -> None:
+    def __init__(self, path: CommandPath | None = None, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
-        self.composed = None  # the ComposedLoop, once attached (composed mode)
-        self._composed_ready = lambda: True
+        self.path = DdsCommands() if path is None else path
         self.reject_log = RejectLog(self.get_logger())
         if self.get_parameter("use_sim_time").value:
             # the simulator is the clock: it stamps everything with its own time and
@@ -97,17 +100,14 @@ class SimulatorNode(Node):
         self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state (the watch's)
         self.X_out = np.zeros(3)  # the same, for the published messages
         self.lockstep = self.p["mode"] == "lockstep"
+        base = 0 if self.lockstep else int(self.p["realtime_priority"])
         # real time: the executor thread (commands; composed, setpoints and parameters) takes
-        # the interpreter lock the stepping thread needs: just below it, so that no other
-        # process preempts it while it holds the lock (run_nodes and bringup apply it)
-        self.executor_priority = 0 if self.lockstep else max(0, self.p["realtime_priority"] - 2)
-        # real time: what a tick publishes, handed to a publishing thread at its end
-        # (its thread just below the stepping thread's priority: see docs/realtime.md)
-        self.handoff = (
-            None
-            if self.lockstep
-            else Handoff(name="simulator-publish", priority=max(0, self.p["realtime_priority"] - 1))
-        )
+        # the interpreter lock the stepping thread needs: below it, so that no other process
+        # preempts it while it holds the lock (run_nodes and bringup apply it)
+        self.executor_priority = priority("executor", base)
+        # the outbox: what the core gives out under its lock, published after it (module doc)
+        self.handoff = Handoff(name="simulator-publish", priority=priority("publishing", base))
+        self._emit_lock = threading.Lock()  # the executor's and the publishing thread's emits
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
         self.pub_state = self.create_publisher(
             JointState, names.JOINT_STATES, TOPIC_QOS[names.JOINT_STATES]
@@ -115,16 +115,6 @@ class SimulatorNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, TOPIC_QOS[names.EE_POSE])
         self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
-        # read raw and decoded by arm_msgs_py.cdr: no rclpy message is built per command;
-        # composed, the commands come from the loop itself (the controller's are published
-        # for the recorder and anyone watching, never taken back)
-        self.sub_cmd = (
-            None
-            if composed
-            else self.create_subscription(
-                JointState, names.COMMANDS, self._on_command_bytes, CONTROL_QOS, raw=True
-            )
-        )
         # the world is static: its markers are built once
         self.markers_out = MarkersFiller(
             obstacles.drawn_lines(), obstacles.band_lines(), self.p["path_length"]
@@ -136,21 +126,26 @@ class SimulatorNode(Node):
             WrenchStamped, names.CONTACT_FORCE, TOPIC_QOS[names.CONTACT_FORCE]
         )
         self.contact_out = WrenchFiller()
-        self.contact_ticks = 0
-        self.peak_contact_force = 0.0
-        self._in_contact = False
+        self.contact_ticks = 0  # written and read under the core's lock only
+        self.peak_contact_force = 0.0  # the same
+        self._in_contact = False  # the emitting side's own
         self._stop_reported = False
-        self._state_repeated = 0.0  # when the initial state was last repeated (monotonic)
-        self.commanders = SinglePublisher(names.COMMANDS, "the controller")
-        self.core = SteppingCore(self.physics, self, lockstep=self.lockstep, **self._protocol())
+        self.core = SteppingCore(
+            self.physics,
+            self,
+            lockstep=self.lockstep,
+            state_repeat=STATE_REPEAT_S if self.path.repeats_initial_state else 0.0,
+            **self._protocol(),
+        )
         # real-time (and fault) stepping: its own thread, on absolute deadlines
         self.stepper = DeadlineLoop(
             self.physics.dt,
             self._tick,
             "simulator-steps",
-            priority=self.p["realtime_priority"] if not self.lockstep else 0,
+            priority=priority("stepping", base),
             on_priority_error=self.get_logger().warning,
         )
+        self.path.open(self)
         # the robot, as robot_state_publisher publishes it (latched: for Foxglove and bags)
         self.pub_description = self.create_publisher(
             String, names.ROBOT_DESCRIPTION, TOPIC_QOS[names.ROBOT_DESCRIPTION]
@@ -183,26 +178,23 @@ class SimulatorNode(Node):
     def _protocol(self) -> dict:
         return {k: self.p[k] for k in PROTOCOL_PARAMS}
 
-    def attach(self, composed, ready=lambda: True) -> None:
-        """Composed mode: run ``composed`` (an :class:`arm_control.composed.ComposedLoop`
-        around this node's core) in the stepping loop; ``ready()``: the controller's side
-        of the start (its setpoint publisher is there)."""
-        if self.sub_cmd is not None:
-            raise RuntimeError("attach: this simulator was not built composed")
-        self.composed = composed
-        self._composed_ready = ready
-
     def _tick(self) -> None:
-        """One real-time period (the stepping thread): the step (composed: and the
-        controller's answer), then the tick's publications handed over."""
-        core = self.core
-        with core.lock:
-            if self.composed is not None:
-                self.composed.tick()
-            else:
-                core.realtime_tick()
-            if self.handoff is not None:
+        """One period of the stepping thread (real time, a fault): the step (composed:
+        and the controller's answer), then the tick's outbox handed to the publisher."""
+        with self.core.lock:
+            self.path.tick()
+            self.handoff.send()
+
+    def publish_pending(self) -> None:
+        """Publish what the core gave out (call it after a call into the core, off its
+        lock): lockstep on this thread, in order; in real time on the publishing thread."""
+        with self.core.lock:
+            if not self.lockstep:
                 self.handoff.send()
+                return
+            batch = self.handoff.take()
+        for fn, args in batch:
+            fn(*args)
 
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
@@ -214,26 +206,23 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------- core outputs
     def state(self, stamp_ns: int, ticks: int) -> None:
-        """Publish the current state (called by the core, under its lock): composed, to
-        the controller's loop first; in real time through the hand-off (copies: the
-        physics steps on), else at once."""
+        """The core's state for ``stamp_ns`` (under its lock): to the command path, and
+        into the outbox (copies: the physics steps on)."""
         ph = self.physics
-        if self.composed is not None:
-            self.composed.state(stamp_ns, ph.q, ph.qd)
-        if self.handoff is not None:
-            self.handoff.defer(
-                self._emit,
-                stamp_ns,
-                ticks,
-                ph.q.copy(),
-                ph.qd.copy(),
-                ph.tau_applied.copy(),
-                ph.contacts,  # a new object each step
-            )
-        else:
-            self._emit(stamp_ns, ticks, ph.q, ph.qd, ph.tau_applied, ph.contacts)
+        self.path.state(stamp_ns, ph.q, ph.qd)
+        contacts = ph.contacts  # a new object each step
+        if self.has_contacts and len(contacts.points):
+            self.contact_ticks += 1
+            self.peak_contact_force = max(self.peak_contact_force, float(np.hypot(*contacts.total)))
+        self.handoff.defer(
+            self._emit, stamp_ns, ticks, ph.q.copy(), ph.qd.copy(), ph.tau_applied.copy(), contacts
+        )
 
     def _emit(self, stamp_ns: int, ticks: int, q, qd, tau, contacts) -> None:
+        with self._emit_lock:  # the fillers are filled in place
+            self._emit_locked(stamp_ns, ticks, q, qd, tau, contacts)
+
+    def _emit_locked(self, stamp_ns: int, ticks: int, q, qd, tau, contacts) -> None:
         # the state first: it is what the controller waits for
         self.pub_state.publish(self.state_out.fill(stamp_ns, q, qd, tau))
         p = self.p
@@ -253,14 +242,11 @@ class SimulatorNode(Node):
                 msg = self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
                 # real time: serialized here, in Python, where the stepping thread can take
                 # the interpreter lock back; rclpy's own conversion holds it for ~0.3 ms
-                self.pub_markers.publish(marker_array_bytes(msg) if self.handoff else msg)
+                self.pub_markers.publish(msg if self.lockstep else marker_array_bytes(msg))
 
     def _contacts(self, stamp_ns: int, c) -> None:
         """The net contact force on its topic: every tick in contact, and one zero after."""
         touching = len(c.points) > 0
-        if touching:
-            self.contact_ticks += 1
-            self.peak_contact_force = max(self.peak_contact_force, float(np.hypot(*c.total)))
         if touching or self._in_contact:
             self.pub_contact.publish(self.contact_out.fill(stamp_ns, c.points, c.forces))
         self._in_contact = touching
@@ -272,33 +258,16 @@ class SimulatorNode(Node):
             self.stepper.pause()  # never waits: a tick already running finds nothing to do
 
     def log(self, level: str, message: str) -> None:
-        log_at(self.get_logger(), level, message)
-
-    # ------------------------------------------------------------------ inputs
-    def _on_command_bytes(self, data: bytes) -> None:
-        if self.commanders.mixed:  # two graphs on one domain: never mixed
-            self.core.reject()
-            self.reject_log(f"command: {self.commanders.reason}")
-            return
-        try:
-            msg = read_joint_state(data, names.COMMANDS)
-            stamp_ns, tau = parse_command(msg, self.joint_names)
-        except MessageError as exc:
-            self.core.reject()
-            self.reject_log(f"command: {exc}")
-            return
-        reason = self.core.command(stamp_ns, tau)
-        if reason is not None:
-            self.reject_log(f"command: {names.COMMANDS}: {reason}")
+        """The core's log line, into the outbox: logged off the core's lock."""
+        self.handoff.defer(log_at, self.get_logger(), level, message)
 
     def _watch(self) -> None:
-        if self.sub_cmd is not None:
-            line = self.commanders.update(self.sub_cmd.get_publisher_count())
-            if line is not None:
-                if self.commanders.mixed:  # one call site per severity (rclpy requires it)
-                    self.get_logger().error(line)
-                else:
-                    self.get_logger().info(line)
+        check = self.path.graph_check()
+        if check is not None:  # one call site per severity (rclpy requires it)
+            if check[0] == "error":
+                self.get_logger().error(check[1])
+            else:
+                self.get_logger().info(check[1])
         core = self.core
         if core.stopped:  # keep the final time visible to late or lossy /clock subscribers
             self.pub_clock.publish(self.watch_clock_out.fill(core.stamp_ns))
@@ -307,41 +276,22 @@ class SimulatorNode(Node):
                 self._publish_diagnostics()
             return
         subscribed = self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"]
-        if self.sub_cmd is None:  # composed: the controller is here; its setpoints?
-            ready = subscribed and self.composed is not None and self._composed_ready()
-        else:
-            ready = subscribed and (not self.lockstep or self.sub_cmd.get_publisher_count() > 0)
+        ready = subscribed and self.path.ready()
         was_started = core.started
         with core.lock:
-            if self.composed is not None:
-                self.composed.watch(ready)
-            else:
-                core.watch(ready)
-            if self.handoff is not None:
-                self.handoff.send()
+            self.path.watch(ready)
+            awaiting = core.awaiting_first_command
+            stamp_ns, q = core.stamp_ns, self.physics.q.copy()
+        self.publish_pending()
         if core.started and not was_started:
             subs = self.pub_state.get_subscription_count()
             self.get_logger().info(f"starting: {subs} subscriber(s) on {names.JOINT_STATES}")
-        with core.lock:
-            if core.awaiting_first_command:
-                # until the first command: repeat the initial pose, for a trajectory node whose
-                # pose subscription matched after the first state went out (it starts from it)
-                X = self.X
-                self.arm.end_effector(self.physics.q, X)
-                self.pub_pose.publish(self.watch_pose_out.fill(core.stamp_ns, X[0], X[1], X[2]))
-                # real time holds the arm until the first command: a controller whose state
-                # reader matched after the first state went out would never hear one, so the
-                # state is repeated while no command comes (the core's own waits unchanged)
-                now = time.monotonic()
-                if (
-                    self.handoff is not None
-                    and self.sub_cmd is not None  # composed: the loop has it already
-                    and core.start_wall is not None
-                    and now - max(core.start_wall, self._state_repeated) >= STATE_REPEAT_S
-                ):
-                    self._state_repeated = now
-                    self.state(core.stamp_ns, 0)
-                    self.handoff.send()
+        if awaiting:
+            # until the first command: the initial pose again, for a trajectory node whose
+            # pose subscription matched after the first state went out (it starts from it)
+            X = self.X
+            self.arm.end_effector(q, X)
+            self.pub_pose.publish(self.watch_pose_out.fill(stamp_ns, X[0], X[1], X[2]))
 
     # ------------------------------------------------------------------ figures
     @property
@@ -353,10 +303,9 @@ class SimulatorNode(Node):
         """No step after this, and everything stepped is published (before the graph's
         messages are flushed to the recorder at a stop)."""
         self.stepper.close()
-        if self.handoff is not None:
-            with self.core.lock:
-                self.handoff.send()
-            self.handoff.close()
+        with self.core.lock:
+            self.handoff.send()
+        self.handoff.close()
 
     def destroy_node(self) -> None:
         self.quiesce()  # no step (and no publish) after this
@@ -367,12 +316,8 @@ class SimulatorNode(Node):
             f"answered {100.0 * core.answered():.2f} %, "
             f"worst lateness {self.stepper.max_lateness * 1e6:.0f} us "
             f"(at monotonic {self.stepper.max_lateness_at:.3f} s)"
-            + (
-                f", publish batches dropped {self.handoff.dropped}, publish errors {self.handoff.errors}"
-                + (f" (last: {self.handoff.last_error})" if self.handoff.errors else "")
-                if self.handoff is not None
-                else ""
-            )
+            f", publish batches dropped {self.handoff.dropped}, publish errors {self.handoff.errors}"
+            + (f" (last: {self.handoff.last_error})" if self.handoff.errors else "")
         )
         super().destroy_node()
 
@@ -394,10 +339,9 @@ class SimulatorNode(Node):
                 diag.SATURATED: self.physics.saturated.tolist(),
                 diag.ANSWERED: f"{core.answered():.5f}",
                 diag.ENGINE: self.physics.engine,
-                diag.COMMAND_PUBLISHERS: self.commanders.publishers,
-                diag.LOOP: "separate" if self.sub_cmd is not None else "composed",
-                diag.PUBLISH_DROPPED: self.handoff.dropped if self.handoff else 0,
-                diag.PUBLISH_ERRORS: self.handoff.errors if self.handoff else 0,
+                **self.path.diagnostics(),
+                diag.PUBLISH_DROPPED: self.handoff.dropped,
+                diag.PUBLISH_ERRORS: self.handoff.errors,
                 diag.CONTACT_TICKS: self.contact_ticks,
                 diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
             }
@@ -409,14 +353,25 @@ class SimulatorNode(Node):
             "fault": "no command: safe torque applied",
         }.get(status, status)
         level = diag.ERROR if status == "fault" else diag.OK
-        if self.commanders.mixed:
-            level, message = diag.ERROR, self.commanders.reason
+        refusing = self.path.fault_reason
+        if refusing is not None:
+            level, message = diag.ERROR, refusing
         self.pub_diag.publish(diagnostics_msg(t, self.get_name(), level, message, values))
 
 
+def process_policy(args) -> ProcessPolicy:
+    """The real-time set-up of a simulator process, from the mode its arguments give it
+    (``-p mode:=realtime``, a params file): the same as bringup's (arm_msgs_py.realtime)."""
+    p = {**defaults(SIMULATOR.specs), **effective_parameters(args, "simulator")}
+    try:
+        base = int(p["realtime_priority"])
+    except (TypeError, ValueError):
+        base = 0  # the node refuses the value itself, with the reason
+    return ProcessPolicy.for_process(p["mode"] == "realtime", base)
+
+
 def main(args=None) -> int:
-    # a stepping thread waiting for the interpreter lock gets it within a quarter period
-    return run_nodes([SimulatorNode], args, switch_interval=REALTIME_SWITCH_INTERVAL)
+    return run_nodes([SimulatorNode], args, policy=process_policy)
 
 
 if __name__ == "__main__":

@@ -14,8 +14,10 @@ The protocol:
   is active) until the first command: in real time the stepping on the wall
   clock starts with it, so the first period is stepped with a controller's
   torque, never with none (and a controller whose first setpoint is a few
-  periods away does not meet an arm already falling).  No command within
-  ``command_timeout``: the fault below, which steps.
+  periods away does not meet an arm already falling).  Until that command, in
+  real time, the initial state goes out again every ``state_repeat`` seconds: a
+  controller whose reader matched after the first state would otherwise never
+  hear one.  No command within ``command_timeout``: the fault below, which steps.
 * **Lockstep.**  The state for t_k is out; the command stamped t_k steps the arm
   one control period with that torque, and the state for t_k+1 goes out.
 * **Real time.**  From the first command on, :meth:`SteppingCore.realtime_tick`
@@ -122,6 +124,7 @@ class SteppingCore:
         start_delay: float = 0.0,
         stop_time: float = 0.0,
         safe_damping: float = 2.0,
+        state_repeat: float = 0.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.physics = physics
@@ -131,6 +134,9 @@ class SteppingCore:
         self.start_delay = float(start_delay)
         self.stop_time = float(stop_time)
         self.safe_damping = float(safe_damping)
+        # real time, before the first command: the initial state again this often [s] (0: never)
+        self.state_repeat = float(state_repeat)
+        self._repeated = 0.0
         self.clock = clock
         self.lock = threading.RLock()
         self.stats = SteppingStats()
@@ -183,9 +189,18 @@ class SteppingCore:
                     self._ready_since = now
                 if now - self._ready_since >= self.start_delay:
                     self.started = True
-                    self.start_wall = self.last_command_wall = now
+                    self.start_wall = self.last_command_wall = self._repeated = now
                     self._publish()  # real time: the stepping starts with the first command
                 return
+            if (
+                self.state_repeat > 0.0
+                and not self.lockstep
+                and self.awaiting_first_command
+                and not self.fault
+                and now - self._repeated >= self.state_repeat
+            ):
+                self._repeated = now
+                self.out.state(self.stamp_ns, 0)  # the same state again (not counted twice)
             if not self.fault and now - self.last_command_wall > self.command_timeout:
                 self.fault = True
                 self.fault_ns = self.stamp_ns  # only an answer to this state or a later one ends it

@@ -1,0 +1,124 @@
+"""bringup: run a scenario as a ROS 2 graph, to a duration in sim time, then stop cleanly.
+
+    ros2 run arm_bringup bringup config/scenarios/q5_obstacle_avoidance.yaml \\
+        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process | --composed]
+        [--realtime] [--foxglove [PORT]]
+
+Starts the controller, trajectory, (recorder) and simulator nodes as separate
+processes with the scenario file (and the extra files, later ones override),
+or all in this process on one executor with ``--in-process`` (as ROS 2
+composition does: same topics, same results).  ``--composed`` runs the simulator
+and the controller in this process with the controller's loop inside the
+simulator's, as ros2_control's controller manager runs ``update()``
+(:mod:`arm_control.composed`): the command path never leaves the loop; the
+trajectory, the recorder and the bridge stay processes of their own.  It follows
+the simulator's /diagnostics, and when sim time reaches the duration (default:
+the scenario's ``bringup.duration``) it stops every node it started: SIGINT,
+then SIGTERM, then SIGKILL, each after a grace period.  It exits non-zero if a
+node failed, and prints a summary.
+
+Before anything starts, the whole scenario is validated against the parameter
+tables of the nodes it runs (:mod:`arm_bringup.plan`); the nodes are found through
+the declared registry (:mod:`arm_sim.registry`, entry points), and a node that is
+not registered is an error, never skipped.  Modules: :mod:`~arm_bringup.cli` (this),
+:mod:`~arm_bringup.plan`, :mod:`~arm_bringup.supervise`, :mod:`~arm_bringup.compose`,
+:mod:`~arm_bringup.watcher`, :mod:`~arm_bringup.summary`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+__all__ = ["main", "parse_args"]
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario parameter file (config/scenarios/*.yaml); before or after the options",
+    )
+    parser.add_argument(
+        "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
+    )
+    parser.add_argument(
+        "--params",
+        nargs="+",
+        default=[],
+        metavar="EXTRA.yaml",
+        help="parameter files that override the scenario, in order",
+    )
+    parser.add_argument(
+        "--record",
+        metavar="DIR",
+        default=None,
+        help="record the run to DIR (rosbag2: metadata.yaml + .mcap)",
+    )
+    parser.add_argument(
+        "--in-process", action="store_true", help="all nodes in this process on one executor"
+    )
+    parser.add_argument(
+        "--composed",
+        action="store_true",
+        help="the simulator and the controller in this process, the controller's loop in the "
+        "simulator's (read -> update -> write in one tick, as ros2_control); the other nodes "
+        "as processes",
+    )
+    parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="the simulator steps on the wall clock at its control period (mode realtime) "
+        "instead of lockstep",
+    )
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="start the Foxglove bridge with the graph (ws://localhost:PORT, default 8765)",
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
+    )
+    parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
+    args = parser.parse_args(argv)
+    if args.composed and args.in_process:
+        parser.error(
+            "--composed and --in-process: choose one (--composed runs the simulator "
+            "and the controller here, --in-process every node)"
+        )
+    if args.scenario is None:
+        # "--params X.yaml scenario.yaml": the scenario is the file after the --params files
+        if len(args.params) < 2:
+            parser.error("the following arguments are required: scenario")
+        args.scenario = args.params.pop()
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from arm_bringup.plan import Run
+    from arm_bringup.supervise import run_graph
+    from arm_msgs_py.spin import apply_dds_defaults
+
+    apply_dds_defaults()  # for this process and the nodes it starts
+    try:
+        run = Run(args)
+    except (ValueError, OSError) as exc:
+        print(f"bringup: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return run_graph(run)
+    finally:
+        run.tmp.cleanup()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

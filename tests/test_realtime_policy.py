@@ -1,0 +1,88 @@
+"""One real-time policy (arm_msgs_py.realtime), whatever says ``mode: realtime``: the flag,
+the scenario, a params file, or ``ros2 run ... -p mode:=realtime``."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+from arm_bringup.cli import parse_args
+from arm_bringup.plan import Run
+
+from arm_msgs_py.realtime import (
+    PRIORITY_BELOW,
+    ProcessPolicy,
+    configure_process,
+    effective_mode,
+    effective_parameters,
+    priority,
+)
+from arm_sim.simulator_node import process_policy
+
+from rosgraph import FIXTURES
+
+Q4 = FIXTURES / "q4_task_hierarchy.yaml"
+
+
+def _plan(tmp_path, *argv):
+    run = Run(parse_args([str(Q4), *argv]))
+    try:
+        import yaml
+
+        overrides = yaml.safe_load(run.override_file.read_text())
+        return run.policy, run.trajectory_priority, overrides["controller"]["ros__parameters"]
+    finally:
+        run.tmp.cleanup()
+
+
+@pytest.mark.parametrize("local", [[], ["--composed"], ["--in-process"]])
+def test_a_params_file_that_says_realtime_gets_the_set_up_of_the_flag(tmp_path, local):
+    extra = tmp_path / "rt.yaml"
+    extra.write_text("simulator:\n  ros__parameters:\n    mode: realtime\n")
+    by_flag = _plan(tmp_path, "--realtime", *local)
+    by_file = _plan(tmp_path, "--params", str(extra), *local)
+    lockstep = _plan(tmp_path, *local)
+    assert by_flag == by_file
+    assert by_flag[1] == priority("trajectory", 50) > 0
+    assert by_flag[2]["realtime_priority"] == priority("controller", 50)
+    assert by_flag[0].realtime == bool(local)  # this process runs a loop only with nodes here
+    assert by_flag[0].asynchronous_publication == (local == ["--composed"])
+    assert lockstep[0] == ProcessPolicy(False) and lockstep[1] == 0
+    assert "realtime_priority" not in lockstep[2]
+
+
+def test_the_simulator_process_follows_its_effective_mode(tmp_path):
+    extra = tmp_path / "rt.yaml"
+    extra.write_text("/**:\n  ros__parameters:\n    mode: realtime\n")
+    by_p = process_policy(["sim", "--ros-args", "-p", "mode:=realtime"])
+    by_file = process_policy(["sim", "--ros-args", "--params-file", str(extra)])
+    assert by_p == by_file == ProcessPolicy.for_process(True, 50)
+    assert by_p.realtime
+    assert not process_policy(["sim", "--ros-args", "--params-file", str(Q4)]).realtime
+    # a later -p wins over a file, as rcl does
+    args = ["sim", "--ros-args", "--params-file", str(extra), "-p", "mode:=lockstep"]
+    assert effective_mode(args) == "lockstep"
+    assert effective_parameters(args, "simulator")["mode"] == "lockstep"
+
+
+def test_configure_process_sets_the_switch_interval_and_the_publication_mode():
+    before = sys.getswitchinterval()
+    env: dict = {}
+    try:
+        assert configure_process(ProcessPolicy(False), env) == [] and env == {}
+        assert sys.getswitchinterval() == before
+        configure_process(ProcessPolicy(True, 0, asynchronous_publication=True), env)
+        assert sys.getswitchinterval() <= 2.5e-4
+        assert env == {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
+    finally:
+        sys.setswitchinterval(before)
+
+
+def test_the_priority_table_orders_the_threads_below_the_stepping_thread():
+    base = 50
+    assert priority("stepping", base) == base
+    assert all(priority(role, base) < base for role in PRIORITY_BELOW if role != "stepping")
+    assert priority("publishing", base) > priority("executor", base) > priority("trajectory", base)
+    assert all(priority(role, 0) == 0 for role in PRIORITY_BELOW)
+    with pytest.raises(KeyError, match="stepping"):
+        priority("stepper", base)
