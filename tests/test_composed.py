@@ -207,23 +207,47 @@ def test_handoff_runs_batches_in_order_on_its_thread():
         h.close()
 
 
+def test_handoff_flush_waits_for_the_batch_that_is_still_running():
+    """flush() is exact: it does not report idle while a batch runs (the queue is empty
+    then, but the batch's calls are not all done)."""
+    started, gate, out = threading.Event(), threading.Event(), []
+    h = Handoff()
+    try:
+        h.defer(lambda: (started.set(), gate.wait(30.0), out.append(1)))
+        h.send()
+        assert started.wait(30.0) and h.backlog == 0  # taken: the queue is empty
+        assert not h.flush(0.05)  # still running
+        gate.set()
+        assert h.flush(30.0) and out == [1]
+    finally:
+        gate.set()
+        h.close()
+
+
 def test_handoff_never_waits_for_a_stuck_thread_it_drops_and_counts():
     gate = threading.Event()
     h = Handoff(capacity=3)
     try:
         h.defer(gate.wait)  # the publishing thread is stuck in this call
         h.send()
-        time.sleep(0.05)
-        t0 = time.perf_counter()
+        while h.backlog:  # the publishing thread has taken the stuck batch
+            time.sleep(0.001)
         sent = []
-        for _ in range(10):
-            h.defer(lambda: None)
-            h.defer(lambda: None)
-            sent.append(h.send())
-        took = time.perf_counter() - t0
+
+        def sends():
+            for _ in range(10):
+                h.defer(lambda: None)
+                h.defer(lambda: None)
+                sent.append(h.send())
+
+        # the gate opens only after this: a send that waited for the stuck thread would
+        # never return (the bound is a hang's, not a speed figure)
+        sender = threading.Thread(target=sends)
+        sender.start()
+        sender.join(60.0)
+        assert not sender.is_alive(), "send() waited for the stuck publishing thread"
         assert sent[:3] == [True] * 3 and not any(sent[3:])
         assert h.dropped == 7 and h.dropped_calls == 14
-        assert took < 0.5  # never waited (a generous bound: the machine may be busy)
     finally:
         gate.set()
         h.close()

@@ -17,6 +17,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from arm_control.bagdata import read_bag
 from arm_control.metrics import clearances, compute_metrics, run_obstacles
+from arm_control.offline import run_scenario
 from arm_msgs_py import names
 from arm_msgs_py.paramspec import ParamError
 
@@ -33,13 +34,21 @@ def test_the_drill_hits_the_wall_stops_and_leans_on_it(tmp_path):
     assert res.returncode == 0, res.stdout + res.stderr
     assert "controller task_stack := ['operational', 'posture']: set" in res.stderr
     run = read_bag(bag)
-    # the stack switch, at 1.5 s of sim time (plus the service's few ticks)
+    # the stack switch lands on the tick of 1.5 s (the simulator holds it till it is made)
     segs = run.stack_segments()
     assert [s.task_stack for s in segs] == [
         ("obstacle", "operational", "posture"),
         ("operational", "posture"),
     ]
-    assert 1.5 <= segs[1].start < 1.6, segs[1].start
+    assert 1.5 <= segs[1].start < 1.5 + 1e-3, segs[1].start
+    # and the offline loop, with the same overlay, is the same run: every state to 1e-9
+    offline = run_scenario(FIXTURES / "q5_obstacle_avoidance.yaml", params=[DRILL])
+    assert offline.t.size == run.t.size
+    np.testing.assert_allclose(run.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(run.qd, offline.qd, atol=1e-9)
+    # (without the switch the run is another: the change is what the two agree on)
+    unswitched = run_scenario(FIXTURES / "q5_obstacle_avoidance.yaml")
+    assert np.abs(unswitched.q - run.q).max() > 1e-3
     # before it: no contact; after: the wall stops the arm, which leans on it to the end
     f = np.hypot(*run.contact_force.T)
     assert np.all(f[run.t < segs[1].start] == 0.0)
@@ -87,6 +96,7 @@ def test_the_drill_hits_the_wall_stops_and_leans_on_it(tmp_path):
         ("soon controller task_stack [joint]", "expected 'T NODE NAME VALUE'"),
         ("1.5 controller", "expected 'T NODE NAME VALUE'"),
         ("-1 controller task_stack [joint]", "finite and >= 0"),
+        ("0 controller task_stack [joint]", "must be > 0 s.*in the scenario"),
     ],
 )
 def test_bad_parameter_changes_are_refused_before_anything_starts(tmp_path, entry, message):

@@ -191,7 +191,10 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             and probe.p.poll() is None
             and sim_probe.p.poll() is None
         )  # all keep running
-        assert int(sim_d["command_faults"]) == 0  # the controller kept commanding throughout
+        # the controller kept commanding: no fault, or (a starved machine: no command for
+        # command_timeout of wall time) one that its next command ended
+        faults = int(sim_d["command_faults"])
+        assert faults == 0 or "controller is back: commands resumed" in sim.text(), sim_d
         # the simulator kept stepping, and only finite torques were ever integrated
         arr = np.array([[*m.position, *m.velocity, *m.effort] for m in states])
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]

@@ -14,13 +14,12 @@ from pathlib import Path
 
 import yaml
 
-from arm_msgs_py.paramspec import ParamError, did_you_mean
+from arm_msgs_py.paramspec import ParamError
 from arm_msgs_py.realtime import ProcessPolicy, priority
-from arm_sim.node_params import ParameterChange
-from arm_sim.registry import node_package, node_parameters
-from arm_sim.scenario import check_scenario, load_scenario
+from arm_sim.registry import node_package
+from arm_sim.scenario import check_scenario, checked_changes, load_scenario
 
-__all__ = ["Run", "checked_changes", "find_executable"]
+__all__ = ["Run", "find_executable"]
 
 
 def find_executable(package: str, executable: str) -> list[str]:
@@ -90,19 +89,23 @@ class Run:
             # separate processes: the controller's answering thread just below the
             # simulator's stepping thread (composed, it is the stepping thread)
             controller["realtime_priority"] = priority("controller", base)
+        # timed changes: in lockstep the simulator holds at their times until they are made
+        # (arm_bringup.watcher), in real time bringup hears the states to make them
+        self.hold = not self.realtime and bool(self.changes)
         overrides = {
             "simulator": {
                 "ros__parameters": {
                     # all but itself and the bridge listen to /joint_states (composed, the
-                    # controller hears them in the loop), and bringup when it has parameter
-                    # changes to make at set times
+                    # controller hears them in the loop), and bringup when it makes timed
+                    # parameter changes in real time
                     "wait_for_subscribers": len(self.nodes)
                     - 1
                     - len(bridge)
                     - bool(args.composed)
-                    + bool(self.changes),
+                    + (bool(self.changes) and not self.hold),
                     "stop_time": float(self.duration),
                     **({"mode": "realtime"} if args.realtime else {}),
+                    **({"hold_at": sorted({c.t for c in self.changes})} if self.hold else {}),
                 }
             },
             "controller": {"ros__parameters": controller},
@@ -129,31 +132,3 @@ class Run:
         if self.args.composed:
             return "composed: the controller in the simulator's loop"
         return "separate processes"
-
-
-def checked_changes(scen, nodes, changes) -> list[ParameterChange]:
-    """``bringup.set_parameters`` checked as the node would check it at that time: a node
-    of this run, a parameter it declares and may change, a value it accepts with the rest
-    of its scenario (ParamError saying which and why)."""
-    tables = node_parameters()
-    out = []
-    for c in changes:
-        where = f"bringup.set_parameters: '{c.t:g} {c.node} {c.name}'"
-        if c.node not in nodes:
-            raise ParamError(f"{where}: {c.node!r} is not a node of this run ({nodes})")
-        table = tables[c.node]
-        spec = {s.name: s for s in table.specs}.get(c.name)
-        if spec is None:
-            raise ParamError(
-                f"{where}: {c.node} has no parameter {c.name!r}{did_you_mean(c.name, table.names)}"
-            )
-        if spec.read_only:
-            raise ParamError(
-                f"{where}: {c.name} is read-only (it is fixed at start-up): set it in the "
-                "scenario instead"
-            )
-        value = spec.check(c.value)
-        values = {k: v for k, v in scen.params(c.node).items() if k in table.names}
-        table.validate({**values, c.name: value}, strict=False)
-        out.append(ParameterChange(c.t, c.node, c.name, value))
-    return out

@@ -82,7 +82,7 @@ def run_graph(run) -> int:
         print(f"bringup: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    watcher = Watcher(rclpy.create_node("bringup"), run.changes)
+    watcher = Watcher(rclpy.create_node("bringup"), run.changes, hold=run.hold)
     for node in local:  # one executor for this process: the watcher's
         watcher.executor.add_node(node)
     # the executor thread takes the interpreter lock the stepping thread needs: in real time

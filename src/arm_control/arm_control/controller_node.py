@@ -1,7 +1,7 @@
 """The controller node: task-stack torques for every state, switchable at runtime.
 
 For each /joint_states message (time t_k) it takes the setpoint stamped t_k
-(the trajectory node sends it one period ahead, so it is usually there first;
+(the trajectory node sends it `lookahead` periods ahead, 20 by default, so it is usually there first;
 otherwise it waits up to ``setpoint_timeout`` of wall time, then holds the
 latest one) and publishes /arm/joint_commands stamped t_k.  The stack and every
 gain change with ``ros2 param set``: a bad value is rejected with its reason
@@ -27,7 +27,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from arm_control.node_params import CONTROLLER, OPTION_NAMES
+from arm_control.node_params import CONTROLLER, OPTION_NAMES, apply_options
 from arm_control.state_paths import DdsStates, StatePath
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
@@ -105,12 +105,10 @@ class ControllerNode(Node):
         with self.path.lock():
             if prepared is not None:
                 self.controller.commit(prepared)
-            self.opts.update(node_opts)
             if hasattr(self, "loop"):
-                if "setpoint_timeout" in node_opts:
-                    self.loop.setpoints.timeout = node_opts["setpoint_timeout"]
-                if "state_timeout" in node_opts:
-                    self.loop.state_timeout = node_opts["state_timeout"]
+                apply_options(self.loop, self.opts, node_opts)
+            else:
+                self.opts.update(node_opts)
             self._stack_changed()  # the labels of the stack the next tick runs
         if self.controller.stack.names != before:
             self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")

@@ -29,6 +29,7 @@ __all__ = [
     "TRAJECTORY",
     "ControllerSetup",
     "TrajectorySetup",
+    "apply_options",
     "trajectory_joints",
 ]
 
@@ -103,6 +104,16 @@ class ControllerSetup(NamedTuple):
         return ControlLoop(
             self.controller, self.buffer, out, state_timeout=self.options["state_timeout"], **kwargs
         )
+
+
+def apply_options(loop: ControlLoop, options: dict[str, Any], changes: Mapping[str, Any]) -> None:
+    """Node options changed while the loop runs (the node's and the offline loop's one
+    way): the waits take effect at once; the rest are the node's own."""
+    options.update(changes)
+    if "setpoint_timeout" in changes:
+        loop.setpoints.timeout = changes["setpoint_timeout"]
+    if "state_timeout" in changes:
+        loop.state_timeout = changes["state_timeout"]
 
 
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:

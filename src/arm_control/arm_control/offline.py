@@ -8,9 +8,14 @@ the lockstep graph does, on a virtual wall clock that advances only while
 nothing is in flight (so a wait times out exactly as a node's would, and
 otherwise never).  The graph and the offline loop therefore step alike by
 construction.  A :class:`ControllerOutage` replays a controller that stops
-answering (the simulator's fault) and comes back.
+answering (the simulator's fault) and comes back.  Overlays (``--params``) and
+timed parameter changes (``bringup.set_parameters``) are taken as bringup takes
+them: a change lands before the state of the first tick at or after its time is
+answered, as the lockstep graph's simulator holds that state until bringup has
+made it.
 
-    python -m arm_control.offline config/scenarios/q5_obstacle_avoidance.yaml
+    python -m arm_control.offline config/scenarios/q5_obstacle_avoidance.yaml \
+        [--params config/drills/q5_lose_barrier.yaml ...] [--duration S] [--json]
 
 prints the run's metrics.
 """
@@ -28,9 +33,10 @@ from typing import NamedTuple
 import numpy as np
 
 from arm_control.metrics import compute_metrics, format_table
+from arm_control.node_params import OPTION_NAMES, apply_options
 from arm_control.rundata import RunData
-from arm_sim.scenario import Scenario, check_scenario, load_scenario
-from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
+from arm_sim.scenario import Scenario, check_scenario, checked_changes, load_scenario
+from arm_sim.stepping import PROTOCOL_PARAMS, TIME_EPS, SteppingCore
 
 __all__ = ["Bus", "ControllerOutage", "RunData", "run_scenario"]
 
@@ -82,6 +88,10 @@ class Bus:
         self.loop = None
         self.clock_every = 1
         self.log_lines: list[tuple[str, str]] = []
+        self.changes: list = []  # timed parameter changes still to come, in time order
+        self.controller = None  # the controller and its node options, for the changes
+        self.options: dict = {}
+        self.stack_names: tuple = ()  # the stack the task-error columns are of
 
     def clock(self) -> float:
         return self.now
@@ -100,6 +110,9 @@ class Bus:
         q, qd = self.q[k], self.qd[k]  # rows written once: the messages' contents
         ph.write_state(q, qd, self.tau[k - 1] if ticks > 0 else None)
         X = ph.arm.end_effector(q, self.ee[k])
+        # a timed change lands before this state is answered (the graph holds it till then)
+        while self.changes and ticks > 0 and self.changes[0].t <= ph.t + TIME_EPS:
+            self._change(self.changes.pop(0))
         # as the graph delivers them: the trajectory's inputs (what its node still listens
         # to: the pose until it starts, the states until /clock drives it), then the
         # controller's
@@ -114,6 +127,22 @@ class Bus:
 
     def stepping(self, on: bool) -> None:
         self.stepping_on = on
+
+    def _change(self, c) -> None:
+        """One timed parameter change, as the node takes it (checked before the run)."""
+        if c.node == "controller":
+            if c.name in OPTION_NAMES:
+                apply_options(self.loop, self.options, {c.name: c.value})
+            else:
+                self.controller.commit(self.controller.prepare({c.name: c.value}))
+        elif c.node == "simulator":
+            if c.name in PROTOCOL_PARAMS and c.name != "hold_at":
+                self.sim.set(**{c.name: c.value})
+        else:
+            raise ValueError(
+                f"offline: a timed change of {c.node} {c.name} is not replayed offline "
+                "(the controller's and the simulator's are)"
+            )
 
     def log(self, level: str, message: str, every_tick: bool = False) -> None:
         self.log_lines.append((level, message))
@@ -135,8 +164,8 @@ class Bus:
     # ---------------------------------------------------- the controller's output
     def command(self, stamp_ns: int, out, tick: int) -> None:
         k = self.index(stamp_ns)
-        if out.result is not None:
-            errors, act, _ = out.result.columns()
+        if out.result is not None and self.controller.stack.names == self.stack_names:
+            errors, act, _ = out.result.columns()  # (the first stack's columns)
             self.errors[k], self.act[k] = errors, act
         self.queue.append((self.sim.command, stamp_ns, out.tau))  # new each tick: no copy
 
@@ -196,16 +225,25 @@ def run_scenario(
     scenario: Scenario | str | Path,
     duration: float | None = None,
     outage: ControllerOutage | Sequence[ControllerOutage] | None = None,
+    params: Sequence[str | Path] = (),
 ) -> RunData:
     """Run a scenario (a file path or a loaded :class:`Scenario`) closed loop, offline.
 
     The scenario is validated as a whole, as bringup does; the run ends at
     ``duration`` (default: the scenario's), as bringup's does, with the state at
     that time.  ``outage``: a controller fault drill (see :class:`ControllerOutage`), or
-    several, in time order.
+    several, in time order.  ``params``: overlays on a scenario file, later ones win.
+    The task errors are recorded for the scenario's own stack (until a timed change
+    switches it).
     """
-    scen = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
-    built = check_scenario(scen, required=NODES)
+    if isinstance(scenario, (str, Path)):
+        scen = load_scenario(scenario, *params)
+    elif params:
+        raise ValueError("params: overlays go with a scenario file, not a loaded Scenario")
+    else:
+        scen = scenario
+    built = check_scenario(scen, required=(*NODES, "bringup"))
+    changes = checked_changes(scen, NODES, built["bringup"]["set_parameters"])
     sim, ctl, traj = (built[n] for n in NODES)
     physics, controller = sim.physics, ctl.controller
     T = scen.duration() if duration is None else float(duration)
@@ -216,10 +254,15 @@ def run_scenario(
     bus = Bus(physics.arm.n, steps, dt, traj.trajectory.coordinates, rows[-1].stop if rows else 0)
     bus.clock_every = int(sim.params["clock_every"])
     protocol = {k: sim.params[k] for k in PROTOCOL_PARAMS}
-    protocol.update(start_delay=0.0, stop_time=steps * dt)
+    # (the bus makes the timed changes itself: nothing to hold for)
+    protocol.update(start_delay=0.0, stop_time=steps * dt, hold_at=())
     bus.sim = SteppingCore(physics, bus, lockstep=True, clock=bus.clock, **protocol)
     bus.schedule = traj.schedule(bus)
     bus.loop = ctl.loop(bus, expected=lambda: True, clock=bus.clock)
+    bus.controller, bus.options = controller, dict(ctl.options)
+    bus.stack_names = controller.stack.names
+    coordinates = {t.name: tuple(t.coordinates) for t in controller.stack.tasks}
+    bus.changes = sorted(changes, key=lambda c: c.t)
     bus.outages = (
         [] if outage is None else [outage] if isinstance(outage, ControllerOutage) else list(outage)
     )
@@ -227,7 +270,7 @@ def run_scenario(
     bus.finish()
     if steps:
         bus.tau[-1] = bus.tau[-2]
-    names = controller.stack.names
+    names = bus.stack_names
     return RunData(
         t=bus.t,
         q=bus.q,
@@ -239,7 +282,7 @@ def run_scenario(
         activation={name: bus.act[:, r] for name, r in zip(names, rows)},
         task_stack=names,
         params={node: scen.params(node) for node in built},
-        task_coordinates={t.name: tuple(t.coordinates) for t in controller.stack.tasks},
+        task_coordinates=coordinates,
         configured_by="scenario files",
     )
 
@@ -252,10 +295,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
     )
+    parser.add_argument(
+        "--params",
+        nargs="+",
+        default=[],
+        metavar="EXTRA.yaml",
+        help="parameter files that override the scenario, in order (as bringup's)",
+    )
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     args = parser.parse_args(argv)
     try:
-        data = run_scenario(args.scenario, args.duration)
+        data = run_scenario(args.scenario, args.duration, params=args.params)
     except (ValueError, OSError) as exc:
         print(f"offline: {exc}", file=sys.stderr)
         return 2

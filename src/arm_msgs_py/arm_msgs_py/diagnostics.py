@@ -14,6 +14,7 @@ __all__ = [
     "OK",
     "SIMULATOR",
     "STOPPED",
+    "HOLDING",
     "WARN",
     "Status",
     "parse_diagnostics",
@@ -26,6 +27,7 @@ SIMULATOR = "simulator"  # the simulator's node name: its status is arm/simulato
 
 # simulator status messages and keys
 STOPPED = "stopped"
+HOLDING = "holding"  # lockstep: a state held back at a time of hold_at
 SIM_TIME = "sim_time"
 TICKS = "ticks"
 TICKS_PER_S = "ticks_per_s"

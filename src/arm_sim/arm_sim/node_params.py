@@ -431,6 +431,15 @@ SIMULATOR_PARAMS = (
         low=0.0,
         high=1e4,
     ),
+    ParamSpec(
+        "hold_at",
+        "double_array",
+        [],
+        "lockstep: sim times [s] at which the simulator holds before it publishes the state "
+        "of the first tick at or after each, until that time is taken out of this list (bringup "
+        "makes its timed parameter changes there, so they land on that tick, every run alike)",
+        low=0.0,
+    ),
 )
 SIMULATOR = NodeParameters(
     "simulator", (*SIMULATOR_PARAMS, *WORLD_PARAMS), _build_simulator, arm_joints

@@ -35,6 +35,7 @@ from arm_sim.world import WORLD_NAMES
 
 __all__ = [
     "COMMON",
+    "checked_changes",
     "Scenario",
     "ScenarioError",
     "check_scenario",
@@ -190,3 +191,37 @@ def check_scenario(scen: Scenario, required: tuple[str, ...] = ()) -> dict[str, 
     if problems:
         raise ScenarioError("\n".join(problems))
     return built
+
+
+def checked_changes(scen, nodes, changes) -> list:
+    """``bringup.set_parameters`` checked as the node would check it at that time: a node
+    of this run, a parameter it declares and may change, a value it accepts with the rest
+    of its scenario (ParamError saying which and why)."""
+    from arm_sim.node_params import ParameterChange
+
+    tables = node_parameters()
+    out = []
+    for c in changes:
+        where = f"bringup.set_parameters: '{c.t:g} {c.node} {c.name}'"
+        if not c.t > 0.0:
+            raise ParamError(
+                f"{where}: the time must be > 0 s (set a value from the start in the scenario)"
+            )
+        if c.node not in nodes:
+            raise ParamError(f"{where}: {c.node!r} is not a node of this run ({nodes})")
+        table = tables[c.node]
+        spec = {s.name: s for s in table.specs}.get(c.name)
+        if spec is None:
+            raise ParamError(
+                f"{where}: {c.node} has no parameter {c.name!r}{did_you_mean(c.name, table.names)}"
+            )
+        if spec.read_only:
+            raise ParamError(
+                f"{where}: {c.name} is read-only (it is fixed at start-up): set it in the "
+                "scenario instead"
+            )
+        value = spec.check(c.value)
+        values = {k: v for k, v in scen.params(c.node).items() if k in table.names}
+        table.validate({**values, c.name: value}, strict=False)
+        out.append(ParameterChange(c.t, c.node, c.name, value))
+    return out

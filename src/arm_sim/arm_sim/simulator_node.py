@@ -130,6 +130,7 @@ class SimulatorNode(Node):
         self.peak_contact_force = 0.0  # the same
         self._in_contact = False  # the emitting side's own
         self._stop_reported = False
+        self._hold_reported = False
         self.core = SteppingCore(
             self.physics,
             self,
@@ -201,6 +202,7 @@ class SimulatorNode(Node):
         self.p.update(changes)  # the physics parameters are read-only; the rest apply at once
         if hasattr(self, "core"):
             self.core.set(**{k: v for k, v in changes.items() if k in PROTOCOL_PARAMS})
+            self.publish_pending()  # a held state that was let go (hold_at)
         if hasattr(self, "config_out"):
             self.config_out.publish(changes)
 
@@ -275,6 +277,9 @@ class SimulatorNode(Node):
                 self._stop_reported = True
                 self._publish_diagnostics()
             return
+        if core.holding != self._hold_reported:  # a hold on /diagnostics at once (bringup)
+            self._hold_reported = core.holding
+            self._publish_diagnostics()
         subscribed = self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"]
         ready = subscribed and self.path.ready()
         was_started = core.started

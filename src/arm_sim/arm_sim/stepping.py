@@ -30,6 +30,10 @@ The protocol:
 * **Rejected** commands (ahead of the state, older than the last command) are
   counted with their reason and change nothing; an answer to an older state in
   lockstep (after a fault) is *stale*: counted, not applied.
+* **Hold.**  In lockstep, the state of the first tick at or after a time of
+  ``hold_at`` is not published until that time is taken out of ``hold_at``
+  (:meth:`SteppingCore.set`): bringup makes its timed parameter changes there, so a
+  change lands on that tick in every run, as offline.  No command is due meanwhile.
 * **Stop.**  At ``stop_time`` the arm holds: no more steps.
 
 Threads: in real time the stepping thread calls :meth:`realtime_tick` while the
@@ -51,11 +55,12 @@ import numpy as np
 from arm_sim.model import safe_torque
 from arm_sim.physics import ArmPhysics
 
-__all__ = ["PROTOCOL_PARAMS", "StepOutputs", "SteppingCore", "SteppingStats"]
+__all__ = ["PROTOCOL_PARAMS", "TIME_EPS", "StepOutputs", "SteppingCore", "SteppingStats"]
 
 # the simulator parameters the core takes (each may change while it runs)
-PROTOCOL_PARAMS = ("command_timeout", "start_delay", "stop_time", "safe_damping")
+PROTOCOL_PARAMS = ("command_timeout", "start_delay", "stop_time", "safe_damping", "hold_at")
 
+TIME_EPS = 1e-9  # [s] a time "at or after" another, to the rounding of sim time
 SENT_KEPT = 1000  # published states whose send time is kept, for the latency
 
 
@@ -124,6 +129,7 @@ class SteppingCore:
         start_delay: float = 0.0,
         stop_time: float = 0.0,
         safe_damping: float = 2.0,
+        hold_at=(),
         state_repeat: float = 0.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -134,6 +140,8 @@ class SteppingCore:
         self.start_delay = float(start_delay)
         self.stop_time = float(stop_time)
         self.safe_damping = float(safe_damping)
+        self.hold_at = tuple(sorted(float(t) for t in hold_at))
+        self.holding = False  # a state is held back (hold_at)
         # real time, before the first command: the initial state again this often [s] (0: never)
         self.state_repeat = float(state_repeat)
         self._repeated = 0.0
@@ -166,12 +174,25 @@ class SteppingCore:
 
     def set(self, **changes) -> None:
         """Change the protocol's settings (``command_timeout``, ``start_delay``,
-        ``stop_time``, ``safe_damping``) while it runs."""
+        ``stop_time``, ``safe_damping``, ``hold_at``) while it runs; a held state whose
+        time left ``hold_at`` goes out now."""
         with self.lock:
             for name, value in changes.items():
                 if name not in PROTOCOL_PARAMS:
                     raise KeyError(name)
-                setattr(self, name, float(value))
+                if name == "hold_at":
+                    self.hold_at = tuple(sorted(float(t) for t in value))
+                else:
+                    setattr(self, name, float(value))
+            if self.holding and not self._held_here():
+                self.holding = False
+                self.last_command_wall = self.clock()  # the command is due from now
+                self._publish()
+
+    def _held_here(self) -> bool:
+        """A time of ``hold_at`` at or before the current state's (lockstep only)."""
+        t = self.physics.t + TIME_EPS
+        return self.lockstep and any(0.0 < h <= t for h in self.hold_at)
 
     # ------------------------------------------------------------------ events
     def watch(self, ready: bool = True) -> None:
@@ -201,6 +222,8 @@ class SteppingCore:
             ):
                 self._repeated = now
                 self.out.state(self.stamp_ns, 0)  # the same state again (not counted twice)
+            if self.holding:
+                return  # nothing is due while a state is held back
             if not self.fault and now - self.last_command_wall > self.command_timeout:
                 self.fault = True
                 self.fault_ns = self.stamp_ns  # only an answer to this state or a later one ends it
@@ -263,7 +286,7 @@ class SteppingCore:
         fault.  Does nothing where no real-time step is due (lockstep without a fault,
         before the start, after the stop)."""
         with self.lock:
-            if not self.started or self.stopped:
+            if not self.started or self.stopped or self.holding:
                 return
             if self.fault:
                 ph = self.physics
@@ -296,6 +319,10 @@ class SteppingCore:
             return
         ph.advance(tau)
         self.stats.ticks += 1
+        if self._held_here():
+            self.holding = True
+            self.out.log("info", f"holding at t = {ph.t:.6f} s (hold_at): the state waits")
+            return
         self._publish()
 
     def _publish(self) -> None:
@@ -331,4 +358,6 @@ class SteppingCore:
             return "stopped"
         if self.fault:
             return "fault"
+        if self.holding:
+            return "holding"
         return "running" if self.started else "waiting"
