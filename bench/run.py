@@ -266,7 +266,7 @@ def _bringup(env, *extra: str, record: bool = True) -> str:
             [
                 "ros2",
                 "run",
-                "arm_sim",
+                "arm_bringup",
                 "bringup",
                 str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
                 *(["--record", str(bag)] if record else []),

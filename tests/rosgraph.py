@@ -20,7 +20,43 @@ def domain_id() -> int:
     return 1 + os.getpid() % 200
 
 
+PACKAGES = ("arm_msgs_py", "arm_sim", "arm_control", "arm_bringup")
+_INSTALL_CHECKED: list[str] = []
+
+
+def stale_install() -> list[str]:
+    """The modules of src/ whose installed copy (what ros2 run starts) differs from them,
+    or is missing: a graph test would compare the new offline code with an old graph."""
+    import sysconfig
+
+    pyver = Path(sysconfig.get_paths()["purelib"]).parent.name  # python3.X
+    stale = []
+    for pkg in PACKAGES:
+        src = ROOT / "src" / pkg / pkg
+        dst = ROOT / "install" / pkg / "lib" / pyver / "site-packages" / pkg
+        for f in sorted(src.rglob("*.py")):
+            g = dst / f.relative_to(src)
+            if not g.is_file() or g.read_bytes() != f.read_bytes():
+                stale.append(str(f.relative_to(ROOT)))
+    return stale
+
+
+def _require_fresh_install() -> None:
+    if _INSTALL_CHECKED:
+        return
+    stale = stale_install()
+    if stale:
+        raise RuntimeError(
+            f"the installed workspace is older than src/ ({len(stale)} module(s), e.g. "
+            f"{stale[0]}): the graph would run the old code; run `make build` first"
+        )
+    _INSTALL_CHECKED.append("ok")
+
+
 def ros_env(**extra: str) -> dict[str, str]:
+    """The environment of a process of the graph (and a check, once, that the installed
+    workspace it runs is the code in src/)."""
+    _require_fresh_install()
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id())
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

@@ -72,3 +72,11 @@ def _imports_of_text(text: str):
         yield from _imports(Path(fh.name))
     finally:
         Path(fh.name).unlink()
+
+
+def test_the_installed_workspace_is_the_code_in_src():
+    """The graph tests run what ros2 run starts (install/): rosgraph refuses to start a
+    process while it differs from src/ (make test builds first), with the fix."""
+    from rosgraph import stale_install
+
+    assert stale_install() == [], "run `make build`: install/ is older than src/"

@@ -41,3 +41,76 @@ def test_the_rejection_the_readme_quotes_is_the_real_one():
     with pytest.raises(ValueError) as exc:
         ctrl.reconfigure({"task_stack": ["orientation", "flying"]})
     assert str(exc.value).startswith(quoted), (quoted, str(exc.value))
+
+
+PACKAGES = ("arm_msgs_py", "arm_sim", "arm_control", "arm_bringup")
+NAMED = re.compile(r"`([^`\n]+)`")
+
+
+def _console_scripts(package: str) -> set[str]:
+    setup = (ROOT / "src" / package / "setup.py").read_text()
+    return set(re.findall(r'"(\w+) = [\w.]+:\w+"', setup))
+
+
+def _make_targets() -> set[str]:
+    text = (ROOT / "Makefile").read_text()
+    return set(re.findall(r"^([\w.-]+):", text, re.M)) | set(
+        t for line in re.findall(r"^\.PHONY:(.*)$", text, re.M) for t in line.split()
+    )
+
+
+def _resolves(dotted: str) -> bool:
+    """``arm_x.mod`` or ``arm_x.mod.Name[.attr]``: a module, then attributes of it."""
+    import importlib
+
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            if not hasattr(obj, name):
+                return False
+            obj = getattr(obj, name)
+        return True
+    return False
+
+
+@pytest.mark.parametrize("path", DOCS, ids=lambda p: p.name)
+def test_every_module_command_file_and_make_target_the_docs_name_exists(path):
+    """What a reader would type or open: the modules and names in code spans, the
+    `ros2 run` commands, the make targets and the repository's files."""
+    text = path.read_text()
+    problems = []
+    spans = NAMED.findall(text)
+    blocks = re.findall(r"```\w*\n(.*?)```", text, re.S)
+    for span in spans:
+        for dotted in re.findall(r"\b((?:%s)(?:\.\w+)+)" % "|".join(PACKAGES), span):
+            if not _resolves(dotted.rstrip(".")):
+                problems.append(f"module or name {dotted!r}")
+        m = re.fullmatch(r"((?:config|docs|tests|tools|bench|src)/[\w./-]+)", span.strip())
+        if m and not any(c in m.group(1) for c in "*<>") and not (ROOT / m.group(1)).exists():
+            problems.append(f"file {m.group(1)!r}")
+    targets = _make_targets()
+    for chunk in [*spans, *blocks]:
+        for pkg, exe in re.findall(r"ros2 run (\w+) (\w+)", chunk):
+            if pkg in PACKAGES and exe not in _console_scripts(pkg):
+                problems.append(f"ros2 run {pkg} {exe}")
+        for target in re.findall(r"(?<![\w-])make ([a-z][\w-]*)", chunk):
+            if target not in targets:
+                problems.append(f"make {target}")
+    assert not problems, f"{path.name} names what does not exist: {sorted(set(problems))}"
+
+
+def test_the_docs_check_finds_what_is_not_there(tmp_path, monkeypatch):
+    bad = tmp_path / "bad.md"
+    bad.write_text(
+        "`arm_sim.nowhere` and `arm_sim.stepping.NoSuchCore`, `config/none.yaml`,\n"
+        "`ros2 run arm_sim flying`, `make fly`; `arm_sim.stepping.SteppingCore` is there\n"
+    )
+    with pytest.raises(AssertionError) as exc:
+        test_every_module_command_file_and_make_target_the_docs_name_exists(bad)
+    for what in ("arm_sim.nowhere", "NoSuchCore", "config/none.yaml", "flying", "make fly"):
+        assert what in str(exc.value), what
+    assert "SteppingCore'" not in str(exc.value).replace("NoSuchCore'", "")

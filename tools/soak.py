@@ -82,7 +82,7 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
     seconds = minutes * 60.0
     proc = subprocess.Popen(
         [
-            "ros2", "run", "arm_sim", "bringup",
+            "ros2", "run", "arm_bringup", "bringup",
             str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
             "--realtime", "--duration", str(seconds + 30.0), "--foxglove", str(port),
             "--record", str(bag), "--timeout", str(seconds + 300.0),

@@ -26,6 +26,7 @@ import numpy as np
 
 __all__ = [
     "did_you_mean",
+    "flatten",
     "TYPES",
     "NodeParameters",
     "ParamError",
@@ -118,6 +119,18 @@ class ParamSpec:
 def defaults(specs: tuple[ParamSpec, ...]) -> dict[str, Any]:
     """``{name: default}`` of the specs."""
     return {s.name: s.default for s in specs}
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings to dotted names: ``{"arm": {"gravity": 9.81}} -> {"arm.gravity": 9.81}``."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
 
 
 def did_you_mean(name: str, known) -> str:

@@ -28,6 +28,8 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from arm_msgs_py.paramspec import flatten
+
 __all__ = [
     "PRIORITY_BELOW",
     "PUBLICATION_MODE_ENV",
@@ -133,18 +135,7 @@ def _section(doc, node: str) -> dict:
     for key in ("/**", "**", node, f"/{node}"):
         sec = doc.get(key)
         if isinstance(sec, dict) and isinstance(sec.get("ros__parameters"), dict):
-            out.update(_flatten(sec["ros__parameters"]))
-    return out
-
-
-def _flatten(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flatten(v, name + "."))
-        else:
-            out[name] = v
+            out.update(flatten(sec["ros__parameters"]))
     return out
 
 

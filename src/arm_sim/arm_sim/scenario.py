@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, did_you_mean
+from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, did_you_mean, flatten
 from arm_sim.node_params import BRINGUP
 from arm_sim.registry import node_parameters
 from arm_sim.world import WORLD_NAMES
@@ -49,18 +49,6 @@ COMMON = "/**"
 class ScenarioError(ParamError):
     """A scenario file that cannot be read as a ROS 2 parameter file, or whose
     sections do not fit together; says where."""
-
-
-def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested mappings to dotted names: ``{"arm": {"gravity": 9.81}} -> {"arm.gravity": 9.81}``."""
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
 
 
 @dataclass
