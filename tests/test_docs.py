@@ -45,6 +45,7 @@ def test_the_rejection_the_readme_quotes_is_the_real_one():
 
 PACKAGES = ("arm_msgs_py", "arm_sim", "arm_control", "arm_bringup")
 NAMED = re.compile(r"`([^`\n]+)`")
+DOTTED = re.compile(r"\b((?:" + "|".join(PACKAGES) + r")(?:\.\w+)+)")
 
 
 def _console_scripts(package: str) -> set[str]:
@@ -86,7 +87,7 @@ def test_every_module_command_file_and_make_target_the_docs_name_exists(path):
     spans = NAMED.findall(text)
     blocks = re.findall(r"```\w*\n(.*?)```", text, re.S)
     for span in spans:
-        for dotted in re.findall(r"\b((?:%s)(?:\.\w+)+)" % "|".join(PACKAGES), span):
+        for dotted in DOTTED.findall(span):
             if not _resolves(dotted.rstrip(".")):
                 problems.append(f"module or name {dotted!r}")
         m = re.fullmatch(r"((?:config|docs|tests|tools|bench|src)/[\w./-]+)", span.strip())
