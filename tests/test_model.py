@@ -210,3 +210,43 @@ def test_bad_states_raise(bad):
         arm.mass_matrix(bad)
     with pytest.raises(ValueError):
         arm.bias_forces([0.0, 0.0, 0.0], bad)
+
+
+def test_the_planar_arm_is_a_robot_model_and_its_shared_parts_agree(rng):
+    """PlanarArm implements the interface the controller and the simulator are written
+    against; the interface's own parts (forward dynamics, link segments, names) agree with
+    the model's."""
+    from arm_sim.robot_model import RobotModel
+
+    arm = PlanarArm([1.0, 0.8, 0.5], [1.0, 2.0, 0.5], [0.5, 0.4, 0.6], [0.1, 0.2, 0.05])
+    assert isinstance(arm, RobotModel)
+    assert arm.coordinates == ("theta", "x", "y") and arm.joint_names == (
+        "joint1",
+        "joint2",
+        "joint3",
+    )
+    q, qd, tau = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    qdd = RobotModel.forward_dynamics(arm, q, qd, tau)
+    np.testing.assert_allclose(arm.mass_matrix(q) @ qdd + arm.bias_forces(q, qd), tau, atol=1e-9)
+    np.testing.assert_allclose(qdd, arm.forward_dynamics(q, qd, tau), atol=1e-9)
+    seg = arm.link_segments(q)
+    assert seg.shape == (3, 2, 2)
+    np.testing.assert_allclose(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), arm.link_lengths)
+    assert jacobian_shape_matches(arm, q)
+
+
+def jacobian_shape_matches(arm, q) -> bool:
+    return arm.jacobian(q).shape == (len(arm.coordinates), arm.n)
+
+
+def test_a_model_missing_part_of_the_interface_cannot_be_built():
+    from arm_sim.robot_model import RobotModel
+
+    class Half(RobotModel):
+        n = 1
+
+        def mass_matrix(self, q):
+            return np.eye(1)
+
+    with pytest.raises(TypeError, match="abstract"):
+        Half()

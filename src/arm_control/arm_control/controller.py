@@ -32,8 +32,9 @@ from arm_control.tasks import TASKS, Task, task_class
 from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_msgs_py.reference import Reference
 from arm_sim.kernels import all_finite
-from arm_sim.model import PlanarArm, safe_torque
+from arm_sim.model import safe_torque
 from arm_sim.node_params import ARM_PARAMS, arm_from_params
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
@@ -114,7 +115,7 @@ def build_task(name: str, p: Mapping[str, Any], n: int, world: Obstacles) -> Tas
     return task_class(name).from_params(p, n, world)
 
 
-def build_stack(p: Mapping[str, Any], arm: PlanarArm, world: Obstacles) -> TaskStack:
+def build_stack(p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> TaskStack:
     """The task stack of validated control-law parameters.  Every registered task is
     built, so every configured value is checked, not only those of the tasks in the
     stack (a task that needs obstacles is skipped when the world has none)."""
@@ -169,7 +170,7 @@ class Controller:
 
     def __init__(
         self,
-        arm: PlanarArm,
+        arm: RobotModel,
         stack: TaskStack,
         params: Mapping[str, Any] | None = None,
         world: Obstacles | None = None,

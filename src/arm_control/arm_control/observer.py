@@ -28,7 +28,8 @@ import math
 
 import numpy as np
 
-from arm_sim.model import ArmTerms, PlanarArm
+from arm_sim.model import ArmTerms
+from arm_sim.robot_model import RobotModel
 
 __all__ = ["MomentumObserver"]
 
@@ -36,7 +37,7 @@ __all__ = ["MomentumObserver"]
 class MomentumObserver:
     """``r``, the estimate of the unmodelled joint torque ``tau_d`` (see the module doc)."""
 
-    def __init__(self, arm: PlanarArm, gain: float, max_gap: float = 0.05) -> None:
+    def __init__(self, arm: RobotModel, gain: float, max_gap: float = 0.05) -> None:
         gain = float(gain)
         if not (math.isfinite(gain) and gain > 0.0):
             raise ValueError(

@@ -8,7 +8,8 @@ import numpy as np
 
 from arm_msgs_py.names import coordinate_names, joint_names
 from arm_sim.kernels import spd_inverse
-from arm_sim.model import ArmTerms, PlanarArm
+from arm_sim.model import ArmTerms
+from arm_sim.robot_model import RobotModel
 
 __all__ = ["ControlState", "coordinate_names", "joint_names"]
 
@@ -25,7 +26,7 @@ class ControlState(NamedTuple):
 
     @classmethod
     def compute(
-        cls, arm: PlanarArm, t: float, q, qd, out: tuple[ArmTerms, np.ndarray] | None = None
+        cls, arm: RobotModel, t: float, q, qd, out: tuple[ArmTerms, np.ndarray] | None = None
     ) -> ControlState:
         """The state of (q, qd) at time t.  ``out`` (from :meth:`workspace`) is filled in
         place instead of allocating: the per-tick path, valid until the next call."""
@@ -40,7 +41,7 @@ class ControlState(NamedTuple):
         return cls(float(t), terms, A_inv)
 
     @staticmethod
-    def workspace(arm: PlanarArm) -> tuple[ArmTerms, np.ndarray]:
+    def workspace(arm: RobotModel) -> tuple[ArmTerms, np.ndarray]:
         """The arrays :meth:`compute` fills when given them as ``out``."""
         return arm.new_terms(), np.empty((arm.n, arm.n))
 

@@ -14,10 +14,11 @@ Conventions (the seed's Q1, generalised to N links):
 
 Everything is computed in one O(N^2) pass by the compiled core
 (:mod:`arm_sim.kernels`); this class validates inputs and holds the
-parameters.  :meth:`PlanarArm.terms` returns every quantity a controller tick
+parameters; it implements :class:`arm_sim.robot_model.RobotModel`.  :meth:`PlanarArm.terms` returns every quantity a controller tick
 needs for one state, computed once, optionally into arrays the caller keeps.
 
-Only numpy, numba (through the kernels) and the standard library are imported.
+Only numpy, numba (through the kernels), :mod:`arm_msgs_py.names` and the standard library
+are imported.
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from arm_msgs_py.names import OPERATIONAL
 from arm_sim import kernels
+from arm_sim.robot_model import RobotModel
 
 __all__ = ["ArmTerms", "PlanarArm", "check_vector", "safe_torque"]
 
@@ -84,7 +87,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-class PlanarArm:
+class PlanarArm(RobotModel):
     """An N-link planar serial arm (see the module docstring for conventions).
 
     Parameters are sequences of length N: ``link_lengths`` [m] > 0,
@@ -133,6 +136,11 @@ class PlanarArm:
             np.stack([lengths, masses, lengths * fractions, inertias])
         )
         self._geom.flags.writeable = False
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """``theta, x, y``: the end effector's angle and position in the plane."""
+        return OPERATIONAL
 
     def __repr__(self) -> str:
         return (

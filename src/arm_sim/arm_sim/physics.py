@@ -1,4 +1,4 @@
-"""Joint friction, actuator limits and a fixed-step integrator for a PlanarArm.
+"""Joint friction, actuator limits and a fixed-step integrator for a robot model (arm_sim.robot_model).
 
 The equations of motion integrated here are
 
@@ -31,7 +31,8 @@ from typing import NamedTuple
 import numpy as np
 
 from arm_sim import kernels
-from arm_sim.model import PlanarArm, check_vector
+from arm_sim.model import check_vector
+from arm_sim.robot_model import RobotModel
 
 __all__ = [
     "NO_CONTACT",
@@ -175,7 +176,7 @@ class ArmPhysics:
 
     def __init__(
         self,
-        arm: PlanarArm,
+        arm: RobotModel,
         friction: Friction | None = None,
         torque_limits: Sequence[float] | None = None,
         dt: float = 1e-3,
