@@ -42,6 +42,15 @@ class FoxgloveClient:
                 return
             self._take(frame)
 
+    def drain(self) -> None:
+        """Take what has arrived already, without waiting."""
+        while True:
+            try:
+                frame = self.ws.recv(timeout=0)
+            except TimeoutError:
+                return
+            self._take(frame)
+
     def wait_for(self, pred, timeout: float | None = None) -> bool:
         end = time.monotonic() + (self.timeout if timeout is None else timeout)
         while time.monotonic() < end:

@@ -38,8 +38,7 @@ class Harness:
         ph.reset(sim.q0, sim.qd0)
         self.now = 0.0
         protocol = {k: sim.params[k] for k in PROTOCOL_PARAMS}
-        protocol.update(start_delay=0.0, stop_time=self.steps * ph.dt)
-        self.clock_every = int(sim.params["clock_every"])
+        protocol.update(start_delay=0.0, stop_time=self.steps * ph.dt, hold_at=())
         self.core = SteppingCore(ph, self, lockstep=lockstep, clock=self.clock, **protocol)
         self.loop = ctl.loop(self, expected=lambda: True, clock=self.clock)
         self.schedule = traj.schedule(self)
@@ -82,12 +81,8 @@ class Harness:
         sch = self.schedule
         while self.to_schedule:  # as the offline bus delivers them
             stamp, q, x, y, ticks = self.to_schedule.popleft()
-            if sch.wants_states:
-                sch.state(stamp, q)
-            if not sch.started:
-                sch.pose(stamp, x, y)
-            if ticks % self.clock_every == 0:
-                sch.clock(stamp)
+            for fn, *args in sch.inputs_of_state(stamp, q, x, y, self.core.clock_due(ticks)):
+                fn(*args)
             moved = True
         while self.setpoints:
             self.composed.setpoint(*self.setpoints.popleft())

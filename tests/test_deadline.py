@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 import time
 
-from arm_msgs_py import handoff
+from arm_msgs_py import realtime
 from arm_sim.deadline import DeadlineLoop
 
 
@@ -66,7 +66,7 @@ def test_priority_that_cannot_be_set_falls_back_and_says_so(monkeypatch):
     def refuse(*args):
         raise PermissionError(1, "Operation not permitted")
 
-    monkeypatch.setattr(handoff.os, "sched_setscheduler", refuse)
+    monkeypatch.setattr(realtime.os, "sched_setscheduler", refuse)
     said = []
     ran = threading.Event()
     loop = DeadlineLoop(0.001, ran.set, priority=50, on_priority_error=said.append)

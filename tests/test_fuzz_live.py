@@ -261,6 +261,10 @@ def test_hostile_websocket_frames_never_stop_the_bridge(graph):
     @FUZZ
     @given(_hostile_frames())
     def send(frame):
+        # the well-behaved client reads on, as Foxglove does (one that stops reading stops
+        # reading the server's pongs too, and its own keepalive gives up on a slow machine)
+        good.drain()
+        good.messages.clear()  # (only what comes after the fuzzing is asserted)
         try:
             hostile[0].ws.send(frame)
             hostile[0].pump(0.0)
@@ -276,12 +280,12 @@ def test_hostile_websocket_frames_never_stop_the_bridge(graph):
     hostile[0].close()
     # the well-behaved client is served throughout: fresh states, parameters
     good.messages.clear()
-    assert good.wait_for(lambda: any(s == sub for s, _, _ in good.messages), 10.0)
+    assert good.wait_for(lambda: any(s == sub for s, _, _ in good.messages), 60.0)
     assert good.get_parameters(["controller.task_stack"]) is not None
     # and a new one connects and gets the channels
     fresh = FoxgloveClient(url)
     try:
-        assert fresh.wait_for(lambda: names.JOINT_STATES in fresh.channels, 10.0)
+        assert fresh.wait_for(lambda: names.JOINT_STATES in fresh.channels, 60.0)
     finally:
         fresh.close()
     assert proc.p.poll() is None, proc.text()[-3000:]

@@ -4,8 +4,10 @@
 #       --params config/drills/q5_lose_barrier.yaml --record bags/drill
 #
 # At t = 1.5 s sim time bringup sets the controller's task_stack to [operational, posture]
-# (as `ros2 param set /controller task_stack "[operational, posture]"` would, a few ms of
-# sim time after 1.5 s in lockstep): nothing keeps the arm off the wall any more.  The
+# (as `ros2 param set /controller task_stack "[operational, posture]"` would; in lockstep
+# the simulator holds the state of the tick of 1.5 s until it is made, so the change lands
+# on that tick, and `python -m arm_control.offline ... --params` replays the run exactly):
+# nothing keeps the arm off the wall any more.  The
 # native engine would let the arm pass through it, as through a drawing; MuJoCo's
 # wall stops it, and the arm leans on it for the rest of the run, pushed by the
 # operational task towards a goal on the other side.  The bag has the contact force

@@ -86,7 +86,6 @@ class Bus:
         self.sim: SteppingCore | None = None
         self.schedule = None
         self.loop = None
-        self.clock_every = 1
         self.log_lines: list[tuple[str, str]] = []
         self.changes: list = []  # timed parameter changes still to come, in time order
         self.controller = None  # the controller and its node options, for the changes
@@ -116,13 +115,11 @@ class Bus:
         # as the graph delivers them: the trajectory's inputs (what its node still listens
         # to: the pose until it starts, the states until /clock drives it), then the
         # controller's
-        put, sch = self.queue.append, self.schedule
-        if sch.wants_states:
-            put((sch.state, stamp_ns, q))
-        if not sch.started:
-            put((sch.pose, stamp_ns, X[1], X[2]))
-        if ticks % self.clock_every == 0:
-            put((sch.clock, stamp_ns))
+        put = self.queue.append
+        for call in self.schedule.inputs_of_state(
+            stamp_ns, q, X[1], X[2], self.sim.clock_due(ticks)
+        ):
+            put(call)
         put((self._to_controller, stamp_ns, q, qd))
 
     def stepping(self, on: bool) -> None:
@@ -252,7 +249,6 @@ def run_scenario(
     physics.reset(sim.q0, sim.qd0)
     rows = controller.stack.row_slices()
     bus = Bus(physics.arm.n, steps, dt, traj.trajectory.coordinates, rows[-1].stop if rows else 0)
-    bus.clock_every = int(sim.params["clock_every"])
     protocol = {k: sim.params[k] for k in PROTOCOL_PARAMS}
     # (the bus makes the timed changes itself: nothing to hold for)
     protocol.update(start_delay=0.0, stop_time=steps * dt, hold_at=())

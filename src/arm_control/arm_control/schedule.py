@@ -27,6 +27,7 @@ from typing import Protocol
 
 import numpy as np
 
+from arm_control.goals import GoalError
 from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_msgs_py.reference import Reference
 
@@ -157,6 +158,32 @@ class SetpointSchedule:
     def publishes_at(self, t: float) -> bool:
         """Whether a setpoint for time ``t`` [s] is published (``stop_time``)."""
         return self.stop_time <= 0.0 or t <= self.stop_time + 1e-12
+
+    def inputs_of_state(self, stamp_ns: int, q, x: float, y: float, clock: bool) -> list:
+        """What this schedule hears of one state the simulator publishes, as calls, in the
+        order the graph delivers them: the state while it wants states, the pose until it
+        has started, ``/clock`` when the state goes out with one (``clock``).  The node
+        subscribes by the same rule; the offline loop and the tests deliver these."""
+        calls: list = []
+        if self.wants_states:
+            calls.append((self.state, stamp_ns, q))
+        if not self.started:
+            calls.append((self.pose, stamp_ns, x, y))
+        if clock:
+            calls.append((self.clock, stamp_ns))
+        return calls
+
+    def replan(self, plan) -> tuple[float, object]:
+        """Re-plan from :meth:`replan_from`: ``plan(trajectory, t)`` gives the new
+        trajectory (the setpoints before ``t`` stay as they were published), which is
+        swapped in; returns ``(t, new)``.  GoalError (from ``plan``, or before the start)
+        leaves the plan as it is."""
+        if not self.started or self.dt_ns is None:
+            raise GoalError("the trajectory has not started yet")
+        t = self.replan_from()
+        new = plan(self.generator.trajectory, t)
+        self.generator.trajectory = new
+        return t, new
 
     def replan_from(self) -> float:
         """The time [s] a re-plan starts from: the last setpoint published (those before

@@ -138,21 +138,14 @@ class TrajectoryNode(Node):
                 raise GoalError(
                     f"frame {msg.header.frame_id!r}: goals are points in {names.WORLD_FRAME!r}"
                 )
-            if not schedule.started or schedule.dt_ns is None:
-                raise GoalError("the trajectory has not started yet")
-            t = schedule.replan_from()
-            new = plan_to_goal(
-                schedule.generator.trajectory,
-                t,
-                (x, y),
-                float(self.p["goal_speed"]),
-                arm_values(self.p)["arm.link_lengths"],
-                Obstacles.from_params(self.p),
+            speed, lengths = float(self.p["goal_speed"]), arm_values(self.p)["arm.link_lengths"]
+            world = Obstacles.from_params(self.p)
+            t, new = schedule.replan(
+                lambda trajectory, t: plan_to_goal(trajectory, t, (x, y), speed, lengths, world)
             )
         except GoalError as exc:
             self.get_logger().warning(f"goal ({x:.3f}, {y:.3f}) rejected: {exc}")
             return
-        schedule.generator.trajectory = new
         self.goals_taken += 1
         self.get_logger().info(
             f"goal ({x:.3f}, {y:.3f}) m: x, y re-planned from t = {t:.3f} s, "

@@ -228,7 +228,7 @@ class SimulatorNode(Node):
         # the state first: it is what the controller waits for
         self.pub_state.publish(self.state_out.fill(stamp_ns, q, qd, tau))
         p = self.p
-        if ticks % p["clock_every"] == 0:
+        if self.core.clock_due(ticks):
             self.pub_clock.publish(self.clock_out.fill(stamp_ns))
         X = self.X_out
         self.arm.end_effector(q, X)

@@ -58,7 +58,14 @@ from arm_sim.physics import ArmPhysics
 __all__ = ["PROTOCOL_PARAMS", "TIME_EPS", "StepOutputs", "SteppingCore", "SteppingStats"]
 
 # the simulator parameters the core takes (each may change while it runs)
-PROTOCOL_PARAMS = ("command_timeout", "start_delay", "stop_time", "safe_damping", "hold_at")
+PROTOCOL_PARAMS = (
+    "command_timeout",
+    "start_delay",
+    "stop_time",
+    "safe_damping",
+    "hold_at",
+    "clock_every",
+)
 
 TIME_EPS = 1e-9  # [s] a time "at or after" another, to the rounding of sim time
 SENT_KEPT = 1000  # published states whose send time is kept, for the latency
@@ -130,6 +137,7 @@ class SteppingCore:
         stop_time: float = 0.0,
         safe_damping: float = 2.0,
         hold_at=(),
+        clock_every: int = 1,
         state_repeat: float = 0.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -141,6 +149,7 @@ class SteppingCore:
         self.stop_time = float(stop_time)
         self.safe_damping = float(safe_damping)
         self.hold_at = tuple(sorted(float(t) for t in hold_at))
+        self.clock_every = int(clock_every)  # a state with /clock: every this many ticks
         self.holding = False  # a state is held back (hold_at)
         # real time, before the first command: the initial state again this often [s] (0: never)
         self.state_repeat = float(state_repeat)
@@ -182,12 +191,18 @@ class SteppingCore:
                     raise KeyError(name)
                 if name == "hold_at":
                     self.hold_at = tuple(sorted(float(t) for t in value))
+                elif name == "clock_every":
+                    self.clock_every = int(value)
                 else:
                     setattr(self, name, float(value))
             if self.holding and not self._held_here():
                 self.holding = False
                 self.last_command_wall = self.clock()  # the command is due from now
                 self._publish()
+
+    def clock_due(self, ticks: int) -> bool:
+        """Whether the state after ``ticks`` steps goes out with /clock."""
+        return ticks % self.clock_every == 0
 
     def _held_here(self) -> bool:
         """A time of ``hold_at`` at or before the current state's (lockstep only)."""
