@@ -18,6 +18,7 @@ from arm_msgs_py import names
 __all__ = [
     "CLOCK",
     "CONFIGURATION",
+    "DESCRIPTION",
     "CONTROL",
     "CONTROL_WRITER",
     "GOAL",
@@ -51,9 +52,12 @@ LATEST = QosSpec("keep_last", 1)
 CLOCK = QosSpec("keep_last", 1)
 VIEW = QosSpec("keep_last", 10)
 
-# a node's configuration: the newest one of each node, kept for late subscribers (a
-# recorder started by hand after the nodes), as robot_state_publisher latches its URDF
-CONFIGURATION = QosSpec("keep_last", 1, "reliable", "transient_local")
+# a node's configuration: kept for late subscribers (a recorder started by hand after the
+# nodes), as robot_state_publisher latches its URDF, and deep enough that a recorder a
+# moment behind (a busy machine) still gets every change, not only the newest
+CONFIGURATION = QosSpec("keep_last", 100, "reliable", "transient_local")
+# the robot's description: the newest one only
+DESCRIPTION = QosSpec("keep_last", 1, "reliable", "transient_local")
 
 # the QoS each topic is published with
 # goals from a user (Foxglove's 3D panel): few, each one matters
@@ -71,5 +75,5 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.DIAGNOSTICS: VIEW,
     names.GOAL: GOAL,
     names.CONFIGURATION: CONFIGURATION,
-    names.ROBOT_DESCRIPTION: CONFIGURATION,  # latched alike, as robot_state_publisher does
+    names.ROBOT_DESCRIPTION: DESCRIPTION,  # latched, as robot_state_publisher does
 }
