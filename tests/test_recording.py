@@ -173,7 +173,10 @@ def test_recorder_killed_leaves_finished_chunks_that_recover(tmp_path):
     from arm_control.bagdata import read_bag
 
     data = read_bag(tmp_path / "recovered")
-    assert data.t.size == res.topics["/joint_states"] and np.all(np.diff(data.t) > 0)
+    assert np.all(np.diff(data.t) > 0)
+    # (until the first command the real-time simulator repeats its initial state every
+    # 0.1 s, at most until the 1 s command timeout: read_bag keeps one state per stamp)
+    assert 0 <= res.topics["/joint_states"] - data.t.size <= 11, (data.t.size, res.topics)
 
 
 def _joint_state_cdr(typestore, stamp_ns: int) -> bytes:
