@@ -6,6 +6,7 @@ only the processes it started.
 
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -135,20 +136,29 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             spin_for(ros_node, 0.5)
         assert int(diag["arm/controller_probe"]["ticks"]) == 1, diag
         # and one good command to the probe simulator (stamped 0: it starts its real time, or
-        # ends a fault that began at the first state), then its fault after 1 s without one:
-        # from then on "in the past" is older than the state that fault began at
+        # ends a fault that began before it), then its fault after 1 s without one, at a time
+        # after 0: from then on "in the past" is older than the state that fault began at. (The
+        # probe may have faulted at t = 0 before the good command arrived: that fault is not it.)
         good_cmd = joint_state_msg(0.0, malformed.JOINTS, [], [], [0.0, 0.0, 0.0])
-        faults0 = None
+
+        def faults_at() -> list[float]:
+            pattern = r"no command for [0-9.]+ s at t = ([0-9.]+) s"
+            return [float(t) for t in re.findall(pattern, sim_probe.text())]
+
+        def fault_after_start() -> bool:
+            return any(t > 0.0 for t in faults_at())
+
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            d = diag.get("arm/simulator_probe")
-            if d is not None and faults0 is None:
-                faults0 = int(d["command_faults"])
-                pub_cmd.publish(good_cmd)
-            elif d is not None and int(d["command_faults"]) > faults0:
-                break
-            spin_for(ros_node, 0.25)
-        assert faults0 is not None and int(diag["arm/simulator_probe"]["command_faults"]) > faults0
+        while "arm/simulator_probe" not in diag and time.monotonic() < deadline:
+            spin_for(ros_node, 0.1)
+        pub_cmd.publish(good_cmd)
+        while time.monotonic() < deadline and not fault_after_start():
+            if faults_at() and "controller is back" not in sim_probe.text():
+                pub_cmd.publish(good_cmd)  # it faulted at t = 0 before the command landed
+            spin_for(ros_node, 0.5)
+        assert fault_after_start(), sim_probe.text()
+        spin_for(ros_node, 1.5)  # a diagnostic from after the fault: the counts to start from
+        refused0 = _refused(diag["arm/simulator_probe"])
         before = int(
             diag["arm/controller_probe"]["rejected_states"]
         )  # resent copies: not after the last
@@ -162,7 +172,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         def counted() -> bool:
             try:
                 return (
-                    _refused(diag["arm/simulator_probe"]) >= len(cases["command"])
+                    _refused(diag["arm/simulator_probe"]) - refused0 >= len(cases["command"])
                     and int(diag["arm/controller_probe"]["rejected_states"]) - before
                     >= len(cases["state"])
                     and int(diag["arm/controller"]["rejected_setpoints"]) >= len(cases["setpoint"])
@@ -182,7 +192,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         )
         sim_probe_d = diag["arm/simulator_probe"]
         # (a probe without a controller is in its fault state: an old command is stale there)
-        assert _refused(sim_probe_d) >= len(cases["command"]), sim_probe_d
+        assert _refused(sim_probe_d) - refused0 >= len(cases["command"]), sim_probe_d
         assert int(probe_d["rejected_states"]) - before >= len(cases["state"]), probe_d
         assert int(ctrl_d["rejected_setpoints"]) >= len(cases["setpoint"]), ctrl_d
         assert (
