@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from arm_control.errors import InvalidGain
-from arm_control.kernels import ACC, ERR, JDQ, H
+from arm_control.kernels.layout import ACC, ERR, JDQ, H
 from arm_control.state import ControlState
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_msgs_py.reference import Reference

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from arm_control import kernels
 from arm_control.state import ControlState, joint_names
 from arm_control.tasks.base import Reference, Task
+from arm_control.tasks.joint_rows import joint_rows
 from arm_sim.world import Obstacles
 
 __all__ = ["JointTask"]
@@ -44,6 +44,6 @@ class JointTask(Task):
         return self._zero
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
-        kernels.joint_rows(
+        joint_rows(
             state.q, state.qd, ref.position, ref.velocity, ref.acceleration, self.kp, self.kd, out
         )

@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from arm_control import kernels
 from arm_control.state import ControlState
 from arm_control.tasks.base import BarrierTask, Reference
+from arm_control.tasks.joint_limit_rows import joint_limit_rows
 from arm_msgs_py.names import joint_names
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.node_params import joint_limits
@@ -83,7 +83,7 @@ class JointLimitTask(BarrierTask):
         )
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
-        kernels.joint_limit_rows(
+        joint_limit_rows(
             state.q, state.qd, self.lower, self.upper, self.margin, self.kp, self.kd, out
         )
 

@@ -58,9 +58,9 @@ from typing import Any
 
 import numpy as np
 
-from arm_control import kernels
 from arm_control.state import ControlState
 from arm_control.tasks.base import BarrierTask, Reference, barrier_rates
+from arm_control.tasks.obstacle_rows import obstacle_rows
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.world import Obstacles
 
@@ -145,8 +145,8 @@ class ObstacleAvoidanceTask(BarrierTask):
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
         """Distances, normal Jacobians, drifts and the least accelerations of every pair
-        (:func:`arm_control.kernels.obstacle_rows`; formulas in the module docstring)."""
-        kernels.obstacle_rows(
+        (:func:`arm_control.tasks.obstacle_rows.obstacle_rows`; formulas in the module docstring)."""
+        obstacle_rows(
             self.segments, self.infinite_lines, self.whole_arm, self.barrier_distance,
             state.terms.joint_positions, state.qd, self.kp, self.kd, out,
         )  # fmt: skip

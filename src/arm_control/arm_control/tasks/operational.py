@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from arm_control import kernels
 from arm_control.state import ControlState
 from arm_control.tasks.base import Reference, Task
+from arm_control.tasks.operational_rows import operational_rows
 from arm_msgs_py.names import OPERATIONAL as OPERATIONAL_COORDINATES
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.world import Obstacles
@@ -67,7 +67,7 @@ class OperationalTask(Task):
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
         t = state.terms
-        kernels.operational_rows(
+        operational_rows(
             self._rows, t.X, t.Xd, t.J, t.Jdot_qd,
             ref.position, ref.velocity, ref.acceleration, self.kp, self.kd, out,
         )  # fmt: skip
