@@ -61,10 +61,10 @@ def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots, 
 
     import numpy as np
 
-    from arm_control import analyze
+    from arm_control import plots as figures
 
     drawn = {}
-    save = analyze._save
+    save = figures._save
 
     def spy(fig, path):
         drawn[path.stem] = [
@@ -73,7 +73,7 @@ def test_plots_for_each_scenario_from_an_offline_run(tmp_path, scenario, plots, 
         ]  # fmt: skip
         return save(fig, path)
 
-    monkeypatch.setattr(analyze, "_save", spy)
+    monkeypatch.setattr(figures, "_save", spy)
     data = run_scenario(FIXTURES / f"{scenario}.yaml", duration=1.0)
     paths = plot_run(data, tmp_path)
     assert {p.stem for p in paths} == plots

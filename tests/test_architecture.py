@@ -80,3 +80,15 @@ def test_the_installed_workspace_is_the_code_in_src():
     from rosgraph import stale_install
 
     assert stale_install() == [], "run `make build`: install/ is older than src/"
+
+
+MAX_LINES = 400  # a file past this holds more than one concern: split it
+
+
+def test_no_source_file_is_over_the_line_budget():
+    long = {
+        str(f.relative_to(ROOT)): n
+        for f in sorted((ROOT / "src").rglob("*.py"))
+        if (n := len(f.read_text().splitlines())) > MAX_LINES
+    }
+    assert not long, f"over {MAX_LINES} lines (split by concern): {long}"

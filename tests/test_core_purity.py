@@ -12,7 +12,11 @@ ROOT = Path(__file__).resolve().parents[1]
 CORE = [
     "arm_sim.model",
     "arm_sim.physics",
-    "arm_sim.node_params",
+    "arm_sim.arm_params",
+    "arm_sim.simulator_params",
+    "arm_sim.recorder_params",
+    "arm_sim.bridge_params",
+    "arm_sim.bringup_params",
     "arm_sim.world",
     "arm_sim.registry",
     "arm_sim.scenario",
@@ -38,7 +42,8 @@ CORE = [
     "arm_control.control_loop",
     "arm_control.composed",
     "arm_control.kernels",
-    "arm_control.node_params",
+    "arm_control.controller_params",
+    "arm_control.trajectory_params",
     "arm_control.offline",
     "arm_control.metrics",
 ]

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from rclpy.serialization import serialize_message
 
 from arm_control.controller import Controller
-from arm_control.node_params import CONTROLLER
+from arm_control.controller_params import CONTROLLER
 from arm_control.state import ControlState
 from arm_msgs_py.cdr import header_stamp_ns, read_joint_state, read_joint_trajectory
 from arm_msgs_py.convert import command_msg, joint_state_msg, setpoint_msg

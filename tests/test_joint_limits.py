@@ -162,7 +162,7 @@ def test_a_joint_pushed_into_its_stop_rests_on_it_while_the_others_move():
 
 
 def test_a_start_beyond_a_limit_is_refused_with_the_fix():
-    from arm_sim.node_params import SIMULATOR
+    from arm_sim.simulator_params import SIMULATOR
 
     p = {
         "arm.joint_lower_limits": [-1.0, -1.0, -1.0],

@@ -25,8 +25,8 @@ setup(
         ],
         # the declared registry of the graph's nodes (arm_sim.registry)
         "arm.parameters": [
-            "controller = arm_control.node_params:CONTROLLER",
-            "trajectory = arm_control.node_params:TRAJECTORY",
+            "controller = arm_control.controller_params:CONTROLLER",
+            "trajectory = arm_control.trajectory_params:TRAJECTORY",
         ],
         "arm.nodes": [
             "controller = arm_control.controller_node:ControllerNode",

@@ -25,10 +25,10 @@ setup(
         ],
         # the declared registry of the graph's nodes (arm_sim.registry)
         "arm.parameters": [
-            "simulator = arm_sim.node_params:SIMULATOR",
-            "recorder = arm_sim.node_params:RECORDER",
-            "foxglove_bridge = arm_sim.node_params:FOXGLOVE_BRIDGE",
-            "bringup = arm_sim.node_params:BRINGUP",
+            "simulator = arm_sim.simulator_params:SIMULATOR",
+            "recorder = arm_sim.recorder_params:RECORDER",
+            "foxglove_bridge = arm_sim.bridge_params:FOXGLOVE_BRIDGE",
+            "bringup = arm_sim.bringup_params:BRINGUP",
         ],
         "arm.nodes": [
             "simulator = arm_sim.simulator_node:SimulatorNode",

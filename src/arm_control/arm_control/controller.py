@@ -31,9 +31,9 @@ from arm_control.state import ControlState
 from arm_control.tasks import TASKS, Task, task_class
 from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_msgs_py.reference import Reference
+from arm_sim.arm_params import ARM_PARAMS, arm_from_params
 from arm_sim.kernels import all_finite
 from arm_sim.model import safe_torque
-from arm_sim.node_params import ARM_PARAMS, arm_from_params
 from arm_sim.robot_model import RobotModel
 from arm_sim.world import WORLD_PARAMS, Obstacles
 

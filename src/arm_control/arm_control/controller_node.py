@@ -27,7 +27,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from arm_control.node_params import CONTROLLER, OPTION_NAMES, apply_options
+from arm_control.controller_params import CONTROLLER, OPTION_NAMES, apply_options
 from arm_control.state_paths import DdsStates, StatePath
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names

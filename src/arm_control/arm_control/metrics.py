@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from arm_control.tasks import TASKS
-from arm_sim.node_params import ARM_PARAMS, arm_from_params
+from arm_sim.arm_params import ARM_PARAMS, arm_from_params
 from arm_sim.world import Obstacles
 
 if TYPE_CHECKING:

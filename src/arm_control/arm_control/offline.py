@@ -32,8 +32,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from arm_control.controller_params import OPTION_NAMES, apply_options
 from arm_control.metrics import compute_metrics, format_table
-from arm_control.node_params import OPTION_NAMES, apply_options
 from arm_control.rundata import RunData
 from arm_sim.scenario import Scenario, check_scenario, checked_changes, load_scenario
 from arm_sim.stepping import PROTOCOL_PARAMS, TIME_EPS, SteppingCore

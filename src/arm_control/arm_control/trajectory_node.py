@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_control.goals import GoalError, plan_to_goal
-from arm_control.node_params import TRAJECTORY, trajectory_joints
+from arm_control.trajectory_params import TRAJECTORY, trajectory_joints
 from arm_msgs_py import names, qos
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.configuration import parse_configuration
@@ -36,7 +36,7 @@ from arm_msgs_py.parse import (
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, profile
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
-from arm_sim.node_params import arm_values
+from arm_sim.arm_params import arm_values
 from arm_sim.registry import all_parameter_names
 from arm_sim.world import Obstacles
 

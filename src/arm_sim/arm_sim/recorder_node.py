@@ -45,7 +45,7 @@ from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
 from arm_sim.bagwriter import BagWriter, offered_qos
 from arm_sim.msgtypes import message_class, starts_with_stamp
-from arm_sim.node_params import RECORDER
+from arm_sim.recorder_params import RECORDER
 from arm_sim.scenario import load_scenario
 
 __all__ = ["RECORD_QOS", "RecorderNode", "main"]

@@ -29,7 +29,7 @@ from typing import Any
 import yaml
 
 from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, did_you_mean, flatten
-from arm_sim.node_params import BRINGUP
+from arm_sim.bringup_params import BRINGUP
 from arm_sim.registry import node_parameters
 from arm_sim.world import WORLD_NAMES
 
@@ -185,7 +185,7 @@ def checked_changes(scen, nodes, changes) -> list:
     """``bringup.set_parameters`` checked as the node would check it at that time: a node
     of this run, a parameter it declares and may change, a value it accepts with the rest
     of its scenario (ParamError saying which and why)."""
-    from arm_sim.node_params import ParameterChange
+    from arm_sim.bringup_params import ParameterChange
 
     tables = node_parameters()
     out = []

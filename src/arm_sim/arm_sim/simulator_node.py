@@ -60,10 +60,11 @@ from arm_msgs_py.realtime import ProcessPolicy, effective_parameters, priority
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, TOPIC_QOS, VIEW_QOS
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
+from arm_sim.arm_params import joint_limits
 from arm_sim.command_paths import CommandPath, DdsCommands
 from arm_sim.deadline import DeadlineLoop
-from arm_sim.node_params import SIMULATOR, joint_limits
 from arm_sim.registry import all_parameter_names
+from arm_sim.simulator_params import SIMULATOR
 from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
 from arm_sim.urdf import arm_urdf
 

@@ -28,7 +28,7 @@ from arm_control.tasks.base import BarrierTask, Reference
 from arm_control.tasks.joint_limit_rows import joint_limit_rows
 from arm_msgs_py.names import joint_names
 from arm_msgs_py.paramspec import ParamError, ParamSpec
-from arm_sim.node_params import joint_limits
+from arm_sim.arm_params import joint_limits
 from arm_sim.world import Obstacles
 
 __all__ = ["JointLimitTask"]

@@ -1,0 +1,165 @@
+"""The arm's description as parameters: the table every node that models the arm shares
+(simulator, controller, trajectory), and what it builds (the :class:`~arm_sim.model.PlanarArm`,
+the joint limits).  The obstacles are world state (:data:`arm_sim.world.WORLD_PARAMS`)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim.model import PlanarArm
+from arm_sim.urdf import DEFAULT_LINK_RADIUS, UrdfError, planar_arm_from_urdf
+
+__all__ = [
+    "ARM_NAMES",
+    "ARM_PARAMS",
+    "LINK_NAMES",
+    "arm_from_params",
+    "arm_joints",
+    "arm_values",
+    "joint_limits",
+]
+
+# The seed's arm: three 1 m uniform rods of 1 kg (I = m l^2 / 12 about the centre).
+ARM_PARAMS = (
+    ParamSpec(
+        "arm.link_lengths",
+        "double_array",
+        [1.0, 1.0, 1.0],
+        "link lengths l_i [m], > 0",
+        low=1e-6,
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.link_masses",
+        "double_array",
+        [1.0, 1.0, 1.0],
+        "link masses m_i [kg], > 0",
+        low=1e-9,
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.com_fractions",
+        "double_array",
+        [0.5, 0.5, 0.5],
+        "centre of mass of link i at com_fraction_i * l_i along the link [-], in [0, 1]",
+        low=0.0,
+        high=1.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.link_inertias",
+        "double_array",
+        [1.0 / 12.0] * 3,
+        "rotational inertia of link i about its centre of mass [kg m^2], >= 0",
+        low=0.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.gravity",
+        "double",
+        9.81,
+        "gravity along -y [m/s^2]",
+        low=0.0,
+        high=100.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.joint_lower_limits",
+        "double_array",
+        [],
+        "lower position limit of each joint [rad]; [] = none",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.joint_upper_limits",
+        "double_array",
+        [],
+        "upper position limit of each joint [rad]; [] = none",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.link_radius",
+        "double",
+        DEFAULT_LINK_RADIUS,
+        "radius of each link's capsule [m]: what the MuJoCo engine collides with the "
+        "obstacles, and the URDF's collision and visual geometry",
+        low=1e-4,
+        high=1.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.urdf",
+        "string",
+        "",
+        "a planar URDF file that is the arm: its links give link_lengths, link_masses, "
+        "com_fractions, link_inertias (and the joint limits, where it has them), which then "
+        "need not be given; '' = the arm.* numbers",
+        read_only=True,
+    ),
+)
+ARM_NAMES = frozenset(s.name for s in ARM_PARAMS)
+LINK_NAMES = ("arm.link_lengths", "arm.link_masses", "arm.com_fractions", "arm.link_inertias")
+
+
+def arm_values(p: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``arm.*`` values in effect: those given, or, with ``arm.urdf``, the URDF's links
+    (and its joint limits where none are given); ParamError naming the file if it cannot
+    be the arm."""
+    v = {k: p[k] for k in ARM_NAMES if k in p}
+    path = v.get("arm.urdf") or ""
+    if not path:
+        return v
+    try:
+        u = planar_arm_from_urdf(Path(path))
+    except UrdfError as exc:
+        raise ParamError(f"arm.urdf: {path}: {exc}") from exc
+    v.update(zip(LINK_NAMES, (u.link_lengths, u.link_masses, u.com_fractions, u.link_inertias)))
+    if u.lower and not v.get("arm.joint_lower_limits") and not v.get("arm.joint_upper_limits"):
+        v["arm.joint_lower_limits"], v["arm.joint_upper_limits"] = u.lower, u.upper
+    return v
+
+
+def arm_joints(p: Mapping[str, Any]) -> int:
+    """The number of joints of the arm the parameters declare."""
+    return len(arm_values(p)["arm.link_lengths"])
+
+
+def arm_from_params(p: Mapping[str, Any]) -> PlanarArm:
+    """The PlanarArm of the ``arm.*`` parameters; ParamError if they do not fit together."""
+    v = arm_values(p)
+    try:
+        return PlanarArm(
+            v["arm.link_lengths"],
+            v["arm.link_masses"],
+            v["arm.com_fractions"],
+            v["arm.link_inertias"],
+            v["arm.gravity"],
+        )
+    except ValueError as exc:
+        raise ParamError(f"arm.{exc}") from exc
+
+
+def joint_limits(p: Mapping[str, Any], n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The validated joint limits ``(lower, upper)`` [rad] of the ``arm.*`` parameters for
+    an ``n``-joint arm (None: unlimited); ParamError with the reason."""
+    v = arm_values(p)
+    lo, hi = v.get("arm.joint_lower_limits") or [], v.get("arm.joint_upper_limits") or []
+    if not lo and not hi:
+        return None
+    lower, upper = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if lower.shape != (n,) or upper.shape != (n,):
+        raise ParamError(
+            f"arm.joint_lower_limits, arm.joint_upper_limits: expected {n} values each (one per "
+            f"joint), got {lower.size} and {upper.size}"
+        )
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
+        raise ParamError(
+            "arm.joint_lower_limits, arm.joint_upper_limits: finite, and lower < upper for "
+            f"every joint; got {lower.tolist()} and {upper.tolist()}"
+        )
+    return lower, upper
