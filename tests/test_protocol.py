@@ -19,9 +19,12 @@ from arm_control.trajectories import Trajectory
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py.reference import Reference
 from arm_sim.physics import ArmPhysics
-from arm_sim.stepping import SteppingCore
+from arm_sim.simulator_params import SIMULATOR
+from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
 
 from conftest import seed_arm
+
+SIM_DEFAULTS = SIMULATOR.check({})
 
 MS = 1_000_000  # ns
 
@@ -62,7 +65,9 @@ def make_core(lockstep=True, **kw):
     physics = ArmPhysics(seed_arm(), dt=1e-3, substeps=2)
     physics.reset([0.3, -0.2, 0.1])
     out, clock = SimOut(), Clock()
-    core = SteppingCore(physics, out, lockstep=lockstep, clock=clock, **kw)
+    # the simulator table's values, but no wall-clock start delay unless a test asks
+    protocol = {k: SIM_DEFAULTS[k] for k in PROTOCOL_PARAMS} | {"start_delay": 0.0} | kw
+    core = SteppingCore(physics, out, lockstep=lockstep, clock=clock, **protocol)
     return core, out, clock
 
 

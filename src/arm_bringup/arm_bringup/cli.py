@@ -31,27 +31,14 @@ import argparse
 import os
 import sys
 
+from arm_sim.scenario import add_scenario_arguments, scenario_arguments
+
 __all__ = ["main", "parse_args"]
 
 
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog="bringup", description=__doc__.split("\n\n")[0])
-    parser.add_argument(
-        "scenario",
-        nargs="?",
-        default=None,
-        help="scenario parameter file (config/scenarios/*.yaml); before or after the options",
-    )
-    parser.add_argument(
-        "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
-    )
-    parser.add_argument(
-        "--params",
-        nargs="+",
-        default=[],
-        metavar="EXTRA.yaml",
-        help="parameter files that override the scenario, in order",
-    )
+    add_scenario_arguments(parser)
     parser.add_argument(
         "--record",
         metavar="DIR",
@@ -93,11 +80,7 @@ def parse_args(argv):
             "--composed and --in-process: choose one (--composed runs the simulator "
             "and the controller here, --in-process every node)"
         )
-    if args.scenario is None:
-        # "--params X.yaml scenario.yaml": the scenario is the file after the --params files
-        if len(args.params) < 2:
-            parser.error("the following arguments are required: scenario")
-        args.scenario = args.params.pop()
+    scenario_arguments(parser, args)
     return args
 
 

@@ -31,7 +31,7 @@ from arm_control.state import ControlState
 from arm_control.tasks import TASKS, Task, task_class
 from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_msgs_py.reference import Reference
-from arm_sim.arm_params import ARM_PARAMS, arm_from_params
+from arm_sim.arm_params import ARM_PARAMS, TORQUE_LIMITS, arm_from_params, torque_limits
 from arm_sim.kernels import all_finite
 from arm_sim.model import safe_torque
 from arm_sim.robot_model import RobotModel
@@ -58,13 +58,7 @@ def control_law_params() -> tuple[ParamSpec, ...]:
             f"tasks in priority order, highest first; known: {sorted(TASKS)}",
         ),
         *(spec for cls in TASKS.values() for spec in cls.parameters()),
-        ParamSpec(
-            "torque_limits",
-            "double_array",
-            [],
-            "actuator limits per joint [N m] (> 0); the lowest-priority levels give way first "
-            "when the stack asks for more; [] = unlimited",
-        ),
+        TORQUE_LIMITS,
         ParamSpec(
             "disturbance_observer.enabled",
             "bool",
@@ -128,20 +122,6 @@ def build_stack(p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> Task
         if name not in names and cls.available(p, arm.n, world):
             build_task(name, p, arm.n, world)
     return TaskStack([build_task(t, p, arm.n, world) for t in names], p["singularity_threshold"])
-
-
-def torque_limits(p: Mapping[str, Any], n: int) -> np.ndarray | None:
-    """The validated ``torque_limits`` of control-law parameters (None: unlimited)."""
-    values = list(p["torque_limits"] or [])
-    if not values:
-        return None
-    arr = np.asarray(values, dtype=float)
-    if arr.shape != (n,) or np.any(np.isnan(arr)) or np.any(arr <= 0.0):
-        raise ParamError(
-            f"torque_limits: expected {n} values > 0 [N m] (inf allowed), or [] for none; "
-            f"got {values}"
-        )
-    return arr
 
 
 def _copy(a: np.ndarray | None) -> np.ndarray | None:

@@ -35,7 +35,14 @@ import numpy as np
 from arm_control.controller_params import OPTION_NAMES, apply_options
 from arm_control.metrics import compute_metrics, format_table
 from arm_control.rundata import RunData
-from arm_sim.scenario import Scenario, check_scenario, checked_changes, load_scenario
+from arm_sim.scenario import (
+    Scenario,
+    add_scenario_arguments,
+    check_scenario,
+    checked_changes,
+    load_scenario,
+    scenario_arguments,
+)
 from arm_sim.stepping import PROTOCOL_PARAMS, TIME_EPS, SteppingCore
 
 __all__ = ["Bus", "ControllerOutage", "RunData", "run_scenario"]
@@ -287,19 +294,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="offline", description="Run a scenario closed loop without ROS."
     )
-    parser.add_argument("scenario", help="scenario parameter file (config/scenarios/*.yaml)")
-    parser.add_argument(
-        "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
-    )
-    parser.add_argument(
-        "--params",
-        nargs="+",
-        default=[],
-        metavar="EXTRA.yaml",
-        help="parameter files that override the scenario, in order (as bringup's)",
-    )
+    add_scenario_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON")
     args = parser.parse_args(argv)
+    scenario_arguments(parser, args)
     try:
         data = run_scenario(args.scenario, args.duration, params=args.params)
     except (ValueError, OSError) as exc:

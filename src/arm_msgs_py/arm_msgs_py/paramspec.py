@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from arm_msgs_py.paramtypes import make_values, values_class
+
 __all__ = [
     "did_you_mean",
     "flatten",
@@ -181,6 +183,7 @@ class NodeParameters:
     build: Callable[[Mapping[str, Any]], Any] | None = None
     joints: Callable[[Mapping[str, Any]], int] | None = None
     names: frozenset[str] = field(init=False)
+    Values: type = field(init=False, repr=False)  # the typed, frozen values (paramtypes)
 
     def __post_init__(self) -> None:
         names = [s.name for s in self.specs]
@@ -188,6 +191,12 @@ class NodeParameters:
         if twice:
             raise ValueError(f"{self.node}: parameter(s) {twice} declared twice")
         object.__setattr__(self, "names", frozenset(names))
+        object.__setattr__(self, "Values", values_class(self.node, self.specs))
+
+    def values(self, checked: Mapping[str, Any]) -> Any:
+        """The typed, frozen :attr:`Values` of values :meth:`check` returned (or of a
+        node's declared parameters): attributes, nested by dotted name."""
+        return make_values(self.Values, checked)
 
     def check(self, values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
         """Defaults overridden by ``values``, each checked (see :func:`check_params`);

@@ -15,6 +15,8 @@ from arm_sim.model import PlanarArm
 from arm_sim.urdf import DEFAULT_LINK_RADIUS, UrdfError, planar_arm_from_urdf
 
 __all__ = [
+    "TORQUE_LIMITS",
+    "torque_limits",
     "ARM_NAMES",
     "ARM_PARAMS",
     "LINK_NAMES",
@@ -163,3 +165,28 @@ def joint_limits(p: Mapping[str, Any], n: int) -> tuple[np.ndarray, np.ndarray] 
             f"every joint; got {lower.tolist()} and {upper.tolist()}"
         )
     return lower, upper
+
+
+# the actuators' limits: one spec for every node that applies or plans within them
+TORQUE_LIMITS = ParamSpec(
+    "torque_limits",
+    "double_array",
+    [],
+    "actuator torque limit per joint [N m], > 0; [] = unlimited (the controller: the "
+    "lowest-priority levels give way first when the stack asks for more)",
+    low=1e-9,
+)
+
+
+def torque_limits(p: Mapping[str, Any], n: int) -> np.ndarray | None:
+    """The ``torque_limits`` of checked values for an arm of ``n`` joints (None: unlimited);
+    ParamError if there is not one per joint (each value was checked by its spec)."""
+    values = list(p["torque_limits"] or [])
+    if not values:
+        return None
+    if len(values) != n:
+        raise ParamError(
+            f"torque_limits: expected {n} values > 0 [N m] (one per joint), or [] for none; "
+            f"got {values}"
+        )
+    return np.asarray(values, dtype=float)

@@ -17,7 +17,7 @@ __all__ = [
 BRIDGE_CAPABILITIES = ("client_publish", "parameters", "time")
 
 
-def _check_bridge(p: Mapping[str, Any]) -> dict[str, Any]:
+def _check_bridge(p: Mapping[str, Any]) -> Any:
     for key in ("topics", "client_topics"):
         bad = [t for t in p[key] if not t.startswith("/")]
         if bad:
@@ -28,7 +28,7 @@ def _check_bridge(p: Mapping[str, Any]) -> dict[str, Any]:
     bad = [w for w in p["writable_parameters"] if "." not in w]
     if bad:
         raise ParamError(f"writable_parameters: patterns of <node>.<param> (fnmatch), got {bad}")
-    return dict(p)
+    return FOXGLOVE_BRIDGE.values(p)  # typed and frozen
 
 
 FOXGLOVE_BRIDGE = NodeParameters(

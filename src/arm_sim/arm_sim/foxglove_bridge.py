@@ -111,7 +111,7 @@ class FoxgloveBridge(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("foxglove_bridge", **kwargs)
         p = FOXGLOVE_BRIDGE.validate(declare_specs(self, FOXGLOVE_BRIDGE.specs))
-        self.only = set(p["topics"])
+        self.only = set(p.topics)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self._work: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         # wall-clock timers (the graph may run on sim time); the work queue is polled, as
@@ -128,16 +128,16 @@ class FoxgloveBridge(Node):
         self._relay_node = Node(
             "foxglove_bridge_relay", context=self.context, start_parameter_services=False
         )
-        self.max_rate = float(p["max_rate"])
+        self.max_rate = p.max_rate
         self.client_pubs: dict[tuple[int, int], Any] = {}
         # what a client may do (safe defaults: goals, and the controller's and the
         # trajectory's parameters)
         self.policy = ClientPolicy(
-            p["capabilities"],
-            p["client_topics"],
-            p["writable_parameters"],
-            p["max_client_message_bytes"],
-            p["max_client_rate"],
+            p.capabilities,
+            p.client_topics,
+            p.writable_parameters,
+            p.max_client_message_bytes,
+            p.max_client_rate,
         )
         self.client_dropped = 0
         self.last_clock_ns = 0
@@ -146,8 +146,8 @@ class FoxgloveBridge(Node):
         self._listener = _Listener(self)
         self.server = foxglove.start_server(
             name="arm",
-            host=p["host"],
-            port=int(p["port"]),
+            host=p.host,
+            port=p.port,
             capabilities=[
                 cap
                 for name, cap in (
@@ -176,10 +176,10 @@ class FoxgloveBridge(Node):
         self.create_subscription(
             ParameterEvent, "/parameter_events", self.parameters.on_parameter_event, 100
         )
-        self.create_timer(float(p["discovery_period"]), self._discover, clock=wall)
+        self.create_timer(p.discovery_period, self._discover, clock=wall)
         self._discover()
         self.get_logger().info(
-            f"Foxglove WebSocket server on ws://{p['host']}:{self.port} "
+            f"Foxglove WebSocket server on ws://{p.host}:{self.port} "
             "(Foxglove: Open connection > Foxglove WebSocket)"
         )
 

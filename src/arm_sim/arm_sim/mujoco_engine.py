@@ -50,6 +50,8 @@ import numpy as np
 from arm_sim import kernels
 from arm_sim.model import PlanarArm
 from arm_sim.physics import NO_CONTACT, ArmPhysics, Contacts, Friction
+from arm_sim.urdf import DEFAULT_LINK_RADIUS
+from arm_sim.world import OBSTACLE_RADIUS
 
 __all__ = [
     "CONTACT_SOLIMP",
@@ -80,8 +82,8 @@ def arm_mjcf(
     infinite_lines: bool = False,
     viscous: Sequence[float] | None = None,
     joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
-    link_radius: float = 0.04,
-    obstacle_radius: float = 0.01,
+    link_radius: float = DEFAULT_LINK_RADIUS,
+    obstacle_radius: float = OBSTACLE_RADIUS,
 ) -> str:
     """The MJCF of the arm (and its world) as described in the module doc."""
     n = arm.n
@@ -142,8 +144,8 @@ class MujocoPhysics(ArmPhysics):
         joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
         obstacles: np.ndarray | None = None,
         infinite_lines: bool = False,
-        link_radius: float = 0.04,
-        obstacle_radius: float = 0.01,
+        link_radius: float = DEFAULT_LINK_RADIUS,
+        obstacle_radius: float = OBSTACLE_RADIUS,
     ) -> None:
         super().__init__(arm, friction, torque_limits, dt, substeps, joint_limits)
         import mujoco  # here: the native engine never loads it

@@ -70,8 +70,8 @@ class RecorderNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", **kwargs)
         p = RECORDER.validate(declare_specs(self, RECORDER.specs))
-        topics = p["topics"] or sorted(names.TOPIC_TYPES)
-        out = p["output"] or time.strftime("bags/run_%Y%m%d_%H%M%S")
+        topics = p.topics or sorted(names.TOPIC_TYPES)
+        out = p.output or time.strftime("bags/run_%Y%m%d_%H%M%S")
         self.path = Path(out)
         if self.path.exists():
             raise ValueError(
@@ -80,14 +80,14 @@ class RecorderNode(Node):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         custom = {}
-        if p["scenario_files"]:
-            scen = load_scenario(*p["scenario_files"])
+        if p.scenario_files:
+            scen = load_scenario(*p.scenario_files)
             custom["arm.scenario"] = yaml.safe_dump(scen.document(), sort_keys=True)
         self.writer = BagWriter(
             self.path,
-            p["compression"],
-            max_size=p["max_bag_size"],
-            max_duration_ns=int(round(p["max_bag_duration"] * 1e9)),
+            p.compression,
+            max_size=p.max_bag_size,
+            max_duration_ns=int(round(p.max_bag_duration * 1e9)),
             custom_data=custom,
         )
         self.connections = {}

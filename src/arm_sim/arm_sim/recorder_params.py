@@ -13,11 +13,11 @@ __all__ = [
 ]
 
 
-def _check_recorder(p: Mapping[str, Any]) -> dict[str, Any]:
+def _check_recorder(p: Mapping[str, Any]) -> Any:
     unknown = [t for t in p["topics"] if t not in names.TOPIC_TYPES]
     if unknown:
         raise ParamError(f"topics: unknown {unknown}; known: {sorted(names.TOPIC_TYPES)}")
-    return dict(p)
+    return RECORDER.values(p)  # typed and frozen
 
 
 RECORDER = NodeParameters(

@@ -21,6 +21,7 @@ Pure Python (PyYAML).
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +36,9 @@ from arm_sim.world import WORLD_NAMES
 
 __all__ = [
     "COMMON",
+    "add_scenario_arguments",
     "checked_changes",
+    "scenario_arguments",
     "Scenario",
     "ScenarioError",
     "check_scenario",
@@ -213,3 +216,34 @@ def checked_changes(scen, nodes, changes) -> list:
         table.validate({**values, c.name: value}, strict=False)
         out.append(ParameterChange(c.t, c.node, c.name, value))
     return out
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """A scenario file and its overlays on a command line, as bringup and the offline loop
+    take them: ``SCENARIO [--duration S] [--params EXTRA.yaml ...]``, the scenario before
+    or after the options (see :func:`scenario_arguments`)."""
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario parameter file (config/scenarios/*.yaml); before or after the options",
+    )
+    parser.add_argument(
+        "--duration", type=float, default=None, help="sim time to run [s] (default: the scenario's)"
+    )
+    parser.add_argument(
+        "--params",
+        nargs="+",
+        default=[],
+        metavar="EXTRA.yaml",
+        help="parameter files that override the scenario, in order",
+    )
+
+
+def scenario_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Complete what :func:`add_scenario_arguments` parsed: ``--params X.yaml S.yaml`` with
+    no scenario before it ends with the scenario (a usage error if there is none)."""
+    if args.scenario is None:
+        if len(args.params) < 2:
+            parser.error("the following arguments are required: scenario")
+        args.scenario = args.params.pop()

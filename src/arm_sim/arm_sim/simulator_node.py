@@ -87,6 +87,7 @@ class SimulatorNode(Node):
             self.set_parameters([Parameter("use_sim_time", value=False)])
         self.p = declare_specs(self, SIMULATOR.specs, self._on_params, all_parameter_names)
         self.physics, q0, qd0, obstacles, _ = SIMULATOR.validate(self.p)
+        self.params = SIMULATOR.values(self.p)  # typed and frozen: a change makes a new one
         self.arm = self.physics.arm
         self.joint_names = names.joint_names(self.arm.n)
         self.physics.reset(q0, qd0)
@@ -100,8 +101,8 @@ class SimulatorNode(Node):
         self.watch_clock_out = ClockFiller()
         self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state (the watch's)
         self.X_out = np.zeros(3)  # the same, for the published messages
-        self.lockstep = self.p["mode"] == "lockstep"
-        base = 0 if self.lockstep else int(self.p["realtime_priority"])
+        self.lockstep = self.params.mode == "lockstep"
+        base = 0 if self.lockstep else int(self.params.realtime_priority)
         # real time: the executor thread (commands; composed, setpoints and parameters) takes
         # the interpreter lock the stepping thread needs: below it, so that no other process
         # preempts it while it holds the lock (run_nodes and bringup apply it)
@@ -118,7 +119,7 @@ class SimulatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
         # the world is static: its markers are built once
         self.markers_out = MarkersFiller(
-            obstacles.drawn_lines(), obstacles.band_lines(), self.p["path_length"]
+            obstacles.drawn_lines(), obstacles.band_lines(), self.params.path_length
         )
         # contacts (the MuJoCo engine's, with obstacles): the net force on its topic, the
         # points and arrows in the markers, counted on /diagnostics
@@ -158,9 +159,9 @@ class SimulatorNode(Node):
                 data=arm_urdf(
                     self.arm,
                     self.joint_names,
-                    self.p["torque_limits"] or None,
+                    self.params.torque_limits or None,
                     *(limits if limits is not None else (None, None)),
-                    radius=self.p["arm.link_radius"],
+                    radius=self.params.arm.link_radius,
                 )
             )
         )
@@ -174,7 +175,7 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f"{self.arm.n}-link arm, {self.physics.engine} engine, dt {self.physics.dt * 1e3:g} ms "
             f"x {self.physics.substeps} RK4, "
-            f"mode {self.p['mode']}; waiting for {self.p['wait_for_subscribers']} subscriber(s) on {names.JOINT_STATES}"
+            f"mode {self.params.mode}; waiting for {self.params.wait_for_subscribers} subscriber(s) on {names.JOINT_STATES}"
         )
 
     def _protocol(self) -> dict:
@@ -201,6 +202,7 @@ class SimulatorNode(Node):
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
         self.p.update(changes)  # the physics parameters are read-only; the rest apply at once
+        self.params = SIMULATOR.values(self.p)  # one new value: a reader sees old or new
         if hasattr(self, "core"):
             self.core.set(**{k: v for k, v in changes.items() if k in PROTOCOL_PARAMS})
             self.publish_pending()  # a held state that was let go (hold_at)
@@ -228,16 +230,16 @@ class SimulatorNode(Node):
     def _emit_locked(self, stamp_ns: int, ticks: int, q, qd, tau, contacts) -> None:
         # the state first: it is what the controller waits for
         self.pub_state.publish(self.state_out.fill(stamp_ns, q, qd, tau))
-        p = self.p
+        p = self.params
         if self.core.clock_due(ticks):
             self.pub_clock.publish(self.clock_out.fill(stamp_ns))
         X = self.X_out
         self.arm.end_effector(q, X)
-        if ticks % p["pose_every"] == 0 and self.pub_pose.get_subscription_count():
+        if ticks % p.pose_every == 0 and self.pub_pose.get_subscription_count():
             self.pub_pose.publish(self.pose_out.fill(stamp_ns, X[0], X[1], X[2]))
         if self.has_contacts:
             self._contacts(stamp_ns, contacts)
-        if ticks % p["marker_every"] == 0:
+        if ticks % p.marker_every == 0:
             self.markers_out.add_path_point(X[1], X[2])
             if self.has_contacts:
                 self.markers_out.set_contacts(contacts.points, contacts.forces)
@@ -281,7 +283,7 @@ class SimulatorNode(Node):
         if core.holding != self._hold_reported:  # a hold on /diagnostics at once (bringup)
             self._hold_reported = core.holding
             self._publish_diagnostics()
-        subscribed = self.pub_state.get_subscription_count() >= self.p["wait_for_subscribers"]
+        subscribed = self.pub_state.get_subscription_count() >= self.params.wait_for_subscribers
         ready = subscribed and self.path.ready()
         was_started = core.started
         with core.lock:

@@ -5,13 +5,21 @@ validated against every node it configures."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
-from arm_sim.arm_params import ARM_PARAMS, arm_from_params, arm_joints, joint_limits
+from arm_sim.arm_params import (
+    ARM_PARAMS,
+    TORQUE_LIMITS,
+    arm_from_params,
+    arm_joints,
+    joint_limits,
+    torque_limits,
+)
 from arm_sim.physics import STICTION_VELOCITY, STRIBECK_VELOCITY, ArmPhysics, Friction
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
@@ -63,14 +71,7 @@ _PHYSICS_PARAMS = (
         low=1e-6,
         read_only=True,
     ),
-    ParamSpec(
-        "torque_limits",
-        "double_array",
-        [],
-        "actuator torque limit per joint [N m]; [] = unlimited",
-        low=1e-9,
-        read_only=True,
-    ),
+    dataclasses.replace(TORQUE_LIMITS, read_only=True),  # the actuators the simulator has
     ParamSpec(
         "initial_positions", "double_array", [0.0, 0.0, 0.0], "q at t = 0 [rad]", read_only=True
     ),
@@ -184,7 +185,7 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             stiction_velocity=p["friction.stiction_velocity"],
         )
         common = dict(
-            torque_limits=p["torque_limits"] or None,
+            torque_limits=torque_limits(p, n),
             dt=p["control_period"],
             substeps=int(p["substeps"]),
             joint_limits=joint_limits(p, n),

@@ -124,20 +124,24 @@ class SteppingStats:
 
 
 class SteppingCore:
-    """The simulator's protocol around one :class:`ArmPhysics` (see the module doc)."""
+    """The simulator's protocol around one :class:`ArmPhysics` (see the module doc).
+
+    The :data:`PROTOCOL_PARAMS` are the simulator table's (:data:`~arm_sim.simulator_params.SIMULATOR`),
+    required here, never defaulted a second time; ``state_repeat`` is the node's.
+    """
 
     def __init__(
         self,
         physics: ArmPhysics,
         out: StepOutputs,
         *,
-        lockstep: bool = True,
-        command_timeout: float = 1.0,
-        start_delay: float = 0.0,
-        stop_time: float = 0.0,
-        safe_damping: float = 2.0,
-        hold_at=(),
-        clock_every: int = 1,
+        lockstep: bool,
+        command_timeout: float,
+        start_delay: float,
+        stop_time: float,
+        safe_damping: float,
+        hold_at,
+        clock_every: int,
         state_repeat: float = 0.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:

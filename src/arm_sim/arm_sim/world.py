@@ -27,6 +27,7 @@ from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_sim import kernels
 
 __all__ = [
+    "OBSTACLE_RADIUS",
     "WORLD_PARAMS",
     "Obstacles",
     "closest_point",
@@ -34,6 +35,7 @@ __all__ = [
     "safety_band_outline",
 ]
 
+OBSTACLE_RADIUS = 0.01  # [m]: half the thickness of an obstacle (obstacles.radius)
 WORLD_PARAMS = (
     ParamSpec(
         "obstacles.segments",
@@ -54,7 +56,7 @@ WORLD_PARAMS = (
     ParamSpec(
         "obstacles.radius",
         "double",
-        0.01,
+        OBSTACLE_RADIUS,
         "half the thickness of each obstacle: the radius of the capsule the MuJoCo engine "
         "collides the links with [m] (the controller keeps centre lines safety_distance apart)",
         low=1e-4,

@@ -63,7 +63,7 @@ class JointLimitTask(BarrierTask):
             )
         return cls(cls.param(p, "kp"), cls.param(p, "kd"), *limits, cls.param(p, "margin"))
 
-    def __init__(self, kp: float, kd: float, lower, upper, margin: float = 0.05) -> None:
+    def __init__(self, kp: float, kd: float, lower, upper, margin: float = default_margin) -> None:
         super().__init__(kp, kd)
         self.lower = np.ascontiguousarray(lower, dtype=float)
         self.upper = np.ascontiguousarray(upper, dtype=float)

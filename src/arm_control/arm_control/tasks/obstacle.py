@@ -113,7 +113,7 @@ class ObstacleAvoidanceTask(BarrierTask):
         kd: float,
         world: Obstacles,
         n: int = 3,
-        margin: float = 0.02,
+        margin: float = default_margin,
         whole_arm: bool = True,
     ) -> None:
         super().__init__(kp, kd)
