@@ -17,6 +17,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- the MuJoCo engine and the spatial arms (any serial URDF): rosdep keys of PyPI wheels -->
+  <exec_depend>python3-mujoco-pip</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

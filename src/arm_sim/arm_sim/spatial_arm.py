@@ -1,0 +1,368 @@
+"""A serial arm of any URDF in three dimensions, through Pinocchio: the robot-model
+interface's second implementation (the first, :class:`arm_sim.model.PlanarArm`, stays the
+planar arms').
+
+* **The chain.**  The URDF may hold revolute, continuous and prismatic joints about any
+  axis, fixed joints and inertias anywhere.  ``joints`` names the controlled joints, base
+  to tip (default: those on the way to ``end_effector``, or every movable joint that
+  mimics none); the other movable joints (the
+  Panda's fingers) are locked at ``locked`` (default: 0, or the nearest limit), and what
+  they carry is welded to their parent (Pinocchio's reduced model).  ``end_effector``
+  names the controlled frame (default: the child link of the last controlled joint).
+* **Refused, with the reason:** a floating or planar joint (a floating base), a link that
+  is the child of two joints (a closed loop), more than one root, a controlled joint that
+  mimics another, controlled joints that are not one chain in order, a joint or frame
+  that is not there.
+* **Coordinates.**  The controlled frame's operational coordinates are
+  ``x, y, z, rx, ry, rz``: its origin in the world [m], and its orientation as a rotation
+  vector ``log(R)`` [rad].  The Jacobian's rows are the origin's velocity and the frame's
+  angular velocity, both in world axes (Pinocchio's ``LOCAL_WORLD_ALIGNED``), so its
+  rotation rows are not the rotation vector's derivative; an orientation error is taken on
+  SO(3) (``log(R_des R^T)``), never as a difference of rotation vectors.  ``Jdot qd`` is the
+  frame's classical acceleration at ``qdd = 0``.
+* **Gravity** points along -z (the URDF convention).  ``q`` are joint angles and
+  displacements (a continuous joint's angle, not Pinocchio's (cos, sin) pair).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from arm_sim.model import ArmTerms, check_vector
+from arm_sim.robot_files import resolve
+from arm_sim.robot_model import RobotModel
+
+__all__ = ["SPATIAL_COORDINATES", "SpatialArm", "UrdfChainError", "urdf_joints"]
+
+SPATIAL_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
+MOVABLE = ("revolute", "continuous", "prismatic")
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class UrdfChainError(ValueError):
+    """A URDF this model cannot take, or names that are not in it; the message says why."""
+
+
+def urdf_joints(text: str) -> list[dict]:
+    """The joints of a URDF document (name, type, parent, child, mimic), checked for a
+    fixed-base tree (UrdfChainError with the reason)."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise UrdfChainError(f"not a URDF document: {exc}") from exc
+    if root.tag != "robot":
+        raise UrdfChainError(f"not a URDF document: the root element is <{root.tag}>, not <robot>")
+    links = [link.get("name") for link in root.findall("link")]
+    joints = []
+    for j in root.findall("joint"):
+        mimic = j.find("mimic")
+        joints.append(
+            {
+                "name": j.get("name"),
+                "type": j.get("type"),
+                "parent": j.find("parent").get("link") if j.find("parent") is not None else None,
+                "child": j.find("child").get("link") if j.find("child") is not None else None,
+                "mimic": mimic.get("joint") if mimic is not None else None,
+            }
+        )
+    floating = [j["name"] for j in joints if j["type"] in ("floating", "planar")]
+    if floating:
+        raise UrdfChainError(
+            f"joints {floating} are floating or planar: a floating base is not a fixed-base "
+            "arm (fix the base to the world, or leave those joints out)"
+        )
+    unknown = [j["name"] for j in joints if j["type"] not in (*MOVABLE, "fixed")]
+    if unknown:
+        raise UrdfChainError(f"joints {unknown}: unknown joint type(s)")
+    undeclared = [
+        f"{j['name']}: {end} link {j[end]!r}"
+        for j in joints
+        for end in ("parent", "child")
+        if j[end] not in links
+    ]
+    if undeclared:
+        raise UrdfChainError(f"links not declared: {undeclared}")
+    children: dict[str, list[str]] = {}
+    for j in joints:
+        children.setdefault(j["child"], []).append(j["name"])
+    loops = {link: js for link, js in children.items() if len(js) > 1}
+    if loops:
+        raise UrdfChainError(
+            f"a closed loop: links {sorted(loops)} are each the child of several joints "
+            f"({loops}); a serial arm is a tree"
+        )
+    roots = [link for link in links if link not in children]
+    if len(roots) != 1:
+        raise UrdfChainError(f"expected one root link, found {roots}")
+    return joints
+
+
+class SpatialArm(RobotModel):
+    """A fixed-base serial arm from its URDF, in 3D (module doc)."""
+
+    def __init__(
+        self,
+        urdf: str | Path,
+        joints: Sequence[str] | None = None,
+        end_effector: str | None = None,
+        locked: Mapping[str, float] | None = None,
+        gravity: float = 9.81,
+    ) -> None:
+        path = resolve(urdf)
+        text = path.read_text()
+        declared = urdf_joints(text)
+        self.urdf_path = path
+        full = pin.buildModelFromXML(text)
+        movable = [n for n in full.names[1:]]
+        mimics = {j["name"]: j["mimic"] for j in declared if j["mimic"]}
+        if joints:
+            controlled = list(joints)
+        elif end_effector:  # the movable joints on the way to the frame
+            if not full.existFrame(end_effector):
+                frames = sorted({f.name for f in full.frames})
+                raise UrdfChainError(
+                    f"arm.end_effector: no frame {end_effector!r} in {path.name}; frames: {frames}"
+                )
+            parent = full.frames[full.getFrameId(end_effector)].parentJoint
+            controlled = [full.names[j] for j in _chain(full, parent)]
+        else:
+            controlled = [n for n in movable if n not in mimics]
+        if not controlled:
+            raise UrdfChainError(f"{path.name}: no movable joint to control")
+        missing = [n for n in controlled if n not in movable]
+        if missing:
+            raise UrdfChainError(
+                f"arm.joints: {missing} are not movable joints of {path.name}; it has {movable}"
+            )
+        if len(set(controlled)) != len(controlled):
+            raise UrdfChainError(f"arm.joints: duplicate names in {controlled}")
+        mimicking = [n for n in controlled if n in mimics]
+        if mimicking:
+            raise UrdfChainError(
+                f"arm.joints: {mimicking} mimic {[mimics[n] for n in mimicking]}: a mimic joint "
+                "cannot be controlled on its own (leave it out: it is locked)"
+            )
+        ids = [full.getJointId(n) for n in controlled]
+        for a, b in zip(ids, ids[1:]):
+            if not _is_ancestor(full, a, b):
+                chain = [full.names[i] for i in _chain(full, ids[-1])]
+                raise UrdfChainError(
+                    f"arm.joints: {controlled} are not one chain from base to tip, in order "
+                    f"({full.names[a]} is not before {full.names[b]} on a path); the chain to "
+                    f"{controlled[-1]} is {chain}"
+                )
+        locked_values = {}
+        q_full = pin.neutral(full)
+        locked = dict(locked or {})
+        unknown = [n for n in locked if n not in movable or n in controlled]
+        if unknown:
+            raise UrdfChainError(
+                f"locked: {unknown} are not joints to lock (those are {[n for n in movable if n not in controlled]})"
+            )
+        lock_ids = []
+        for name in movable:
+            if name in controlled:
+                continue
+            jid = full.getJointId(name)
+            jm = full.joints[jid]
+            lo, hi = full.lowerPositionLimit[jm.idx_q], full.upperPositionLimit[jm.idx_q]
+            value = float(locked.get(name, min(max(0.0, lo), hi)))
+            if jm.nq == 1:
+                q_full[jm.idx_q] = value
+            locked_values[name] = value
+            lock_ids.append(jid)
+        self.locked = locked_values
+        model = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full
+        if gravity is None or not math.isfinite(gravity) or gravity < 0.0:
+            raise ValueError(
+                f"gravity: must be finite and >= 0 (it points along -z), got {gravity!r}"
+            )
+        model.gravity.linear = np.array([0.0, 0.0, -float(gravity)])
+        self.gravity = float(gravity)
+        self.model = model
+        self.data = model.createData()
+        self.n = model.nv
+        self._names = tuple(model.names[1:])
+        if list(self._names) != controlled:
+            raise UrdfChainError(f"internal: reduced joints {self._names} != {controlled}")
+        self._continuous = model.nq != model.nv
+        self._neutral = pin.neutral(model)
+        frame = end_effector or _child_link(declared, controlled[-1])
+        if not model.existFrame(frame):
+            frames = sorted({f.name for f in model.frames})
+            raise UrdfChainError(
+                f"arm.end_effector: no frame {frame!r} in {path.name}; frames: {frames}"
+            )
+        self.end_effector_frame = frame
+        self._fid = model.getFrameId(frame)
+        self._zeros = np.zeros(self.n)
+        self._lower = np.tril_indices(self.n, -1)
+        idx_q = [model.joints[i].idx_q for i in range(1, model.njoints)]
+        nq1 = [model.joints[i].nq == 1 for i in range(1, model.njoints)]
+        lower = np.array(
+            [model.lowerPositionLimit[i] if one else -np.inf for i, one in zip(idx_q, nq1)]
+        )
+        upper = np.array(
+            [model.upperPositionLimit[i] if one else np.inf for i, one in zip(idx_q, nq1)]
+        )
+        self.lower = lower
+        self.upper = upper
+        self.effort_limits = np.array(model.effortLimit, dtype=float)
+        self.velocity_limits = np.array(model.velocityLimit, dtype=float)
+
+    # ------------------------------------------------------------------ names
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self._names
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        return SPATIAL_COORDINATES
+
+    def __repr__(self) -> str:
+        return f"SpatialArm({self.urdf_path.name!r}, joints={list(self._names)}, end_effector={self.end_effector_frame!r})"
+
+    # ---------------------------------------------------------------- helpers
+    def _config(self, q) -> np.ndarray:
+        q = check_vector("q", q, self.n)
+        if not self._continuous:
+            return q
+        return pin.integrate(self.model, self._neutral, q)
+
+    def _qd(self, qd) -> np.ndarray:
+        return check_vector("qd", qd, self.n)
+
+    def _mass(self, qc) -> np.ndarray:
+        M = pin.crba(self.model, self.data, qc).copy()
+        M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
+        return M
+
+    def _pose(self) -> tuple[np.ndarray, np.ndarray]:
+        oMf = self.data.oMf[self._fid]
+        return oMf.translation.copy(), oMf.rotation.copy()
+
+    # -------------------------------------------------------------- kinematics
+    def frame_pose(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The controlled frame's origin (3,) and rotation matrix (3, 3) in the world."""
+        pin.framesForwardKinematics(self.model, self.data, self._config(q))
+        return self._pose()
+
+    def forward_kinematics(self, q) -> np.ndarray:
+        p, R = self.frame_pose(q)
+        return np.concatenate([p, pin.log3(R)])
+
+    def end_effector(self, q, out: np.ndarray) -> np.ndarray:
+        out[:] = self.forward_kinematics(q)
+        return out
+
+    def joint_positions(self, q) -> np.ndarray:
+        pin.framesForwardKinematics(self.model, self.data, self._config(q))
+        pts = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
+        return np.array([*pts, self.data.oMf[self._fid].translation])
+
+    def com_positions(self, q) -> np.ndarray:
+        """``(n, 3)``: each moving body's centre of mass (what is welded to it included)."""
+        pin.forwardKinematics(self.model, self.data, self._config(q))
+        return self._coms()
+
+    def _coms(self) -> np.ndarray:
+        m, d = self.model, self.data
+        return np.array([d.oMi[j].act(m.inertias[j].lever) for j in range(1, m.njoints)])
+
+    def jacobian(self, q) -> np.ndarray:
+        qc = self._config(q)
+        pin.computeJointJacobians(self.model, self.data, qc)
+        pin.updateFramePlacements(self.model, self.data)
+        return pin.getFrameJacobian(self.model, self.data, self._fid, _LWA).copy()
+
+    def jacobian_dot_qdot(self, q, qd) -> np.ndarray:
+        qc, qd = self._config(q), self._qd(qd)
+        pin.forwardKinematics(self.model, self.data, qc, qd, self._zeros)
+        a = pin.getFrameClassicalAcceleration(self.model, self.data, self._fid, _LWA)
+        return np.concatenate([a.linear, a.angular])
+
+    # ---------------------------------------------------------------- dynamics
+    def mass_matrix(self, q) -> np.ndarray:
+        return self._mass(self._config(q))
+
+    def bias_forces(self, q, qd) -> np.ndarray:
+        return pin.nonLinearEffects(self.model, self.data, self._config(q), self._qd(qd)).copy()
+
+    def gravity_torques(self, q) -> np.ndarray:
+        return pin.computeGeneralizedGravity(self.model, self.data, self._config(q)).copy()
+
+    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+        tau = check_vector("tau", tau, self.n)
+        return pin.aba(self.model, self.data, self._config(q), self._qd(qd), tau).copy()
+
+    def kinetic_energy(self, q, qd) -> float:
+        return float(pin.computeKineticEnergy(self.model, self.data, self._config(q), self._qd(qd)))
+
+    def potential_energy(self, q) -> float:
+        return float(pin.computePotentialEnergy(self.model, self.data, self._config(q)))
+
+    # ------------------------------------------------------------- all at once
+    def new_terms(self) -> ArmTerms:
+        n = self.n
+        return ArmTerms(
+            np.zeros(n), np.zeros(n), np.zeros((n + 1, 3)), np.zeros((n, 3)), np.zeros(6),
+            np.zeros(6), np.zeros((6, n)), np.zeros(6), np.zeros((n, n)), np.zeros(n),
+            np.zeros(n),
+        )  # fmt: skip
+
+    def terms(self, q, qd, out: ArmTerms | None = None) -> ArmTerms:
+        t = self.new_terms() if out is None else out
+        m, d = self.model, self.data
+        qc, qd_ = self._config(q), self._qd(qd)
+        t.q[:], t.qd[:] = q, qd_
+        pin.forwardKinematics(m, d, qc, qd_, self._zeros)
+        pin.computeJointJacobians(m, d, qc)
+        pin.updateFramePlacements(m, d)
+        p, R = self._pose()
+        t.X[:3], t.X[3:] = p, pin.log3(R)
+        t.J[:] = pin.getFrameJacobian(m, d, self._fid, _LWA)
+        a = pin.getFrameClassicalAcceleration(m, d, self._fid, _LWA)
+        t.Jdot_qd[:3], t.Jdot_qd[3:] = a.linear, a.angular
+        np.dot(t.J, qd_, out=t.Xd)
+        for j in range(1, m.njoints):
+            t.joint_positions[j - 1] = d.oMi[j].translation
+        t.joint_positions[self.n] = d.oMf[self._fid].translation
+        t.com_positions[:] = self._coms()
+        t.A[:] = self._mass(qc)
+        t.b[:] = pin.nonLinearEffects(m, d, qc, qd_)
+        t.gravity[:] = pin.computeGeneralizedGravity(m, d, qc)
+        if out is None:
+            for arr in t:
+                arr.flags.writeable = False
+        return t
+
+
+def _is_ancestor(model, a: int, b: int) -> bool:
+    """Whether joint ``a`` is on the path from the root to joint ``b`` (and not ``b``)."""
+    j = model.parents[b]
+    while j > 0:
+        if j == a:
+            return True
+        j = model.parents[j]
+    return False
+
+
+def _chain(model, j: int) -> list[int]:
+    out = []
+    while j > 0:
+        out.append(j)
+        j = model.parents[j]
+    return out[::-1]
+
+
+def _child_link(joints: list[dict], name: str) -> str:
+    for j in joints:
+        if j["name"] == name:
+            return j["child"]
+    raise UrdfChainError(f"no joint {name!r}")
