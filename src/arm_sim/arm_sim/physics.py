@@ -209,7 +209,13 @@ class ArmPhysics:
         self._t0 = 0.0
         # the compiled core's arguments, built once
         f = self.friction
-        self._core = (arm._geom, arm.gravity, f.array(), f.stribeck_velocity, f.stiction_velocity)
+        self._core = (
+            self._geometry(),
+            arm.gravity,
+            f.array(),
+            f.stribeck_velocity,
+            f.stiction_velocity,
+        )
         self._h = self.dt / substeps
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
@@ -217,6 +223,11 @@ class ArmPhysics:
         self._sat = np.zeros(n, dtype=np.bool_)
         self._tau_f = np.zeros(n)
         self._cmd = np.zeros(n)
+
+    def _geometry(self):
+        """What the compiled integrator takes of the arm (the planar model's link table);
+        an engine for another kind of arm overrides it with :meth:`advance`."""
+        return self.arm._geom
 
     # ----------------------------------------------------------------- state
     @property

@@ -1,0 +1,112 @@
+"""The native engine of a spatial arm (arm_sim.spatial_physics): energy conserved with no
+torque and no friction, the power balance with them, MuJoCo's own RK4 of the same URDF
+followed to 1e-6 rad over 2 s, hard stops that never add energy, no non-finite torque."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from test_spatial_arm import ARMS, _after_robot_tag
+
+from arm_sim.physics import Friction
+from arm_sim.robot_files import resolve
+from arm_sim.spatial_arm import SpatialArm
+from arm_sim.spatial_physics import SpatialPhysics
+
+Q0 = np.array([0.1, -0.4, 0.2, -2.0, 0.3, 1.7, 0.6])
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return SpatialArm(**ARMS["panda"])
+
+
+def test_energy_is_conserved_with_no_torque_and_no_friction(panda):
+    ph = SpatialPhysics(panda, dt=1e-3, substeps=2)
+    ph.reset(Q0, np.full(7, 0.5))
+    e0 = ph.energy()
+    for _ in range(1000):
+        ph.advance(np.zeros(7))
+    assert abs(ph.energy() - e0) < 1e-6 * max(1.0, abs(e0))
+    assert np.max(np.abs(ph.q - Q0)) > 0.1  # it moved (it fell)
+
+
+def test_the_power_balance_holds_with_torque_and_friction(panda):
+    fr = Friction.create(7, viscous=[0.5] * 7, coulomb=[0.2] * 7, static=[0.3] * 7)
+    ph = SpatialPhysics(panda, fr, dt=1e-3, substeps=4)
+    ph.reset(Q0, np.full(7, 0.3))
+    tau = np.array([2.0, -1.0, 1.0, 0.5, -0.3, 0.2, 0.1])
+    e0, work, loss = ph.energy(), 0.0, 0.0
+    p_prev = ph.qd @ tau, ph.qd @ ph.state().tau_friction
+    for _ in range(500):
+        ph.advance(tau)
+        p = ph.qd @ tau, ph.qd @ ph.state().tau_friction
+        work += 0.5 * (p[0] + p_prev[0]) * ph.dt
+        loss += 0.5 * (p[1] + p_prev[1]) * ph.dt
+        p_prev = p
+    assert loss > 0.0  # friction dissipates
+    assert ph.energy() - e0 == pytest.approx(work - loss, rel=1e-3, abs=1e-4)
+
+
+def test_the_native_engine_follows_mujocos_rk4_of_the_same_urdf(panda):
+    """Contacts off (no geometry), the same step and the same held torque: 2 s agree."""
+    dt, substeps = 1e-3, 2
+    text = resolve(ARMS["panda"]["urdf"]).read_text()
+    for name in panda.locked:  # the fingers welded where the model locks them (at 0)
+        assert panda.locked[name] == 0.0
+        text = text.replace(
+            f'<joint name="{name}" type="prismatic"', f'<joint name="{name}" type="fixed"'
+        )
+    m = mujoco.MjModel.from_xml_string(_after_robot_tag(text))
+    m.opt.timestep = dt / substeps
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    # the plant of the test: no joint limits, damping, friction loss or armature
+    m.jnt_limited[:] = 0
+    m.dof_damping[:] = m.dof_frictionloss[:] = m.dof_armature[:] = 0.0
+    assert m.nv == 7
+    d = mujoco.MjData(m)
+    qadr = [m.joint(n).qposadr[0] for n in panda.joint_names]
+    dofs = [m.joint(n).dofadr[0] for n in panda.joint_names]
+    ph = SpatialPhysics(panda, dt=dt, substeps=substeps)
+    qd0 = np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.4, 0.1])
+    ph.reset(Q0, qd0)
+    d.qpos[qadr], d.qvel[dofs] = Q0, qd0
+    tau = np.array([1.0, 2.0, -1.0, 0.5, 0.2, -0.1, 0.05])
+    worst = 0.0
+    for _ in range(2000):
+        ph.advance(tau)
+        d.qfrc_applied[dofs] = tau
+        for _ in range(substeps):
+            mujoco.mj_step(m, d)
+        worst = max(worst, float(np.max(np.abs(ph.q - d.qpos[qadr]))))
+    assert worst < 1e-6, worst
+
+
+def test_a_hard_stop_never_adds_energy_and_keeps_the_joint_inside(panda):
+    ph = SpatialPhysics(panda, dt=1e-3, substeps=2, joint_limits=(panda.lower, panda.upper))
+    q = Q0.copy()
+    q[3] = panda.upper[3] - 0.01
+    qd = np.zeros(7)
+    qd[3] = 3.0  # into the stop
+    ph.reset(q, qd)
+    e = ph.energy()
+    for _ in range(200):
+        ph.advance(np.zeros(7))
+        assert np.all(ph.q <= panda.upper + 1e-12) and np.all(ph.q >= panda.lower - 1e-12)
+        assert ph.energy() <= e + 1e-9
+        e = ph.energy()
+
+
+def test_a_non_finite_torque_is_refused_and_the_state_kept(panda):
+    ph = SpatialPhysics(panda, dt=1e-3, substeps=2)
+    ph.reset(Q0)
+    before = ph.state()
+    for bad in ([np.nan] * 7, [1.0] * 6, [np.inf, *[0.0] * 6]):
+        with pytest.raises(ValueError, match="tau"):
+            ph.advance(bad)
+    np.testing.assert_array_equal(ph.q, before.q)
+    with pytest.raises(TypeError, match="SpatialArm"):
+        from conftest import seed_arm
+
+        SpatialPhysics(seed_arm())
