@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from test_spatial_arm import ARMS, _after_robot_tag
 
+from arm_sim.mujoco_engine import LIMIT_TOLERANCE
 from arm_sim.physics import Friction
 from arm_sim.robot_files import resolve
 from arm_sim.spatial_arm import SpatialArm
@@ -110,3 +111,46 @@ def test_a_non_finite_torque_is_refused_and_the_state_kept(panda):
         from conftest import seed_arm
 
         SpatialPhysics(seed_arm())
+
+
+def _run(physics, tau, steps):
+    out = []
+    for _ in range(steps):
+        physics.advance(tau)
+        out.append(physics.q.copy())
+    return np.array(out)
+
+
+def test_the_mujoco_engine_and_the_native_engine_agree(panda):
+    """MuJoCo compiles the URDF itself (meshes and all), the native engine integrates
+    Pinocchio's dynamics: with no friction and no contact, 2 s agree to 1e-6 rad."""
+    from arm_sim.spatial_mujoco import SpatialMujocoPhysics
+
+    qd0 = np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.4, 0.1])
+    tau = np.array([1.0, 2.0, -1.0, 0.5, 0.2, -0.1, 0.05])
+    runs = []
+    for cls in (SpatialPhysics, SpatialMujocoPhysics):
+        ph = cls(panda, dt=1e-3, substeps=2)
+        ph.reset(Q0, qd0)
+        runs.append(_run(ph, tau, 2000))
+    assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
+    assert np.max(np.abs(runs[0][-1] - Q0)) > 0.1  # they moved
+
+
+def test_the_mujoco_engine_keeps_friction_and_limits(panda):
+    from arm_sim.spatial_mujoco import SpatialMujocoPhysics
+
+    fr = Friction.create(7, viscous=[0.5] * 7, coulomb=[0.2] * 7, static=[0.3] * 7)
+    limits = (panda.lower, panda.upper)
+    ph = SpatialMujocoPhysics(panda, fr, dt=1e-3, substeps=2, joint_limits=limits)
+    assert ph.engine == "mujoco"
+    np.testing.assert_allclose(ph.model.dof_damping, 0.5)
+    assert ph.model.jnt_limited.all()
+    ph.reset(Q0)
+    q = _run(ph, np.zeros(7), 1500)  # it falls onto joint 2's and 4's stops, and rests
+    assert np.all(q >= panda.lower - LIMIT_TOLERANCE) and np.all(q <= panda.upper + LIMIT_TOLERANCE)
+    native = SpatialPhysics(panda, fr, dt=1e-3, substeps=2, joint_limits=limits)
+    native.reset(Q0)
+    qn = _run(native, np.zeros(7), 300)  # before any stop (measured 1.2e-4: the dry friction
+    # held over each step where the native engine re-evaluates it, as the planar engines)
+    assert np.max(np.abs(qn - q[:300])) < 5e-4
