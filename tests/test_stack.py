@@ -370,8 +370,8 @@ def test_a_stack_that_cannot_be_evaluated_falls_back_to_the_safe_torque_never_ra
         summary = "a task that divides by zero"
 
         @classmethod
-        def from_params(cls, p, n, world):
-            return cls(n, cls.param(p, "kp"), cls.param(p, "kd"))
+        def from_params(cls, p, arm, world):
+            return cls(arm.n, cls.param(p, "kp"), cls.param(p, "kd"))
 
         def fill(self, state, ref, out):
             super().fill(state, ref, out)

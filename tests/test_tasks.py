@@ -21,7 +21,7 @@ from arm_control.tasks import (
 from arm_sim.model import PlanarArm
 from arm_sim.world import Obstacles, closest_point
 
-from conftest import random_arm
+from conftest import random_arm, seed_arm
 
 EPS = 1e-6
 
@@ -249,7 +249,7 @@ def test_a_new_task_is_one_class_and_one_registry_line(monkeypatch):
         coordinates = ("joint2",)
 
         @classmethod
-        def from_params(cls, p, n, world):
+        def from_params(cls, p, arm, world):
             return cls(cls.param(p, "kp"), cls.param(p, "kd"))
 
         def value(self, state):
@@ -295,7 +295,7 @@ def test_each_registered_task_is_built_from_its_parameters():
         p.update({"arm.joint_lower_limits": [-1.0] * 3, "arm.joint_upper_limits": [1.0] * 3})
         p[f"tasks.{name}.kp"] = 12.5
         p[f"tasks.{name}.kd"] = 7.5
-        task = cls.from_params(p, 3, world)
+        task = cls.from_params(p, seed_arm(), world)
         assert (task.kp, task.kd) == (12.5, 7.5), name
     obstacle = ObstacleAvoidanceTask.from_params(
         {
@@ -304,7 +304,7 @@ def test_each_registered_task_is_built_from_its_parameters():
             "tasks.obstacle.margin": 0.3,
             "tasks.obstacle.whole_arm": False,
         },
-        3,
+        seed_arm(),
         world,
     )
     assert obstacle.barrier_distance == pytest.approx(0.5)

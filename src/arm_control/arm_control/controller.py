@@ -104,9 +104,9 @@ def read_only_names() -> frozenset[str]:
     return frozenset(s.name for s in control_law_params() if s.read_only)
 
 
-def build_task(name: str, p: Mapping[str, Any], n: int, world: Obstacles) -> Task:
-    """The registered task ``name`` configured from validated parameters."""
-    return task_class(name).from_params(p, n, world)
+def build_task(name: str, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> Task:
+    """The registered task ``name`` configured from validated parameters for ``arm``."""
+    return task_class(name).from_params(p, arm, world)
 
 
 def build_stack(p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> TaskStack:
@@ -119,9 +119,9 @@ def build_stack(p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> Task
     for name in names:
         task_class(name)  # UnknownTask with the known names
     for name, cls in TASKS.items():
-        if name not in names and cls.available(p, arm.n, world):
-            build_task(name, p, arm.n, world)
-    return TaskStack([build_task(t, p, arm.n, world) for t in names], p["singularity_threshold"])
+        if name not in names and cls.available(p, arm, world):
+            build_task(name, p, arm, world)
+    return TaskStack([build_task(t, p, arm, world) for t in names], p["singularity_threshold"])
 
 
 def _copy(a: np.ndarray | None) -> np.ndarray | None:

@@ -32,6 +32,7 @@ from arm_control.kernels.layout import ACC, ERR, JDQ, H
 from arm_control.state import ControlState
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_msgs_py.reference import Reference
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
 
 __all__ = [
@@ -116,7 +117,7 @@ class Task(ABC):
         return ()
 
     @classmethod
-    def available(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> bool:
+    def available(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> bool:
         """Whether the task can be built for this arm and world (the obstacle task needs
         obstacles, the joint-limit task joint limits): one that cannot is not built
         unless it is stacked, where it is an error with the reason."""
@@ -128,9 +129,9 @@ class Task(ABC):
         return p[f"tasks.{cls.name}.{key}"]
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> Task:
-        """The task configured from validated controller parameters for an ``n``-joint
-        arm in ``world`` (ParamError with the reason)."""
+    def from_params(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> Task:
+        """The task configured from validated controller parameters for the robot model
+        ``arm`` in ``world`` (ParamError with the reason)."""
         return cls(cls.param(p, "kp"), cls.param(p, "kd"))
 
     def __init__(self, kp: float, kd: float) -> None:

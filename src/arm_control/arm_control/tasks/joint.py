@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -10,6 +10,7 @@ import numpy as np
 from arm_control.state import ControlState, joint_names
 from arm_control.tasks.base import Reference, Task
 from arm_control.tasks.joint_rows import joint_rows
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
 
 __all__ = ["JointTask"]
@@ -24,12 +25,14 @@ class JointTask(Task):
     default_kp, default_kd = 100.0, 20.0
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> JointTask:
-        return cls(n, cls.param(p, "kp"), cls.param(p, "kd"))
+    def from_params(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> JointTask:
+        return cls(arm.n, cls.param(p, "kp"), cls.param(p, "kd"), arm.joint_names)
 
-    def __init__(self, n: int, kp: float, kd: float) -> None:
+    def __init__(self, n: int, kp: float, kd: float, names: Sequence[str] | None = None) -> None:
         super().__init__(kp, kd)
-        self.coordinates = joint_names(n)
+        self.coordinates = tuple(names) if names else joint_names(n)  # the arm's joint names
+        if len(self.coordinates) != n:
+            raise ValueError(f"joint task: {len(self.coordinates)} names for {n} joints")
         self._eye = np.eye(n)
         self._eye.flags.writeable = False
         self._zero = np.zeros(n)

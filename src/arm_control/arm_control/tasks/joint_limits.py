@@ -29,6 +29,7 @@ from arm_control.tasks.joint_limit_rows import joint_limit_rows
 from arm_msgs_py.names import joint_names
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.arm_params import joint_limits
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
 
 __all__ = ["JointLimitTask"]
@@ -49,12 +50,12 @@ class JointLimitTask(BarrierTask):
         return (cls.margin_parameter(),)
 
     @classmethod
-    def available(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> bool:
-        return joint_limits(p, n) is not None
+    def available(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> bool:
+        return joint_limits(p, arm.n) is not None
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> JointLimitTask:
-        limits = joint_limits(p, n)
+    def from_params(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> JointLimitTask:
+        limits = joint_limits(p, arm.n)
         if limits is None:
             raise ParamError(
                 "task_stack: the joint_limits task needs joint limits: set "

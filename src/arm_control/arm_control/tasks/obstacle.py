@@ -62,6 +62,7 @@ from arm_control.state import ControlState
 from arm_control.tasks.base import BarrierTask, Reference, barrier_rates
 from arm_control.tasks.obstacle_rows import obstacle_rows
 from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
 
 __all__ = ["ObstacleAvoidanceTask", "barrier_rates"]  # barrier_rates: from base, as before
@@ -93,16 +94,18 @@ class ObstacleAvoidanceTask(BarrierTask):
         )
 
     @classmethod
-    def available(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> bool:
+    def available(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> bool:
         return len(world) > 0
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> ObstacleAvoidanceTask:
+    def from_params(
+        cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles
+    ) -> ObstacleAvoidanceTask:
         return cls(
             cls.param(p, "kp"),
             cls.param(p, "kd"),
             world,
-            n,
+            arm.n,
             cls.param(p, "margin"),
             cls.param(p, "whole_arm"),
         )

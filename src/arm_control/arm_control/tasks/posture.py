@@ -10,6 +10,7 @@ import numpy as np
 from arm_control.tasks.base import Reference
 from arm_control.tasks.joint import JointTask
 from arm_msgs_py.paramspec import ParamError, ParamSpec
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
 
 __all__ = ["JointPostureTask"]
@@ -35,8 +36,10 @@ class JointPostureTask(JointTask):
         )
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any], n: int, world: Obstacles) -> JointPostureTask:
-        return cls(n, cls.param(p, "kp"), cls.param(p, "kd"), cls.param(p, "target"))
+    def from_params(
+        cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles
+    ) -> JointPostureTask:
+        return cls(arm.n, cls.param(p, "kp"), cls.param(p, "kd"), cls.param(p, "target"))
 
     def __init__(self, n: int, kp: float, kd: float, target=None) -> None:
         super().__init__(n, kp, kd)
