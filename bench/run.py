@@ -3,7 +3,7 @@
 Each goal is printed with its figure and, where it is relative, the peer it is
 compared with, measured in the same run (the machine is noisy: only ratios
 taken within one run mean anything).  Sections: model, control, graph, load,
-startup (default: all).
+startup, foxglove, spatial (default: all).
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def bench_model() -> None:
     # the seven-link showcase's arm, against MuJoCo stepping the same arm
     from peer_mujoco import step_rate_links
 
-    from arm_sim.node_params import arm_from_params
+    from arm_sim.arm_params import arm_from_params
     from arm_sim.scenario import load_scenario
 
     p7 = load_scenario(ROOT / "config" / "scenarios" / "redundant_7link.yaml").params("simulator")
@@ -631,6 +631,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "load": bench_load,
     "startup": bench_startup,
     "foxglove": bench_foxglove,
+    "spatial": lambda: __import__("spatial").bench_spatial(row, per_call_us),
 }
 
 
