@@ -66,8 +66,16 @@ def ros_env(**extra: str) -> dict[str, str]:
     return env
 
 
+# how long ``ros2 param`` waits for a node's parameter service: its default (5 s) is for a
+# user at a prompt; a real-time graph on a loaded machine can take longer to answer, and
+# no answer at all is still a failure
+PARAM_SERVICE_WAIT_S = 30.0
+
+
 def ros2(*args: str, timeout: float = 60.0, check: bool = False) -> subprocess.CompletedProcess:
     """``ros2 ...`` (the workspace's stand-in where no real ros2 exists)."""
+    if args[:1] == ("param",) and "--timeout" not in args:
+        args = (*args, "--timeout", str(PARAM_SERVICE_WAIT_S))
     return subprocess.run(
         ["ros2", *args],
         env=ros_env(),
