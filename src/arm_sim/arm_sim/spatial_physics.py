@@ -7,8 +7,8 @@ planar model.
 
 The friction and the saturation are the compiled core's (:func:`arm_sim.kernels.friction_torques`,
 :func:`arm_sim.kernels.saturate`); the joint stop is :func:`arm_sim.kernels.joint_stop`'s
-plastic impact (the displacement and the impulse in the kinetic-energy metric, then no
-energy gained), written over the model's mass matrix and energies.
+plastic impact (the displacement and the impulse in the kinetic-energy metric, its compiled
+projection, then no energy gained) over the model's mass matrix and energies.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from arm_sim import kernels
+from arm_sim.kernels.integrator import _project_out  # the compiled stop's own projection
 from arm_sim.physics import ArmPhysics
 from arm_sim.spatial_arm import SpatialArm
 
@@ -84,9 +85,9 @@ class SpatialPhysics(ArmPhysics):
         """The plastic stop of :func:`arm_sim.kernels.joint_stop`, in place."""
         arm, lo, hi = self.arm, self.lower, self.upper
         e_before = arm.kinetic_energy(q, qd) + arm.potential_energy(q)
-        _project_out(np.linalg.inv(arm.mass_matrix(q)), lo, hi, q, q, velocity=False)
+        _project_out(np.linalg.inv(arm.mass_matrix(q)), lo, hi, q, q, False)
         np.clip(q, lo, hi, out=q)
-        _project_out(np.linalg.inv(arm.mass_matrix(q)), lo, hi, qd, q, velocity=True)
+        _project_out(np.linalg.inv(arm.mass_matrix(q)), lo, hi, qd, q, True)
         v_only = arm.potential_energy(q)
         kinetic = arm.kinetic_energy(q, qd)
         if kinetic + v_only > e_before:
@@ -97,25 +98,3 @@ class SpatialPhysics(ArmPhysics):
         """The compiled friction and saturation, loaded now (nothing else compiles)."""
         kernels.friction_torques(*self._core[2:], self._qd, self._tf)
         kernels.saturate(np.zeros(self.arm.n), self.torque_limits, self._ts, self._ss)
-
-
-def _project_out(Ainv, lo, hi, x, q, velocity: bool) -> None:
-    """Remove, in the metric ``A``, the part of ``x`` (a displacement past the limits, or
-    the rates of the joints on a limit moving outward), joint by joint until none is left."""
-    n = len(x)
-    for _ in range(20 * n):  # as the compiled stop
-        moved = False
-        for i in range(n):
-            if velocity:
-                out = (q[i] <= lo[i] and x[i] < 0.0) or (q[i] >= hi[i] and x[i] > 0.0)
-                excess = x[i]
-            else:
-                out = x[i] < lo[i] or x[i] > hi[i]
-                excess = x[i] - (lo[i] if x[i] < lo[i] else hi[i])
-            if out:
-                lam = excess / Ainv[i, i]
-                x -= Ainv[:, i] * lam
-                x[i] = (lo[i] if x[i] < lo[i] else hi[i]) if not velocity else 0.0
-                moved = True
-        if not moved:
-            return
