@@ -57,8 +57,7 @@ class Harness:
         self.composed.state(stamp_ns, self.physics.q, self.physics.qd)
         ph = self.physics
         self.q[stamp_ns] = q = ph.q.copy()
-        X = ph.arm.end_effector(q, np.zeros(3))
-        self.to_schedule.append((stamp_ns, q, X[1], X[2], ticks))
+        self.to_schedule.append((stamp_ns, q, ticks))
 
     def stepping(self, on):
         self.stepping_on = on
@@ -80,8 +79,8 @@ class Harness:
         moved = False
         sch = self.schedule
         while self.to_schedule:  # as the offline bus delivers them
-            stamp, q, x, y, ticks = self.to_schedule.popleft()
-            for fn, *args in sch.inputs_of_state(stamp, q, x, y, self.core.clock_due(ticks)):
+            stamp, q, ticks = self.to_schedule.popleft()
+            for fn, *args in sch.inputs_of_state(stamp, q, self.core.clock_due(ticks)):
                 fn(*args)
             moved = True
         while self.setpoints:

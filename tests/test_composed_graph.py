@@ -17,7 +17,7 @@ import pytest
 from test_foxglove_bridge import connect, free_port
 
 from arm_control.bagdata import read_bag
-from arm_control.metrics import clearances
+from arm_control.metrics import clearances, run_joint_positions
 from arm_control.offline import run_scenario
 from arm_msgs_py import diagnostics as diag
 from arm_sim.scenario import load_scenario
@@ -68,6 +68,11 @@ def test_two_composed_runs_give_identical_joint_states(tmp_path):
     assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
 
 
+# Long enough for three ``ros2 param`` calls (a CLI process each, seconds apiece on a
+# loaded machine) and the Foxglove client's changes to land inside the run
+RUN_S = 60
+
+
 def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove(tmp_path):
     """Real time, recorded, with the bridge: the controller in the simulator's loop keeps
     its parameters (the same validation and reasons), takes a change at the next tick,
@@ -76,7 +81,7 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
     bag = tmp_path / "bag"
     proc = Proc(
         "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
-        "--composed", "--realtime", "--duration", "25", "--record", str(bag),
+        "--composed", "--realtime", "--duration", str(RUN_S), "--record", str(bag),
         "--foxglove", str(port),
         log=tmp_path / "bringup.log",
     )  # fmt: skip
@@ -105,7 +110,7 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
         assert reply[0]["value"] == back  # refused: unchanged
         client.close()
         client = None
-        proc.p.wait(timeout=60.0)  # to the end of the run: 25 s of sim time
+        proc.p.wait(timeout=RUN_S + 90.0)  # to the end of the run
     finally:
         if client is not None:
             client.close()
@@ -148,7 +153,7 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
     dt_ns = 1_000_000
     assert len(states) > 1000 and len(commands) > 1000, (len(states), len(commands))
     assert all(c % dt_ns == 0 and c <= max(states) for c in commands)
-    starts = [s.start for s in data.segments] + [25.0]
+    starts = [s.start for s in data.segments] + [float(RUN_S)]
     for t0, t1 in zip(starts, starts[1:]):
         assert any(t0 * 1e9 <= c < t1 * 1e9 for c in commands), (t0, t1)
     assert ("arm/simulator", "composed") in loops and ("arm/controller", "composed") in loops
@@ -179,4 +184,9 @@ def test_real_time_q5_at_speed_with_the_other_core_busy_keeps_the_barrier(tmp_pa
     ee, links = clearances(graph, world)
     assert ee.min() >= world.safety_distance, (ee.min(), out[-2000:])
     assert links.min() >= world.safety_distance, (links.min(axis=0), out[-2000:])
-    np.testing.assert_allclose(graph.ee[-1, 1:], [0.8, 2.0], atol=0.02, err_msg=out[-2000:])
+    tip = run_joint_positions(graph)[:, -1]
+    np.testing.assert_allclose(tip[-1], [0.8, 2.0], atol=0.02, err_msg=out[-2000:])
+    # the end-effector poses the recording holds are the plant's forward kinematics
+    held = np.isfinite(graph.ee[:, 1]).nonzero()[0]
+    assert held.size > 100, held.size
+    np.testing.assert_allclose(graph.ee[held, 1:], tip[held], atol=1e-9)

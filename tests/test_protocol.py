@@ -14,7 +14,7 @@ from arm_control.control_loop import FUTURE_TOLERANCE_NS, ControlLoop
 from arm_control.controller import Controller
 from arm_control.schedule import CLOCK_DRIVEN_AFTER_STEPS, SetpointSchedule
 from arm_control.setpoint_buffer import SetpointBuffer
-from arm_control.setpoints import SetpointGenerator
+from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_control.trajectories import Trajectory
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py.reference import Reference
@@ -276,15 +276,16 @@ class TrajOut:
         return [s for s, _ in self.setpoints]
 
 
-def schedule(coords=("x", "y"), lookahead=4, stop_time=0.0, needs_pose=True):
+def schedule(coords=("x", "y"), lookahead=4, stop_time=0.0):
     traj = Trajectory(coords, [0.0, 1.0], [[0.0] * len(coords), [1.0] * len(coords)])
     out = TrajOut()
+    arm = seed_arm()
     sch = SetpointSchedule(
         SetpointGenerator(traj, True),
         out,
         lookahead=lookahead,
+        measure=lambda q: measured_start(arm, q),
         stop_time=stop_time,
-        needs_pose=needs_pose,
     )
     return sch, out
 
@@ -292,28 +293,39 @@ def schedule(coords=("x", "y"), lookahead=4, stop_time=0.0, needs_pose=True):
 Q0 = np.array([0.1, 0.2, 0.3])
 
 
-def test_the_start_waits_for_the_pose_of_the_first_state():
-    sch, out = schedule()
+def test_the_start_is_the_first_states_pose_by_the_arms_kinematics():
+    """One message starts it: the first state's joint angles, and the end effector
+    where the seed's three 1 m links put it (written out here, not the model's code)."""
+    sch, out = schedule(coords=("theta", "x", "y"))
     sch.state(0, Q0)
-    assert not sch.started and out.setpoints == []
-    sch.pose(5 * MS, 9.0, 9.0)  # another state's pose: not the start's
-    assert not sch.started
-    sch.pose(0, 1.5, 0.7)
     assert sch.started
     stamp, ref = out.setpoints[0]
     assert stamp == 0
-    np.testing.assert_array_equal(ref.position, [1.5, 0.7])  # from where the arm is
+    phi = np.cumsum(Q0)
+    np.testing.assert_allclose(
+        ref.position, [phi[-1], np.cos(phi).sum(), np.sin(phi).sum()], atol=1e-12
+    )
+    np.testing.assert_array_equal(ref.velocity, 0.0)  # from rest
+    sch.state(MS, Q0 + 0.5)  # a later state does not move the start
+    np.testing.assert_allclose(out.setpoints[0][1].position[1], np.cos(phi).sum(), atol=1e-12)
 
 
-def test_joint_coordinates_start_from_the_measured_angles_without_a_pose():
-    sch, out = schedule(coords=("joint2",), needs_pose=False)
+def test_the_start_refuses_a_state_of_another_arm():
+    sch, _ = schedule(coords=("x",))
+    with pytest.raises(ValueError, match="expected 3 joint angles"):
+        sch.state(0, np.zeros(2))
+    assert not sch.started
+
+
+def test_joint_coordinates_start_from_the_measured_angles():
+    sch, out = schedule(coords=("joint2",))
     sch.state(0, Q0)
     assert sch.started
     assert out.setpoints[0][1].position[0] == pytest.approx(0.2)
 
 
 def test_it_learns_the_period_and_keeps_lookahead_periods_published():
-    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch, out = schedule(coords=("joint1",))
     sch.state(0, Q0)
     sch.state(MS)  # the period is 1 ms now
     assert sch.dt_ns == MS
@@ -330,7 +342,7 @@ def test_it_learns_the_period_and_keeps_lookahead_periods_published():
 def test_a_period_told_ahead_publishes_the_whole_lookahead_at_the_start():
     """The simulator's control_period (its configuration) before the first state: the
     start publishes t_0 .. t_0 + lookahead at once, as a real-time loop needs them."""
-    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch, out = schedule(coords=("joint1",))
     sch.period(MS)
     sch.state(0, Q0)
     assert out.stamps == [k * MS for k in range(5)]
@@ -339,7 +351,7 @@ def test_a_period_told_ahead_publishes_the_whole_lookahead_at_the_start():
 
 
 def test_a_period_told_after_the_start_fills_the_lookahead_then():
-    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch, out = schedule(coords=("joint1",))
     sch.state(0, Q0)
     assert out.stamps == [0]
     sch.period(MS)
@@ -347,7 +359,7 @@ def test_a_period_told_after_the_start_fills_the_lookahead_then():
 
 
 def test_a_wrong_period_told_ahead_gives_way_to_the_states():
-    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch, out = schedule(coords=("joint1",))
     sch.period(10 * MS)
     sch.state(0, Q0)
     sch.state(MS)  # the states' step is smaller: it wins
@@ -356,7 +368,7 @@ def test_a_wrong_period_told_ahead_gives_way_to_the_states():
 
 
 def test_a_shorter_step_republishes_on_the_finer_grid():
-    sch, out = schedule(needs_pose=False, coords=("joint1",))
+    sch, out = schedule(coords=("joint1",))
     sch.state(0, Q0)
     sch.state(10 * MS)  # a start that waited: 10 ms looks like the period
     sch.state(11 * MS)  # the real period
@@ -365,7 +377,7 @@ def test_a_shorter_step_republishes_on_the_finer_grid():
 
 
 def test_it_moves_to_clock_driven_publishing_and_a_dropped_clock_does_not_widen_bursts():
-    sch, out = schedule(needs_pose=False, coords=("joint1",), lookahead=4)
+    sch, out = schedule(coords=("joint1",), lookahead=4)
     sch.state(0, Q0)
     for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
         sch.state(k * MS)
@@ -382,7 +394,7 @@ def test_it_moves_to_clock_driven_publishing_and_a_dropped_clock_does_not_widen_
 
 
 def test_nothing_is_published_past_the_stop_time():
-    sch, out = schedule(needs_pose=False, coords=("joint1",), stop_time=0.003)
+    sch, out = schedule(coords=("joint1",), stop_time=0.003)
     sch.state(0, Q0)
     for k in range(1, 10):
         sch.state(k * MS)

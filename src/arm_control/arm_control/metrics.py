@@ -62,9 +62,14 @@ def run_joint_positions(data: RunData) -> np.ndarray:
 
 
 def clearances(data: RunData, world: Obstacles) -> tuple[np.ndarray, np.ndarray]:
-    """The end effector's (K,) and each link's (K, N) least distance to the obstacles [m]."""
-    ee = world.distances(data.ee[:, 1:]).min(axis=1)
-    links = world.link_distances(run_joint_positions(data)).min(axis=2)
+    """The end effector's (K,) and each link's (K, N) least distance to the obstacles [m].
+
+    Both come from the joint states and the plant's geometry, so a state is measured
+    whether or not its end-effector pose reached the recording (a recorder on a busy
+    machine can lose stretches of one topic and not of another)."""
+    positions = run_joint_positions(data)
+    ee = world.distances(positions[:, -1]).min(axis=1)
+    links = world.link_distances(positions).min(axis=2)
     return ee, links
 
 

@@ -115,17 +115,14 @@ class Bus:
         self.t[k] = ph.t
         q, qd = self.q[k], self.qd[k]  # rows written once: the messages' contents
         ph.write_state(q, qd, self.tau[k - 1] if ticks > 0 else None)
-        X = ph.arm.end_effector(q, self.ee[k])
+        ph.arm.end_effector(q, self.ee[k])
         # a timed change lands before this state is answered (the graph holds it till then)
         while self.changes and ticks > 0 and self.changes[0].t <= ph.t + TIME_EPS:
             self._change(self.changes.pop(0))
         # as the graph delivers them: the trajectory's inputs (what its node still listens
-        # to: the pose until it starts, the states until /clock drives it), then the
-        # controller's
+        # to: the states until /clock drives it), then the controller's
         put = self.queue.append
-        for call in self.schedule.inputs_of_state(
-            stamp_ns, q, X[1], X[2], self.sim.clock_due(ticks)
-        ):
+        for call in self.schedule.inputs_of_state(stamp_ns, q, self.sim.clock_due(ticks)):
             put(call)
         put((self._to_controller, stamp_ns, q, qd))
 

@@ -3,10 +3,10 @@
 :class:`SetpointSchedule` is what the trajectory node does with what it hears,
 and what the offline runner drives through its in-memory transport:
 
-* **Start.**  The first state (its joint angles, and with ``x``/``y`` among the
-  coordinates the end-effector pose of the same stamp) starts the trajectory
-  from the measured values (:func:`~arm_control.setpoints.measured_start`), and
-  the setpoint for that state goes out at once.
+* **Start.**  The first state's joint angles start the trajectory from the
+  measured values (``measure``: the angles and the arm's forward kinematics of
+  them, :func:`~arm_control.setpoints.measured_start`), and the setpoint for that
+  state goes out at once.
 * **Period.**  The control period is learned as the smallest step between two
   consecutive states (a dropped or late state only makes a step longer); when
   it shrinks, the setpoints are republished on the finer grid.
@@ -23,12 +23,13 @@ and what the offline runner drives through its in-memory transport:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
 from arm_control.goals import GoalError
-from arm_control.setpoints import SetpointGenerator, measured_start
+from arm_control.setpoints import SetpointGenerator
 from arm_msgs_py.reference import Reference
 
 __all__ = [
@@ -55,7 +56,8 @@ class SetpointSchedule:
 
     ``stop_time`` [s]: no setpoint for a later time is published (0: never stops);
     ``lookahead``: periods kept published ahead;
-    ``needs_pose``: the start waits for the end-effector pose of the first state.
+    ``measure``: the measured values of the coordinates from the first state's joint
+    angles (:func:`~arm_control.setpoints.measured_start` with the arm).
     """
 
     def __init__(
@@ -64,14 +66,14 @@ class SetpointSchedule:
         out: ScheduleOutputs,
         *,
         lookahead: int,
+        measure: Callable[[np.ndarray], Reference],
         stop_time: float = 0.0,
-        needs_pose: bool = False,
     ) -> None:
         self.generator = generator
         self.out = out
         self.lookahead = int(lookahead)
         self.stop_time = float(stop_time)
-        self.needs_pose = needs_pose
+        self.measure = measure
         self.stopped = False
         self.clock_driven = False
         self.dt_ns: int | None = None  # the control period (the smallest state step seen)
@@ -80,8 +82,6 @@ class SetpointSchedule:
         self.published_ns = -1
         self.last_clock_ns: int | None = None
         self.clock_interval: int | None = None
-        self._first: tuple[int, np.ndarray] | None = None  # (stamp_ns, q) waiting for its pose
-        self._poses: dict[int, tuple[float, float]] = {}
 
     @property
     def started(self) -> bool:
@@ -108,10 +108,8 @@ class SetpointSchedule:
         if not self.started:
             if q is None:
                 raise ValueError("the first state must carry the joint angles")
-            if self._first is None:
-                self._first = (stamp_ns, np.array(q, dtype=float))
             self._note_period(stamp_ns)
-            self._try_start()
+            self._start(stamp_ns, np.array(q, dtype=float))
             return
         self._note_period(stamp_ns)
         dt_ns = self.dt_ns
@@ -122,13 +120,6 @@ class SetpointSchedule:
                 while k <= stamp_ns + dt_ns * ahead:
                     self._publish(k)
                     k += dt_ns
-
-    def pose(self, stamp_ns: int, x: float, y: float) -> None:
-        """The end-effector pose of the state stamped ``stamp_ns`` (used for the start)."""
-        if self.started:
-            return
-        self._poses[stamp_ns] = (x, y)
-        self._try_start()
 
     def clock(self, now_ns: int) -> None:
         """A /clock message."""
@@ -159,16 +150,14 @@ class SetpointSchedule:
         """Whether a setpoint for time ``t`` [s] is published (``stop_time``)."""
         return self.stop_time <= 0.0 or t <= self.stop_time + 1e-12
 
-    def inputs_of_state(self, stamp_ns: int, q, x: float, y: float, clock: bool) -> list:
+    def inputs_of_state(self, stamp_ns: int, q, clock: bool) -> list:
         """What this schedule hears of one state the simulator publishes, as calls, in the
-        order the graph delivers them: the state while it wants states, the pose until it
-        has started, ``/clock`` when the state goes out with one (``clock``).  The node
-        subscribes by the same rule; the offline loop and the tests deliver these."""
+        order the graph delivers them: the state while it wants states, ``/clock`` when
+        the state goes out with one (``clock``).  The node subscribes by the same rule;
+        the offline loop and the tests deliver these."""
         calls: list = []
         if self.wants_states:
             calls.append((self.state, stamp_ns, q))
-        if not self.started:
-            calls.append((self.pose, stamp_ns, x, y))
         if clock:
             calls.append((self.clock, stamp_ns))
         return calls
@@ -191,18 +180,8 @@ class SetpointSchedule:
         return max(self.published_ns, self.prev_ns or 0) / 1e9
 
     # ------------------------------------------------------------------ internals
-    def _try_start(self) -> None:
-        if self._first is None:
-            return
-        stamp_ns, q = self._first
-        xy = (0.0, 0.0)
-        if self.needs_pose:
-            if stamp_ns not in self._poses:
-                return
-            xy = self._poses[stamp_ns]
-        self.generator.start(measured_start(q, xy))
-        self._poses.clear()
-        self._first = None
+    def _start(self, stamp_ns: int, q: np.ndarray) -> None:
+        self.generator.start(self.measure(q))
         self.out.log("info", f"started at t = {stamp_ns / 1e9:.6f} s from the measured state")
         self._publish(stamp_ns)
         if self.dt_ns is not None:  # the period is known: the whole lookahead now

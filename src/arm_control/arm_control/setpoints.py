@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from arm_control.trajectories import Trajectory
-from arm_msgs_py.names import OPERATIONAL, joint_names
+from arm_msgs_py.names import joint_names
 from arm_msgs_py.reference import Reference
+from arm_sim.robot_model import RobotModel
 
 __all__ = ["SetpointGenerator", "measured_start"]
 
@@ -45,11 +46,17 @@ class SetpointGenerator:
         return None if self.trajectory is None else self.trajectory.sample(t)
 
 
-def measured_start(q, ee_xy) -> Reference:
-    """The measured start of every coordinate as the trajectory node sees it: joint
-    angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose; at rest
-    (the trajectory starts at rest, as every scenario does)."""
+def measured_start(arm: RobotModel, q) -> Reference:
+    """The measured start of every coordinate, from one state's joint angles: the
+    angles themselves and the arm's forward kinematics of them (a planar arm's
+    ``theta, x, y``); at rest (the trajectory starts at rest, as every scenario does).
+
+    Measured from the joint angles alone, as a real arm's trajectory generator does
+    (it has encoders, not a pose sensor): the start depends on one message, the
+    first state, and never on whether another topic's first message has arrived."""
     q = np.asarray(q, dtype=float)
-    coords = (*joint_names(q.size), *OPERATIONAL)
-    values = [*q.tolist(), float(np.sum(q)), float(ee_xy[0]), float(ee_xy[1])]
+    if q.shape != (arm.n,):
+        raise ValueError(f"the start: expected {arm.n} joint angles, got {q.size}")
+    coords = (*joint_names(arm.n), *arm.coordinates)
+    values = [*q.tolist(), *np.asarray(arm.forward_kinematics(q), dtype=float).tolist()]
     return Reference.at_rest(coords, values)

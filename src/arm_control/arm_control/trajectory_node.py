@@ -1,7 +1,7 @@
 """The trajectory node: publishes /arm/setpoint one control period ahead.
 
-On the first state (t_0) it starts the trajectory from the measured pose (joint
-angles from /joint_states, theta = sum(q), x and y from /arm/ee_pose) when
+On the first state (t_0) it starts the trajectory from the measured pose (the
+joint angles of /joint_states and the arm's forward kinematics of them) when
 ``start_from_measured`` is set, and publishes the setpoint for t_0.  From then
 on it keeps the setpoints of the next ``lookahead`` periods published (dt
 learned from the state stamps), in bursts of half that, so in lockstep the
@@ -11,7 +11,7 @@ trajectory is off the critical path.
 
 from __future__ import annotations
 
-from geometry_msgs.msg import PointStamped, PoseStamped
+from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -30,7 +30,6 @@ from arm_msgs_py.convert import SetpointFiller
 from arm_msgs_py.parse import (
     MessageError,
     parse_joint_state,
-    parse_pose,
     time_to_ns,
 )
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
@@ -46,7 +45,7 @@ CONFIGURATION_READER = qos.QosSpec("keep_last", 20, "reliable", "transient_local
 
 
 class TrajectoryNode(Node):
-    """The ROS adapter of :class:`~arm_control.schedule.SetpointSchedule`: states, poses
+    """The ROS adapter of :class:`~arm_control.schedule.SetpointSchedule`: states
     and /clock in, the schedule's calls, setpoints out; goals re-plan it."""
 
     def __init__(self, **kwargs) -> None:
@@ -56,7 +55,6 @@ class TrajectoryNode(Node):
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, TOPIC_QOS[names.SETPOINT])
         self.state_sub = None
-        self.pose_sub = None
         self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
         self.create_subscription(PointStamped, names.GOAL, self._on_goal, TOPIC_QOS[names.GOAL])
         # the simulator's control period, from its configuration (latched): with it the
@@ -79,7 +77,7 @@ class TrajectoryNode(Node):
     def _configure(self, setup) -> None:
         """Everything derived from the parameters, for the start and for a reconfigure
         before the start: the schedule, the setpoint message of its coordinates, the
-        joint names of the states and whether the start needs the pose."""
+        joint names of the states."""
         self.setup = setup
         self.schedule = setup.schedule(self)
         if self.period_ns is not None:
@@ -88,13 +86,6 @@ class TrajectoryNode(Node):
         self.joint_names = names.joint_names(trajectory_joints(self.p))
         coords = setup.trajectory.coordinates
         self.setpoint_out = SetpointFiller(coords)
-        if setup.needs_pose and self.pose_sub is None:
-            self.pose_sub = self.create_subscription(
-                PoseStamped, names.EE_POSE, self._on_pose, CONTROL_QOS
-            )
-        elif not setup.needs_pose and self.pose_sub is not None:
-            self.destroy_subscription(self.pose_sub)
-            self.pose_sub = None
         self.get_logger().info(
             f"{self.p['kind']} trajectory of {list(coords)} over {setup.trajectory.times.tolist()} s"
         )
@@ -156,15 +147,6 @@ class TrajectoryNode(Node):
         self.rejected += 1
         self.reject_log(reason)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        try:
-            stamp_ns, _, x, y = parse_pose(msg)
-        except MessageError as exc:
-            self._reject(str(exc))
-            return
-        self.schedule.pose(stamp_ns, x, y)
-        self._after_event()
-
     def _on_raw_state(self, data: bytes) -> None:
         try:
             if self.schedule.started:  # only the stamp is needed now
@@ -213,11 +195,7 @@ class TrajectoryNode(Node):
             )
 
     def _after_event(self) -> None:
-        """Drop the subscriptions the schedule no longer needs: the pose once started,
-        the states once /clock drives it."""
-        if self.pose_sub is not None and self.schedule.started:
-            self.destroy_subscription(self.pose_sub)
-            self.pose_sub = None
+        """Drop the states' subscription once /clock drives the schedule."""
         if self.state_sub is not None and not self.schedule.wants_states:
             self.destroy_subscription(self.state_sub)
             self.state_sub = None

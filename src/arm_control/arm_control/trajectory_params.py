@@ -8,12 +8,12 @@ from typing import Any, NamedTuple
 
 from arm_control.errors import UnknownCoordinate
 from arm_control.schedule import ScheduleOutputs, SetpointSchedule
-from arm_control.setpoints import SetpointGenerator
+from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_control.state import coordinate_names
 from arm_control.trajectories import KINDS, Trajectory
-from arm_msgs_py.names import OPERATIONAL
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
-from arm_sim.arm_params import ARM_PARAMS, arm_joints
+from arm_sim.arm_params import ARM_PARAMS, arm_from_params, arm_joints
+from arm_sim.robot_model import RobotModel
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
 __all__ = [
@@ -85,8 +85,9 @@ TRAJECTORY_PARAMS = (
         low=1e-3,
         high=10.0,
     ),
-    # what a goal is checked against: the arm's reach and the world's obstacles
-    *(s for s in ARM_PARAMS if s.name in ("arm.link_lengths", "arm.urdf")),
+    # the arm: its kinematics give the start's measured pose (from the first state's
+    # joint angles) and the reach a goal is checked against; the world's obstacles
+    *ARM_PARAMS,
     *WORLD_PARAMS,
 )
 
@@ -96,13 +97,7 @@ class TrajectorySetup(NamedTuple):
     start_from_measured: bool
     stop_time: float  # [s], 0 = never
     lookahead: int  # periods of setpoints kept published ahead
-
-    @property
-    def needs_pose(self) -> bool:
-        """The start waits for the end-effector pose (x or y start where the arm is)."""
-        return self.start_from_measured and any(
-            c in OPERATIONAL[1:] for c in self.trajectory.coordinates
-        )
+    arm: RobotModel  # its kinematics measure the start
 
     def schedule(self, out: ScheduleOutputs) -> SetpointSchedule:
         """The publishing schedule of this trajectory, publishing into ``out``."""
@@ -110,8 +105,8 @@ class TrajectorySetup(NamedTuple):
             SetpointGenerator(self.trajectory, self.start_from_measured),
             out,
             lookahead=self.lookahead,
+            measure=lambda q: measured_start(self.arm, q),
             stop_time=self.stop_time,
-            needs_pose=self.needs_pose,
         )
 
 
@@ -147,8 +142,18 @@ def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
 
 def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
     Obstacles.from_params(p)  # checked here, used for goals
+    arm = arm_from_params(p)
+    if p["num_joints"] and int(p["num_joints"]) != arm.n:
+        raise ParamError(
+            f"num_joints: {p['num_joints']}, but the arm has {arm.n} joints: the trajectory "
+            "and the arm disagree on the arm's number of joints (declare the arm once, under /**)"
+        )
     return TrajectorySetup(
-        trajectory_from_params(p), p["start_from_measured"], p["stop_time"], int(p["lookahead"])
+        trajectory_from_params(p),
+        p["start_from_measured"],
+        p["stop_time"],
+        int(p["lookahead"]),
+        arm,
     )
 
 
