@@ -125,6 +125,7 @@ def test_offline_command_line_rejects_a_bad_scenario(tmp_path, capsys):
         ("controller", "obstacles.segments", [0.0, 1.0, 2.0, 1.0], "world state"),
         ("simulator", "obstacles.safety_distance", 0.2, "under '/\\*\\*"),
         ("trajectory", "num_joints", 4, "disagree on the arm's number of joints"),
+        ("trajectory", "arm.link_lengths", [1.0, 1.0, 0.5], "its arm puts the end effector"),
         ("planner", "speed", 1.0, "unknown section"),
         ("controller", "arm.link_lengths", [1.0, 1.0], "expected 2 values"),
         ("trajectory", "coordinates", ["joint1", "z"], "unknown"),
@@ -208,6 +209,7 @@ def test_a_four_link_variant_of_a_seed_scenario_is_one_block_changed():
 def test_every_shipped_scenario_is_valid():
     paths = sorted(SCENARIOS.glob("*.yaml"))
     assert [p.stem for p in paths] == [
+        "panda_reach",
         "q2_joint_space",
         "q3_operational_space",
         "q4_task_hierarchy",
@@ -216,7 +218,7 @@ def test_every_shipped_scenario_is_valid():
     ]
     for path in paths:
         built = check_scenario(load_scenario(path), required=("simulator", "controller"))
-        n = 7 if path.stem == "redundant_7link" else 3
+        n = 7 if path.stem in ("redundant_7link", "panda_reach") else 3
         assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == n
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -136,3 +138,64 @@ def test_a_goal_replans_x_y_from_the_current_reference_and_bad_goals_are_refused
     joints = Trajectory(["joint1"], [0.0, 1.0], [[0.0], [1.0]])
     with pytest.raises(GoalError, match="needs x and y"):
         plan_to_goal(joints, 0.5, (1.0, 1.0), 0.5, [1.0, 1.0, 1.0], none)
+
+
+# ------------------------------------------------------------------ orientation
+def _so3_exp(r):
+    """Rodrigues' formula, written out here (not arm_control.so3)."""
+    r = np.asarray(r, dtype=float)
+    a = np.linalg.norm(r)
+    if a < 1e-12:
+        return np.eye(3)
+    k = r / a
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(a) * K + (1.0 - math.cos(a)) * K @ K
+
+
+def _angle_between(Ra, Rb):
+    """The angle of Ra^T Rb, as atan2 of its sine and cosine (acos alone loses half the
+    digits near 0 and pi)."""
+    M = Ra.T @ Rb
+    sin = 0.5 * np.linalg.norm([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    return math.atan2(sin, 0.5 * (np.trace(M) - 1.0))
+
+
+@pytest.mark.parametrize("kind", ["cubic", "quintic"])
+def test_an_orientation_turns_on_the_geodesic_with_its_angular_velocity(kind):
+    """rx, ry, rz through three waypoints (one near pi, where rotation vectors wrap):
+    every sample is on the great circle between its waypoints, its velocity is the
+    angular velocity of the samples (finite differences of the rotations), its
+    acceleration that velocity's rate, and it rests at each waypoint."""
+    r = np.array([[0.1, -0.2, 0.3], [0.0, 3.0, 0.4], [-1.0, 0.5, 0.2]])
+    traj = Trajectory(
+        ["x", "rx", "ry", "rz"], [0.0, 1.0, 2.5], np.column_stack([[0, 1, 2], r]), kind=kind
+    )
+    R = [_so3_exp(v) for v in r]
+    h = 1e-5
+    for t in np.linspace(0.0, 2.5, 41):
+        s = traj.sample(t)
+        Rt = _so3_exp(s.position[1:])
+        i = 0 if t < 1.0 else 1
+        a, b = R[i], R[i + 1]
+        total = _angle_between(a, b)
+        # on the geodesic: the angles to both ends add up to the segment's
+        assert _angle_between(a, Rt) + _angle_between(Rt, b) == pytest.approx(total, abs=1e-9)
+        if 0.0 < t < 2.5 and abs(t - 1.0) > 2 * h:
+            Rp, Rm = (_so3_exp(traj.sample(t + d).position[1:]) for d in (h, -h))
+            W = (Rp - Rm) / (2 * h) @ Rt.T  # skew(omega), world axes
+            omega = np.array([W[2, 1], W[0, 2], W[1, 0]])
+            np.testing.assert_allclose(s.velocity[1:], omega, atol=1e-6)
+            wp, wm = (traj.sample(t + d).velocity[1:] for d in (h, -h))
+            np.testing.assert_allclose(s.acceleration[1:], (wp - wm) / (2 * h), atol=1e-4)
+    for t, Ri in zip([0.0, 1.0, 2.5], R):
+        s = traj.sample(t)
+        assert _angle_between(_so3_exp(s.position[1:]), Ri) < 1e-9
+        np.testing.assert_allclose(s.velocity[1:], 0.0, atol=1e-12)
+    assert traj.sample(9.0).position[0] == 2.0  # the other coordinates as ever
+
+
+def test_an_orientation_is_all_three_rotation_coordinates_at_rest_at_its_waypoints():
+    with pytest.raises(ValueError, match="rx, ry and rz together"):
+        Trajectory(["rx", "rz"], [0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]])
+    with pytest.raises(ValueError, match="at rest"):
+        Trajectory(["rx", "ry", "rz"], [0.0, 1.0], [[0.0] * 3, [1.0] * 3], [[0.0] * 3, [0.1, 0, 0]])

@@ -43,30 +43,31 @@ def layout_for(scenario: Path) -> dict:
     built = check_scenario(
         load_scenario(scenario), required=("simulator", "controller", "trajectory")
     )
-    n = built["simulator"].physics.arm.n
+    arm = built["simulator"].physics.arm
+    spatial = "z" in arm.coordinates
+    axes = ("x", "y", "z") if spatial else ("x", "y")
     coords = list(built["trajectory"].trajectory.coordinates)
     stack = built["controller"].controller.stack
     layout = json.loads(BASE.read_text())
     panels = layout["configById"]
     joints = panels["Plot!joints"]
     joints["title"] = "joint angles [rad] and their setpoints"
-    joints["paths"] = [_path(f"/joint_states.position[{j}]", f"joint{j + 1}") for j in range(n)]
+    joints["paths"] = [
+        _path(f"/joint_states.position[{j}]", name) for j, name in enumerate(arm.joint_names)
+    ]
     for i, c in enumerate(coords):
-        if c.startswith("joint") or c == "theta":
+        if c in arm.joint_names or c == "theta":
             joints["paths"].append(
                 _path(f"/arm/setpoint.points[0].positions[{i}]", f"{c} setpoint")
             )
     ee = panels["Plot!ee"]
-    ee["title"] = "end effector x, y [m]" + (
-        " and their setpoints" if {"x", "y"} & set(coords) else ""
+    ee["title"] = f"end effector {', '.join(axes)} [m]" + (
+        " and their setpoints" if set(axes) & set(coords) else ""
     )
-    ee["paths"] = [
-        _path("/arm/ee_pose.pose.position.x", "x"),
-        _path("/arm/ee_pose.pose.position.y", "y"),
-    ] + [
+    ee["paths"] = [_path(f"/arm/ee_pose.pose.position.{c}", c) for c in axes] + [
         _path(f"/arm/setpoint.points[0].positions[{i}]", f"{c} setpoint")
         for i, c in enumerate(coords)
-        if c in ("x", "y")
+        if c in axes
     ]
     if not built["simulator"].obstacles.segments.size:
         # no obstacle, no contact: the end-effector plot takes the contact plot's place

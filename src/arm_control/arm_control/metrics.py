@@ -73,11 +73,25 @@ def clearances(data: RunData, world: Obstacles) -> tuple[np.ndarray, np.ndarray]
     return ee, links
 
 
+def _final_ee(X: np.ndarray) -> dict[str, Any]:
+    """The end effector at the end: a planar arm's theta, x, y; a spatial arm's origin
+    and its orientation as a rotation vector."""
+    X = [float(v) for v in X]
+    if len(X) == 6:
+        return {
+            "x_m": round(X[0], 6),
+            "y_m": round(X[1], 6),
+            "z_m": round(X[2], 6),
+            "rotation_vector_rad": [round(v, 6) for v in X[3:]],
+        }
+    return {"theta_deg": round(math.degrees(X[0]), 4), "x_m": round(X[1], 6), "y_m": round(X[2], 6)}
+
+
 def _unit(coords) -> str:
     """The unit of a task's error norm: rad for angles, m for positions."""
     if not coords:
         return "rad or m"
-    angles = {c.startswith("joint") or c == "theta" for c in coords}
+    angles = {c.startswith("joint") or c in ("theta", "rx", "ry", "rz") for c in coords}
     return "rad" if angles == {True} else "m" if angles == {False} else "m, rad"
 
 
@@ -136,11 +150,7 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
         "configured_by": data.configured_by or "nothing: the bag has no configuration",
         "peak_torque_Nm": np.max(np.abs(data.tau), axis=0).round(6).tolist(),
         "final_q_deg": np.degrees(data.q[-1]).round(4).tolist(),
-        "final_ee": {
-            "theta_deg": round(math.degrees(float(data.ee[-1, 0])), 4),
-            "x_m": round(float(data.ee[-1, 1]), 6),
-            "y_m": round(float(data.ee[-1, 2]), 6),
-        },
+        "final_ee": _final_ee(data.ee[-1]),
         "tasks": _task_metrics(data, data.task_errors, everywhere),
         "segments": [],
     }
@@ -215,9 +225,17 @@ def format_table(metrics: dict[str, Any]) -> str:
     lines.append("peak torque [N m]: " + ", ".join(f"{v:.3f}" for v in metrics["peak_torque_Nm"]))
     lines.append("final q [deg]: " + ", ".join(f"{v:.2f}" for v in metrics["final_q_deg"]))
     e = metrics["final_ee"]
-    lines.append(
-        f"final end effector: theta {e['theta_deg']:.3f} deg, x {e['x_m']:.4f} m, y {e['y_m']:.4f} m"
-    )
+    if "z_m" in e:
+        r = ", ".join(f"{v:.4f}" for v in e["rotation_vector_rad"])
+        lines.append(
+            f"final end effector: x {e['x_m']:.4f} m, y {e['y_m']:.4f} m, z {e['z_m']:.4f} m, "
+            f"rotation vector [{r}] rad"
+        )
+    else:
+        lines.append(
+            f"final end effector: theta {e['theta_deg']:.3f} deg, x {e['x_m']:.4f} m, "
+            f"y {e['y_m']:.4f} m"
+        )
     if "obstacles" in metrics:
         o = metrics["obstacles"]
         links = ", ".join(f"{v:.4f}" for v in o["min_link_distance_m"])

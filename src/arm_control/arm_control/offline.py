@@ -70,7 +70,7 @@ class Bus:
     """The in-memory transport of one run: messages between the cores, first in, first
     out, and the virtual wall clock :attr:`now` [s]."""
 
-    def __init__(self, n: int, steps: int, dt: float, coords, rows: int) -> None:
+    def __init__(self, n: int, steps: int, dt: float, coords, rows: int, frame: int = 3) -> None:
         K = steps + 1
         self.now = 0.0
         self.dt = dt
@@ -82,7 +82,7 @@ class Bus:
         self.q = np.full((K, n), np.nan)
         self.qd = np.full((K, n), np.nan)
         self.tau = np.zeros((K, n))
-        self.ee = np.full((K, 3), np.nan)
+        self.ee = np.full((K, frame), np.nan)  # the frame's operational coordinates
         self.sp = {c: np.full((K, 3), np.nan) for c in coords}
         self.errors = np.full((K, rows), np.nan)
         self.act = np.full((K, rows), np.nan)
@@ -252,7 +252,14 @@ def run_scenario(
     steps = int(round(T / dt))
     physics.reset(sim.q0, sim.qd0)
     rows = controller.stack.row_slices()
-    bus = Bus(physics.arm.n, steps, dt, traj.trajectory.coordinates, rows[-1].stop if rows else 0)
+    bus = Bus(
+        physics.arm.n,
+        steps,
+        dt,
+        traj.trajectory.coordinates,
+        rows[-1].stop if rows else 0,
+        len(physics.arm.coordinates),
+    )
     protocol = {k: sim.params[k] for k in PROTOCOL_PARAMS}
     # (the bus makes the timed changes itself: nothing to hold for)
     protocol.update(start_delay=0.0, stop_time=steps * dt, hold_at=())

@@ -28,7 +28,7 @@ class RunData:
     q: np.ndarray  # (K, N) [rad]
     qd: np.ndarray  # (K, N) [rad/s]
     tau: np.ndarray  # (K, N) torque applied over [t_k, t_k+1) [N m]
-    ee: np.ndarray  # (K, 3) theta, x, y of the end effector
+    ee: np.ndarray  # (K, m) the end effector's coordinates: theta, x, y (or x, y, z, rx, ry, rz)
     setpoint: dict[str, np.ndarray] = field(
         default_factory=dict
     )  # coord -> (K, 3) pos, vel, acc (NaN: none)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from arm_control.trajectories import Trajectory
-from arm_msgs_py.names import joint_names
 from arm_msgs_py.reference import Reference
 from arm_sim.robot_model import RobotModel
 
@@ -57,6 +56,6 @@ def measured_start(arm: RobotModel, q) -> Reference:
     q = np.asarray(q, dtype=float)
     if q.shape != (arm.n,):
         raise ValueError(f"the start: expected {arm.n} joint angles, got {q.size}")
-    coords = (*joint_names(arm.n), *arm.coordinates)
+    coords = (*arm.joint_names, *arm.coordinates)
     values = [*q.tolist(), *np.asarray(arm.forward_kinematics(q), dtype=float).tolist()]
     return Reference.at_rest(coords, values)

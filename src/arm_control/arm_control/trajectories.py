@@ -1,4 +1,5 @@
-r"""Polynomial trajectories for any named coordinate (joint1..N, theta, x, y).
+r"""Polynomial trajectories for any named coordinate (joints, theta, x, y, z; and an
+orientation rx, ry, rz on SO(3), :mod:`arm_control.rotation_path`).
 
 The seed's Q2 cubic: given ``q0, qd0`` at ``t0`` and ``qf, qdf`` at ``tf``,
 
@@ -29,6 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from arm_control import kernels
+from arm_control.rotation_path import ROTATION, RotationPath
 from arm_msgs_py.reference import Reference
 
 __all__ = ["KINDS", "Trajectory", "cubic_coefficients", "quintic_coefficients"]
@@ -136,6 +138,28 @@ class Trajectory:
                 raise ValueError(f"velocities: expected shape {W.shape}, got {V.shape}")
             if not np.all(np.isfinite(V)):
                 raise ValueError("velocities: must be finite")
+        rot = [coords.index(c) for c in ROTATION if c in coords]
+        self._rot = np.array(rot, dtype=np.int64) if rot else None
+        self._rotation: RotationPath | None = None
+        if rot:
+            # an orientation (rx, ry, rz: a rotation vector) turns on SO(3), segment by
+            # segment about one axis, at rest at its waypoints (arm_control.rotation_path)
+            if len(rot) != 3:
+                raise ValueError(
+                    f"coordinates: an orientation is rx, ry and rz together, got "
+                    f"{[c for c in coords if c in ROTATION]}"
+                )
+            if velocities is not None and np.any(V[:, rot] != 0.0):
+                raise ValueError(
+                    "velocities: an orientation passes its waypoints at rest (0 for rx, ry, rz)"
+                )
+            V = V.copy()
+            V[:, rot] = 0.0
+            self._rotation = RotationPath(
+                t,
+                W[:, rot],
+                lambda T: _local_coefficients(kind, T, [0.0], [0.0], [1.0], [0.0])[:, 0],
+            )
         self.coordinates = coords
         self.kind = kind
         self.times = t
@@ -177,6 +201,10 @@ class Trajectory:
         kernels.sample_piecewise(
             self.times, self._coeffs, self.waypoints[0], self.waypoints[-1], t, pos, vel, acc
         )
+        if self._rotation is not None:
+            r, w, a = np.empty(3), np.empty(3), np.empty(3)
+            self._rotation.sample(t, r, w, a)
+            pos[self._rot], vel[self._rot], acc[self._rot] = r, w, a
         return Reference(self.coordinates, pos, vel, acc)
 
     def with_start(self, position, velocity=None) -> Trajectory:

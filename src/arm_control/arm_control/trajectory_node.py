@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_control.goals import GoalError, plan_to_goal
-from arm_control.trajectory_params import TRAJECTORY, trajectory_joints
+from arm_control.trajectory_params import TRAJECTORY
 from arm_msgs_py import names, qos
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.configuration import parse_configuration
@@ -83,7 +83,7 @@ class TrajectoryNode(Node):
         if self.period_ns is not None:
             self.schedule.period(self.period_ns)
         setup.trajectory.sample(setup.trajectory.t0)  # compiled now, not on the start
-        self.joint_names = names.joint_names(trajectory_joints(self.p))
+        self.joint_names = setup.arm.joint_names  # of /joint_states
         coords = setup.trajectory.coordinates
         self.setpoint_out = SetpointFiller(coords)
         self.get_logger().info(

@@ -9,7 +9,6 @@ from typing import Any, NamedTuple
 from arm_control.errors import UnknownCoordinate
 from arm_control.schedule import ScheduleOutputs, SetpointSchedule
 from arm_control.setpoints import SetpointGenerator, measured_start
-from arm_control.state import coordinate_names
 from arm_control.trajectories import KINDS, Trajectory
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 from arm_sim.arm_params import ARM_PARAMS, arm_from_params, arm_joints
@@ -28,7 +27,9 @@ TRAJECTORY_PARAMS = (
         "coordinates",
         "string_array",
         ["joint1", "joint2", "joint3"],
-        "the coordinates the trajectory drives: joint1..N, theta, x, y",
+        "the coordinates the trajectory drives: the arm's joints (joint1..N, or a URDF's "
+        "names) and its frame's (theta, x, y for a planar arm; x, y, z, rx, ry, rz for a "
+        "spatial one, the orientation a rotation vector, interpolated on SO(3))",
     ),
     ParamSpec("kind", "string", "cubic", "polynomial of each segment", choices=KINDS),
     ParamSpec(
@@ -110,10 +111,12 @@ class TrajectorySetup(NamedTuple):
         )
 
 
-def trajectory_from_params(p: Mapping[str, Any]) -> Trajectory:
-    """The Trajectory of validated trajectory parameters (ParamError with the reason)."""
+def trajectory_from_params(p: Mapping[str, Any], arm: RobotModel | None = None) -> Trajectory:
+    """The Trajectory of validated trajectory parameters (ParamError with the reason): of
+    the arm's joints (by name) and its controlled frame's coordinates."""
     coords: Sequence[str] = p["coordinates"]
-    known = coordinate_names(trajectory_joints(p))
+    arm = arm_from_params(p) if arm is None else arm
+    known = (*arm.joint_names, *arm.coordinates)
     bad = [c for c in coords if c not in known]
     if bad:
         raise UnknownCoordinate(f"coordinates: unknown {bad}; known: {list(known)}")
@@ -149,7 +152,7 @@ def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
             "and the arm disagree on the arm's number of joints (declare the arm once, under /**)"
         )
     return TrajectorySetup(
-        trajectory_from_params(p),
+        trajectory_from_params(p, arm),
         p["start_from_measured"],
         p["stop_time"],
         int(p["lookahead"]),

@@ -130,20 +130,20 @@ class SetpointFiller:
 
 
 class PoseFiller:
-    """The end-effector pose in ``world``: position (x, y, 0), rotation theta about +z."""
+    """The end-effector pose in ``world``: its origin and orientation (a unit quaternion
+    x, y, z, w; a robot model's ``pose``)."""
 
     def __init__(self) -> None:
         self.msg = PoseStamped()
         self.msg.header.frame_id = WORLD_FRAME
 
-    def fill(self, stamp_ns: int, theta: float, x: float, y: float) -> PoseStamped:
+    def fill(self, stamp_ns: int, position, quaternion) -> PoseStamped:
         msg = self.msg
         _stamp(msg.header.stamp, stamp_ns)
         pose = msg.pose
-        pose.position.x = float(x)
-        pose.position.y = float(y)
-        pose.orientation.z = math.sin(0.5 * theta)
-        pose.orientation.w = math.cos(0.5 * theta)
+        p, o = pose.position, pose.orientation
+        p.x, p.y, p.z = (float(v) for v in position)
+        o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
         return msg
 
 
@@ -206,7 +206,8 @@ def setpoint_msg(t: float, ref: Reference) -> JointTrajectory:
 
 def pose_msg(t: float, theta: float, x: float, y: float) -> PoseStamped:
     """End-effector pose in ``world``: position (x, y, 0), rotation theta about +z."""
-    return PoseFiller().fill(_ns(t), theta, x, y)
+    h = 0.5 * float(theta)
+    return PoseFiller().fill(_ns(t), (x, y, 0.0), (0.0, 0.0, math.sin(h), math.cos(h)))
 
 
 def task_errors_msg(t: float, levels) -> JointState:
@@ -277,9 +278,9 @@ class MarkersFiller:
             band.points = _line_points(band_lines)
             self.static.append(band)
 
-    def add_path_point(self, x: float, y: float) -> None:
+    def add_path_point(self, x: float, y: float, z: float = 0.0) -> None:
         if self.path.maxlen:
-            self.path.append(Point(x=float(x), y=float(y)))
+            self.path.append(Point(x=float(x), y=float(y), z=float(z)))
 
     def set_contacts(self, points: np.ndarray, forces: np.ndarray) -> None:
         """The contacts to draw with the next fill: a sphere at each point and an arrow of
@@ -305,7 +306,8 @@ class MarkersFiller:
         self.arrows = arrows
 
     def fill(self, stamp_ns: int, joint_positions: np.ndarray) -> MarkerArray:
-        points = [Point(x=x, y=y) for x, y in np.asarray(joint_positions, dtype=float).tolist()]
+        at = np.asarray(joint_positions, dtype=float)  # (n+1, 2) planar, (n+1, 3) spatial
+        points = [Point(x=r[0], y=r[1], z=r[2] if len(r) > 2 else 0.0) for r in at.tolist()]
         self.links.points = points
         self.joints.points = points[:-1]
         self.ee.pose.position = points[-1]

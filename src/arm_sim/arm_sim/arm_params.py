@@ -1,18 +1,24 @@
 """The arm's description as parameters: the table every node that models the arm shares
-(simulator, controller, trajectory), and what it builds (the :class:`~arm_sim.model.PlanarArm`,
-the joint limits).  The obstacles are world state (:data:`arm_sim.world.WORLD_PARAMS`)."""
+(simulator, controller, trajectory), and what it builds (the robot model, the joint
+limits).  The obstacles are world state (:data:`arm_sim.world.WORLD_PARAMS`).
+
+Which model: the ``arm.*`` numbers, or a planar URDF (every joint turning about z, its
+frames unrotated in the x-y plane), are the compiled :class:`~arm_sim.model.PlanarArm`;
+any other serial URDF, or one given ``arm.joints`` or ``arm.end_effector``, is a
+:class:`~arm_sim.spatial_arm.SpatialArm` (Pinocchio, loaded only then)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.model import PlanarArm
-from arm_sim.urdf import DEFAULT_LINK_RADIUS, UrdfError, planar_arm_from_urdf
+from arm_sim.robot_files import RobotFileError, resolve
+from arm_sim.robot_model import RobotModel
+from arm_sim.urdf import DEFAULT_LINK_RADIUS, UrdfError, planar_arm_from_urdf, urdf_is_planar
 
 __all__ = [
     "TORQUE_LIMITS",
@@ -65,7 +71,8 @@ ARM_PARAMS = (
         "arm.gravity",
         "double",
         9.81,
-        "gravity along -y [m/s^2]",
+        "gravity [m/s^2]: along -y for a planar arm, along -z (the URDF convention) for a "
+        "spatial one",
         low=0.0,
         high=100.0,
         read_only=True,
@@ -98,9 +105,28 @@ ARM_PARAMS = (
         "arm.urdf",
         "string",
         "",
-        "a planar URDF file that is the arm: its links give link_lengths, link_masses, "
+        "the arm's URDF (a path, or package://pkg/path found through AMENT_PREFIX_PATH or an "
+        "installed robot-description package): a planar one gives link_lengths, link_masses, "
         "com_fractions, link_inertias (and the joint limits, where it has them), which then "
-        "need not be given; '' = the arm.* numbers",
+        "need not be given; any other serial arm is modelled in 3D (Pinocchio), see "
+        "arm.joints and arm.end_effector; '' = the arm.* numbers",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.joints",
+        "string_array",
+        [],
+        "a spatial arm's controlled joints, base to tip, by their URDF names ([] = those on "
+        "the way to arm.end_effector, or every movable joint); the other movable joints (a "
+        "hand's fingers) are locked",
+        read_only=True,
+    ),
+    ParamSpec(
+        "arm.end_effector",
+        "string",
+        "",
+        "a spatial arm's controlled frame, a link or frame of its URDF ('' = the child link "
+        "of the last controlled joint)",
         read_only=True,
     ),
 )
@@ -108,17 +134,49 @@ ARM_NAMES = frozenset(s.name for s in ARM_PARAMS)
 LINK_NAMES = ("arm.link_lengths", "arm.link_masses", "arm.com_fractions", "arm.link_inertias")
 
 
+SPATIAL = "arm.spatial"  # arm_values: the SpatialArm of a spatial URDF (not a parameter)
+
+
+def _spatial_arm(v: Mapping[str, Any]):
+    """The SpatialArm of the values (ParamError with the reason)."""
+    from arm_sim.spatial_arm import SpatialArm  # Pinocchio: loaded for a spatial arm only
+
+    try:
+        return SpatialArm(
+            v["arm.urdf"],
+            joints=list(v.get("arm.joints") or []) or None,
+            end_effector=v.get("arm.end_effector") or None,
+            gravity=float(v.get("arm.gravity", 9.81)),
+        )
+    except (OSError, ValueError) as exc:
+        raise ParamError(f"arm.urdf: {v['arm.urdf']}: {exc}") from exc
+
+
 def arm_values(p: Mapping[str, Any]) -> dict[str, Any]:
     """The ``arm.*`` values in effect: those given, or, with ``arm.urdf``, the URDF's links
     (and its joint limits where none are given); ParamError naming the file if it cannot
-    be the arm."""
+    be the arm.  For a spatial URDF, :data:`SPATIAL` holds its model."""
     v = {k: p[k] for k in ARM_NAMES if k in p}
     path = v.get("arm.urdf") or ""
+    named = [k for k in ("arm.joints", "arm.end_effector") if v.get(k)]
     if not path:
+        if named:
+            raise ParamError(f"{', '.join(named)}: name joints and frames of arm.urdf, which is ''")
         return v
     try:
-        u = planar_arm_from_urdf(Path(path))
+        planar = not named and urdf_is_planar(path)
     except UrdfError as exc:
+        raise ParamError(f"arm.urdf: {path}: {exc}") from exc
+    if not planar:
+        arm = v[SPATIAL] = _spatial_arm(v)
+        given = v.get("arm.joint_lower_limits") or v.get("arm.joint_upper_limits")
+        if not given and np.all(np.isfinite(arm.lower)) and np.all(np.isfinite(arm.upper)):
+            v["arm.joint_lower_limits"] = arm.lower.tolist()
+            v["arm.joint_upper_limits"] = arm.upper.tolist()
+        return v
+    try:
+        u = planar_arm_from_urdf(resolve(path))
+    except (UrdfError, RobotFileError) as exc:
         raise ParamError(f"arm.urdf: {path}: {exc}") from exc
     v.update(zip(LINK_NAMES, (u.link_lengths, u.link_masses, u.com_fractions, u.link_inertias)))
     if u.lower and not v.get("arm.joint_lower_limits") and not v.get("arm.joint_upper_limits"):
@@ -128,12 +186,16 @@ def arm_values(p: Mapping[str, Any]) -> dict[str, Any]:
 
 def arm_joints(p: Mapping[str, Any]) -> int:
     """The number of joints of the arm the parameters declare."""
-    return len(arm_values(p)["arm.link_lengths"])
-
-
-def arm_from_params(p: Mapping[str, Any]) -> PlanarArm:
-    """The PlanarArm of the ``arm.*`` parameters; ParamError if they do not fit together."""
     v = arm_values(p)
+    return v[SPATIAL].n if SPATIAL in v else len(v["arm.link_lengths"])
+
+
+def arm_from_params(p: Mapping[str, Any]) -> RobotModel:
+    """The robot model of the ``arm.*`` parameters (module doc: which one), a new one on
+    each call (a model holds its scratch arrays); ParamError if they do not fit together."""
+    v = arm_values(p)
+    if SPATIAL in v:
+        return v[SPATIAL]
     try:
         return PlanarArm(
             v["arm.link_lengths"],

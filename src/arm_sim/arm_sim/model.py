@@ -230,6 +230,11 @@ class PlanarArm(RobotModel):
         """``(N, 2)`` centre-of-mass positions of the links [m]."""
         return self.terms(q, np.zeros(self.n)).com_positions
 
+    def pose(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """``[theta, x, y]`` as a pose: the origin at (x, y, 0), turned theta about +z."""
+        h = 0.5 * float(X[0])
+        return np.array([X[1], X[2], 0.0]), np.array([0.0, 0.0, math.sin(h), math.cos(h)])
+
     def jacobian(self, q) -> np.ndarray:
         """``(3, N)`` Jacobian ``d(theta, x, y)/dq``: ``J_R = [1 .. 1]`` on ``J_p``
         (seed Q1B/Q1C: column k of ``J_p`` is ``z x (p_ee - P_k)``)."""

@@ -67,6 +67,12 @@ class RobotModel(ABC):
         """``(n + 1, dim)``: the base, each joint's origin after the first, the frame."""
 
     @abstractmethod
+    def pose(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """The frame's pose in the world of its operational coordinates ``X``: its origin
+        ``(3,)`` [m] and orientation as a unit quaternion ``(x, y, z, w)`` (as
+        geometry_msgs/Pose has them)."""
+
+    @abstractmethod
     def jacobian(self, q) -> np.ndarray:
         """``(len(coordinates), n)``."""
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, did_you_mean, flatten
@@ -179,9 +180,30 @@ def check_scenario(scen: Scenario, required: tuple[str, ...] = ()) -> dict[str, 
             + " (a node's joints are its arm.link_lengths; the trajectory's num_joints, if set, "
             "must agree: declare the arm once, under /**)"
         )
+    problems += _kinematics_disagree(built)
     if problems:
         raise ScenarioError("\n".join(problems))
     return built
+
+
+def _kinematics_disagree(built: dict) -> list[str]:
+    """The trajectory measures its start with its own arm's kinematics: they must put the
+    frame where the simulator's do (a controller may model the arm differently, on
+    purpose; the trajectory's start is a measurement)."""
+    sim, traj = built.get("simulator"), built.get("trajectory")
+    arm = getattr(traj, "arm", None)
+    if sim is None or arm is None or arm.n != sim.physics.arm.n:
+        return []
+    q0 = sim.q0
+    mine, plant = arm.forward_kinematics(q0), sim.physics.arm.forward_kinematics(q0)
+    if np.allclose(mine, plant, atol=1e-9):
+        return []
+    return [
+        f"trajectory: its arm puts the end effector at {np.round(mine, 6).tolist()} for the "
+        f"simulator's initial_positions, the simulator's at {np.round(plant, 6).tolist()}: "
+        "the trajectory measures its start with the arm's kinematics, so declare the arm once "
+        "for every node, under '/**: ros__parameters: arm: ...'"
+    ]
 
 
 def checked_changes(scen, nodes, changes) -> list:

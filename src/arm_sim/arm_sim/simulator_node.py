@@ -89,7 +89,7 @@ class SimulatorNode(Node):
         self.physics, q0, qd0, obstacles, _ = SIMULATOR.validate(self.p)
         self.params = SIMULATOR.values(self.p)  # typed and frozen: a change makes a new one
         self.arm = self.physics.arm
-        self.joint_names = names.joint_names(self.arm.n)
+        self.joint_names = self.arm.joint_names  # the URDF's, for a spatial arm
         self.physics.reset(q0, qd0)
         self.physics.warm_up()  # compiled before the first step, not on it
         # the per-tick messages, built once and filled in place
@@ -99,8 +99,10 @@ class SimulatorNode(Node):
         # the executor thread's own (the watch's): never filled while the publisher fills
         self.watch_pose_out = PoseFiller()
         self.watch_clock_out = ClockFiller()
-        self.X = np.zeros(3)  # end-effector [theta, x, y] of the current state (the watch's)
-        self.X_out = np.zeros(3)  # the same, for the published messages
+        # the frame's operational coordinates of the current state (the watch's), and the
+        # same for the published messages ([theta, x, y] planar, [x, y, z, rx, ry, rz])
+        self.X = np.zeros(len(self.arm.coordinates))
+        self.X_out = np.zeros(len(self.arm.coordinates))
         self.lockstep = self.params.mode == "lockstep"
         base = 0 if self.lockstep else int(self.params.realtime_priority)
         # real time: the executor thread (commands; composed, setpoints and parameters) takes
@@ -236,11 +238,11 @@ class SimulatorNode(Node):
         X = self.X_out
         self.arm.end_effector(q, X)
         if ticks % p.pose_every == 0 and self.pub_pose.get_subscription_count():
-            self.pub_pose.publish(self.pose_out.fill(stamp_ns, X[0], X[1], X[2]))
+            self.pub_pose.publish(self.pose_out.fill(stamp_ns, *self.arm.pose(X)))
         if self.has_contacts:
             self._contacts(stamp_ns, contacts)
         if ticks % p.marker_every == 0:
-            self.markers_out.add_path_point(X[1], X[2])
+            self.markers_out.add_path_point(*self.arm.pose(X)[0])
             if self.has_contacts:
                 self.markers_out.set_contacts(contacts.points, contacts.forces)
             if self.pub_markers.get_subscription_count():
@@ -299,7 +301,7 @@ class SimulatorNode(Node):
             # pose subscription matched after the first state went out (it starts from it)
             X = self.X
             self.arm.end_effector(q, X)
-            self.pub_pose.publish(self.watch_pose_out.fill(stamp_ns, X[0], X[1], X[2]))
+            self.pub_pose.publish(self.watch_pose_out.fill(stamp_ns, *self.arm.pose(X)))
 
     # ------------------------------------------------------------------ figures
     @property

@@ -20,6 +20,7 @@ from arm_sim.arm_params import (
     joint_limits,
     torque_limits,
 )
+from arm_sim.model import PlanarArm
 from arm_sim.physics import STICTION_VELOCITY, STRIBECK_VELOCITY, ArmPhysics, Friction
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
@@ -35,7 +36,7 @@ _PHYSICS_PARAMS = (
         "friction.viscous",
         "double_array",
         [0.0, 0.0, 0.0],
-        "viscous friction F_v per joint [N m s/rad]",
+        "viscous friction F_v per joint [N m s/rad]; [] = none",
         low=0.0,
         read_only=True,
     ),
@@ -43,7 +44,7 @@ _PHYSICS_PARAMS = (
         "friction.coulomb",
         "double_array",
         [0.0, 0.0, 0.0],
-        "Coulomb friction F_c per joint [N m]",
+        "Coulomb friction F_c per joint [N m]; [] = none",
         low=0.0,
         read_only=True,
     ),
@@ -178,8 +179,8 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
     try:
         friction = Friction.create(
             n,
-            viscous=p["friction.viscous"],
-            coulomb=p["friction.coulomb"],
+            viscous=p["friction.viscous"] or 0.0,
+            coulomb=p["friction.coulomb"] or 0.0,
             static=p["friction.static"] or None,
             stribeck_velocity=p["friction.stribeck_velocity"],
             stiction_velocity=p["friction.stiction_velocity"],
@@ -190,7 +191,9 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             substeps=int(p["substeps"]),
             joint_limits=joint_limits(p, n),
         )
-        if p["engine"] == "mujoco":
+        if not isinstance(arm, PlanarArm):
+            physics = _spatial_physics(arm, p, friction, common)
+        elif p["engine"] == "mujoco":
             from arm_sim.mujoco_engine import MujocoPhysics  # loads mujoco only when chosen
 
             world = Obstacles.from_params(p)
@@ -222,6 +225,25 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             "arm.joint_lower_limits / arm.joint_upper_limits"
         )
     return physics, q0, qd0
+
+
+def _spatial_physics(arm, p: Mapping[str, Any], friction: Friction, common: dict) -> ArmPhysics:
+    """A spatial arm's engine: Pinocchio's ABA with the same RK4 (native), or MuJoCo's
+    compilation of the same URDF."""
+    world = Obstacles.from_params(p)
+    if len(world):
+        raise ParamError(
+            "obstacles.segments: line segments in the x-y plane are a planar arm's obstacles; "
+            f"a spatial arm ({arm.urdf_path.name}) is simulated without them: give "
+            "obstacles.segments: []"
+        )
+    if p["engine"] == "mujoco":
+        from arm_sim.spatial_mujoco import SpatialMujocoPhysics  # loads mujoco only then
+
+        return SpatialMujocoPhysics(arm, friction, **common)
+    from arm_sim.spatial_physics import SpatialPhysics
+
+    return SpatialPhysics(arm, friction, **common)
 
 
 class SimulatorSetup(NamedTuple):

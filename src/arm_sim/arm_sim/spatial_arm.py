@@ -275,6 +275,16 @@ class SpatialArm(RobotModel):
         m, d = self.model, self.data
         return np.array([d.oMi[j].act(m.inertias[j].lever) for j in range(1, m.njoints)])
 
+    def pose(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """``[x, y, z, rx, ry, rz]`` as a pose: the origin, and the rotation vector as a
+        unit quaternion ``(x, y, z, w)`` (w >= 0)."""
+        X = np.asarray(X, dtype=float)
+        r = X[3:6]
+        angle = float(np.linalg.norm(r))
+        # sin(a/2)/a, its series below 1e-8 rad (where 1 - a^2/24 is 1 to double precision)
+        k = math.sin(0.5 * angle) / angle if angle > 1e-8 else 0.5
+        return X[:3].copy(), np.array([*(k * r), math.cos(0.5 * angle)])
+
     def jacobian(self, q) -> np.ndarray:
         qc = self._config(q)
         pin.computeJointJacobians(self.model, self.data, qc)

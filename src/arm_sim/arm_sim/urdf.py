@@ -38,7 +38,14 @@ import numpy as np
 
 from arm_sim.model import PlanarArm
 
-__all__ = ["DEFAULT_LINK_RADIUS", "PlanarUrdf", "UrdfError", "arm_urdf", "planar_arm_from_urdf"]
+__all__ = [
+    "DEFAULT_LINK_RADIUS",
+    "PlanarUrdf",
+    "UrdfError",
+    "arm_urdf",
+    "planar_arm_from_urdf",
+    "urdf_is_planar",
+]
 
 DEFAULT_LINK_RADIUS = 0.04  # [m]
 VELOCITY_LIMIT = 1000.0  # [rad/s] URDF requires one; the arm has no velocity limit
@@ -141,6 +148,32 @@ def _vec(el, attr: str, default: str = "0 0 0") -> np.ndarray:
     if v.shape != (3,):
         raise UrdfError(f"{attr}={text!r}: not three numbers")
     return v
+
+
+def urdf_is_planar(source: str | Path) -> bool:
+    """Whether a URDF (a path or ``package://`` URI) is a planar arm's: every joint's
+    frame unrotated about x and y and in the x-y plane, every movable joint turning about
+    z.  Such a URDF is read by :func:`planar_arm_from_urdf` (which says what else it
+    needs); any other is a spatial arm's.  UrdfError if it cannot be read as XML."""
+    from arm_sim.robot_files import RobotFileError, resolve
+
+    try:
+        path = resolve(source)
+        robot = ET.fromstring(path.read_text())
+    except (RobotFileError, OSError) as exc:
+        raise UrdfError(f"cannot read it ({exc})") from exc
+    except ET.ParseError as exc:
+        raise UrdfError(f"not XML: {exc}") from exc
+    for j in robot.findall("joint"):
+        origin = j.find("origin")
+        xyz, rpy = _vec(origin, "xyz"), _vec(origin, "rpy")
+        if abs(xyz[2]) > TOL or abs(rpy[0]) > TOL or abs(rpy[1]) > TOL:
+            return False
+        if j.get("type") != "fixed":
+            axis = _vec(j.find("axis"), "xyz", "1 0 0")
+            if np.abs(axis[:2]).max() > TOL:
+                return False
+    return True
 
 
 def planar_arm_from_urdf(source: str | Path) -> PlanarUrdf:

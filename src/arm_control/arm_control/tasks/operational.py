@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from arm_control.rotation_path import ROTATION
 from arm_control.so3 import orientation_error
 from arm_control.state import ControlState
 from arm_control.tasks.base import Reference, Task
@@ -20,8 +21,6 @@ from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
 
 __all__ = ["OPERATIONAL_COORDINATES", "ROTATION", "FrameTask", "OperationalTask", "OrientationTask"]
-
-ROTATION = ("rx", "ry", "rz")  # a spatial frame's orientation, as a rotation vector
 
 
 class OperationalTask(Task):
