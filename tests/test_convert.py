@@ -35,6 +35,7 @@ from arm_msgs_py.parse import (
     parse_pose,
     parse_setpoint,
     parse_task_errors,
+    rotation_vector,
     time_to_seconds,
 )
 from arm_msgs_py.reference import Reference
@@ -164,12 +165,27 @@ def test_pose_round_trip():
     pose = pose_msg(1.0, math.pi / 2, 1.0, 2.0)
     assert pose.header.frame_id == "world"
     assert pose.pose.orientation.z == pytest.approx(math.sqrt(0.5))
-    stamp, theta, x, y = parse_pose(pose)
-    assert stamp == 1_000_000_000 and (x, y) == (1.0, 2.0)
-    assert theta == pytest.approx(math.pi / 2)
+    stamp, position, orientation = parse_pose(pose)
+    assert stamp == 1_000_000_000 and position.tolist() == [1.0, 2.0, 0.0]
+    np.testing.assert_allclose(rotation_vector(orientation), [0.0, 0.0, math.pi / 2], atol=1e-15)
+    pose.pose.orientation.w = 0.5  # not a rotation
+    with pytest.raises(MessageError, match="not a unit quaternion"):
+        parse_pose(pose)
     pose.pose.position.x = math.nan
     with pytest.raises(MessageError, match="/arm/ee_pose: pose"):
         parse_pose(pose)
+
+
+def test_a_quaternion_is_its_rotation_vector_either_sign_and_at_zero(rng):
+    """(x, y, z, w) = (sin(a/2) k, cos(a/2)): the rotation vector a k, a in [0, pi]."""
+    for _ in range(50):
+        k = rng.normal(size=3)
+        k /= np.linalg.norm(k)
+        a = rng.uniform(0.0, math.pi)
+        quat = np.array([*(math.sin(a / 2) * k), math.cos(a / 2)])
+        np.testing.assert_allclose(rotation_vector(quat), a * k, atol=1e-12)
+        np.testing.assert_allclose(rotation_vector(-quat), a * k, atol=1e-12)
+    np.testing.assert_array_equal(rotation_vector([0.0, 0.0, 0.0, 1.0]), 0.0)
 
 
 def test_task_errors_labels_round_trip():

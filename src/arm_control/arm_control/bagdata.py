@@ -28,9 +28,11 @@ from arm_msgs_py.parse import (
     parse_pose,
     parse_setpoint,
     parse_task_errors,
+    rotation_vector,
     time_to_ns,
 )
 from arm_sim.scenario import Scenario
+from arm_sim.urdf import UrdfError, urdf_is_planar
 
 __all__ = ["BagError", "read_bag", "read_scenario"]
 
@@ -110,8 +112,8 @@ def read_bag(path: str | Path) -> RunData:
                         raise MessageError(f"{names.CONTACT_FORCE}: non-finite force")
                     contacts[time_to_ns(msg.header.stamp)] = (f.x, f.y)
                 else:
-                    t, _, x, y = parse_pose(msg)
-                    poses[t] = (x, y)
+                    t, position, orientation = parse_pose(msg)
+                    poses[t] = (position, orientation)
             except MessageError as exc:
                 raise BagError(f"{path}: {exc}") from exc
     finally:
@@ -124,8 +126,6 @@ def read_bag(path: str | Path) -> RunData:
     qd = np.array([states[s][2] for s in stamps])
     eff = np.array([np.zeros(q.shape[1]) if states[s][3] is None else states[s][3] for s in stamps])
     tau = np.vstack([eff[1:], eff[-1:]])  # effort at t_k+1 = torque applied over [t_k, t_k+1)
-    xy = np.array([poses.get(s, (np.nan, np.nan)) for s in stamps])
-    ee = np.column_stack([q.sum(axis=1), xy])
     coords = sorted({c for sp in setpoints.values() for c in sp})
     sp = {c: np.array([setpoints.get(s, {}).get(c, (np.nan,) * 3) for s in stamps]) for c in coords}
     task_errors, activation, coords_of = _task_rows(stamps, errors)
@@ -138,6 +138,7 @@ def read_bag(path: str | Path) -> RunData:
             scen.sections.setdefault(c.node, c.parameters)
         configured_by = names.CONFIGURATION
     params = {node: scen.params(node) for node in {*scen.sections, "simulator", "controller"}}
+    ee = _end_effector(q, stamps, poses, params["simulator"])
     stack = tuple(params["controller"].get("task_stack", task_errors.keys()))
     segments = _segments(
         stamps, errors, [c for c in configs if c.node == "controller"], params["controller"]
@@ -150,6 +151,36 @@ def read_bag(path: str | Path) -> RunData:
         t, q, qd, tau, ee, sp, task_errors, activation, stack, params,
         coords_of, segments, configured_by, contact_force,
     )  # fmt: skip
+
+
+def _end_effector(q: np.ndarray, stamps, poses: dict, sim: dict) -> np.ndarray:
+    """(K, m) the end effector's coordinates at each state (NaN where its pose is not in
+    the bag): a planar arm's theta (the sum of the joint angles), x, y; a spatial arm's
+    x, y, z and its orientation as a rotation vector."""
+    nan3, nan4 = np.full(3, np.nan), np.full(4, np.nan)
+    at = [poses.get(s, (nan3, nan4)) for s in stamps]
+    position = np.array([p for p, _ in at]).reshape(len(stamps), 3)
+    orientation = np.array([o for _, o in at]).reshape(len(stamps), 4)
+    if not _spatial(sim, position, orientation):
+        return np.column_stack([q.sum(axis=1), position[:, :2]])
+    rot = np.array([rotation_vector(o) if np.isfinite(o).all() else nan3 for o in orientation])
+    return np.column_stack([position, rot.reshape(len(stamps), 3)])
+
+
+def _spatial(sim: dict, position: np.ndarray, orientation: np.ndarray) -> bool:
+    """Whether the simulator of a bag modelled a spatial arm: by its arm.* parameters, or,
+    where its URDF is not on this machine, by the poses (a planar arm's lie in z = 0 and
+    turn about z only)."""
+    path = sim.get("arm.urdf") or ""
+    if not path:
+        return False
+    if sim.get("arm.joints") or sim.get("arm.end_effector"):
+        return True
+    try:
+        return not urdf_is_planar(path)
+    except UrdfError:
+        off_plane = np.abs(np.column_stack([position[:, 2:], orientation[:, :2]]))
+        return bool(np.nanmax(off_plane, initial=0.0) > 0.0)
 
 
 def _task_rows(stamps, errors) -> tuple[dict, dict, dict]:

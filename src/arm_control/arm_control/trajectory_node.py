@@ -11,11 +11,12 @@ trajectory is off the critical path.
 
 from __future__ import annotations
 
+import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -82,10 +83,10 @@ class TrajectoryNode(Node):
         self.schedule = setup.schedule(self)
         if self.period_ns is not None:
             self.schedule.period(self.period_ns)
-        setup.trajectory.sample(setup.trajectory.t0)  # compiled now, not on the start
         self.joint_names = setup.arm.joint_names  # of /joint_states
         coords = setup.trajectory.coordinates
         self.setpoint_out = SetpointFiller(coords)
+        self._warm_up(setup)
         self.get_logger().info(
             f"{self.p['kind']} trajectory of {list(coords)} over {setup.trajectory.times.tolist()} s"
         )
@@ -143,6 +144,22 @@ class TrajectoryNode(Node):
             f"there at t = {new.tf:.3f} s"
         )
 
+    def _warm_up(self, setup) -> None:
+        """Everything the first state's answer runs, once now: the kernels (compiled or
+        loaded from the cache), the message type supports (loaded on first use), the
+        start.  In lockstep the controller waits for that answer, up to setpoint_timeout
+        of wall time, and on a loaded machine a first use costs a good part of it."""
+        q = np.zeros(setup.arm.n)
+        state = JointState(name=list(self.joint_names), position=q.tolist())
+        state.velocity = state.position
+        parse_joint_state(
+            deserialize_message(serialize_message(state), JointState), self.joint_names
+        )
+        rehearsal = setup.schedule(_Discard())
+        rehearsal.period(1_000_000)
+        rehearsal.state(0, q)  # the start: kinematics, the new plan, its samples
+        serialize_message(self.setpoint_out.fill(0, setup.trajectory.sample(setup.trajectory.t0)))
+
     def _reject(self, reason: str) -> None:
         self.rejected += 1
         self.reject_log(reason)
@@ -199,6 +216,16 @@ class TrajectoryNode(Node):
         if self.state_sub is not None and not self.schedule.wants_states:
             self.destroy_subscription(self.state_sub)
             self.state_sub = None
+
+
+class _Discard:
+    """A schedule's outputs that go nowhere (the warm-up's)."""
+
+    def setpoint(self, stamp_ns: int, ref) -> None:
+        pass
+
+    def log(self, level: str, message: str) -> None:
+        pass
 
 
 def main(args=None) -> int:

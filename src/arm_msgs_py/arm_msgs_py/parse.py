@@ -9,6 +9,7 @@ the message's fields, so the nodes (rclpy messages) and the bag reader
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -34,6 +35,7 @@ __all__ = [
     "parse_pose",
     "parse_setpoint",
     "parse_task_errors",
+    "rotation_vector",
     "time_to_ns",
     "time_to_seconds",
 ]
@@ -139,12 +141,27 @@ def parse_setpoint(msg, known: Sequence[str], topic: str = SETPOINT) -> tuple[in
     return time_to_ns(msg.header.stamp), Reference(names, pos, vel, acc)
 
 
-def parse_pose(msg, topic: str = EE_POSE) -> tuple[int, float, float, float]:
-    """``(stamp_ns, theta, x, y)`` of a planar PoseStamped (rotation about +z)."""
+def parse_pose(msg, topic: str = EE_POSE) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(stamp_ns, position (3,), orientation (4,))`` of a PoseStamped, the orientation a
+    unit quaternion ``(x, y, z, w)`` (MessageError if it is not one, to 1e-6)."""
     p, o = msg.pose.position, msg.pose.orientation
-    vals = _array(topic, "pose", [p.x, p.y, o.z, o.w], 4)
-    theta = 2.0 * float(np.arctan2(vals[2], vals[3]))
-    return time_to_ns(msg.header.stamp), theta, float(vals[0]), float(vals[1])
+    vals = _array(topic, "pose", [p.x, p.y, p.z, o.x, o.y, o.z, o.w], 7)
+    norm = float(np.linalg.norm(vals[3:]))
+    if abs(norm - 1.0) > 1e-6:
+        raise MessageError(f"{topic}: pose orientation is not a unit quaternion (norm {norm:g})")
+    return time_to_ns(msg.header.stamp), vals[:3], vals[3:]
+
+
+def rotation_vector(quaternion) -> np.ndarray:
+    """The rotation vector (3,) [rad] of a unit quaternion ``(x, y, z, w)``: its angle
+    in [0, pi] times its axis."""
+    x, y, z, w = (float(v) for v in quaternion)
+    if w < 0.0:  # the same rotation, the angle in [0, pi]
+        x, y, z, w = -x, -y, -z, -w
+    s = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(s, w)
+    k = angle / s if s > 1e-12 else 2.0  # angle / sin(angle / 2) -> 2
+    return np.array([k * x, k * y, k * z])
 
 
 class TaskErrors(NamedTuple):

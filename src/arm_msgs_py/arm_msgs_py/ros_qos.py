@@ -6,7 +6,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from arm_msgs_py import qos
 
-__all__ = ["CLOCK_QOS", "CONTROL_QOS", "LATEST_QOS", "TOPIC_QOS", "VIEW_QOS", "profile"]
+__all__ = [
+    "CLOCK_QOS",
+    "CONTROL_QOS",
+    "LATEST_QOS",
+    "SETPOINT_READER_QOS",
+    "TOPIC_QOS",
+    "VIEW_QOS",
+    "profile",
+]
 
 _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
 _RELIABILITY = {
@@ -31,6 +39,7 @@ def profile(spec: qos.QosSpec) -> QoSProfile:
 
 CONTROL_QOS = profile(qos.CONTROL)
 LATEST_QOS = profile(qos.LATEST)
+SETPOINT_READER_QOS = profile(qos.SETPOINT_READER)
 CLOCK_QOS = profile(qos.CLOCK)
 VIEW_QOS = profile(qos.VIEW)
 TOPIC_QOS = {topic: profile(spec) for topic, spec in qos.TOPIC_QOS.items()}

@@ -35,6 +35,7 @@ class RobotModel(ABC):
 
     n: int  # controlled joints
     gravity: float  # [m/s^2]
+    urdf_path = None  # the URDF file the model was built from (None: built from numbers)
 
     @property
     def joint_names(self) -> tuple[str, ...]:

@@ -155,18 +155,7 @@ class SimulatorNode(Node):
         self.pub_description = self.create_publisher(
             String, names.ROBOT_DESCRIPTION, TOPIC_QOS[names.ROBOT_DESCRIPTION]
         )
-        limits = joint_limits(self.p, self.arm.n)
-        self.pub_description.publish(
-            String(
-                data=arm_urdf(
-                    self.arm,
-                    self.joint_names,
-                    self.params.torque_limits or None,
-                    *(limits if limits is not None else (None, None)),
-                    radius=self.params.arm.link_radius,
-                )
-            )
-        )
+        self.pub_description.publish(String(data=self._description()))
         # what runs, for every bag (stamped with the simulator's own time)
         self.config_out = ConfigurationPublisher(self, self.p, lambda: self.core.stamp_ns)
         self.config_out.publish()
@@ -178,6 +167,20 @@ class SimulatorNode(Node):
             f"{self.arm.n}-link arm, {self.physics.engine} engine, dt {self.physics.dt * 1e3:g} ms "
             f"x {self.physics.substeps} RK4, "
             f"mode {self.params.mode}; waiting for {self.params.wait_for_subscribers} subscriber(s) on {names.JOINT_STATES}"
+        )
+
+    def _description(self) -> str:
+        """The URDF of the arm: a spatial arm's own file (its meshes by their package://
+        URIs), a planar arm's written from its numbers."""
+        if self.arm.urdf_path is not None:
+            return self.arm.urdf_path.read_text()
+        limits = joint_limits(self.p, self.arm.n)
+        return arm_urdf(
+            self.arm,
+            self.joint_names,
+            self.params.torque_limits or None,
+            *(limits if limits is not None else (None, None)),
+            radius=self.params.arm.link_radius,
         )
 
     def _protocol(self) -> dict:
