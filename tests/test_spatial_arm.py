@@ -73,6 +73,19 @@ def _write(tmp):
     return path
 
 
+def mujoco_model(arm, kind):
+    """MuJoCo's compilation of the arm's URDF: (model, data, the arm's dofs, their qpos
+    addresses), the locked joints (the Panda's fingers) where the arm locked them."""
+    text = ODD_CHAIN if kind == "odd" else resolve(ARMS[kind]["urdf"]).read_text()
+    m = mujoco.MjModel.from_xml_string(_after_robot_tag(text))
+    d = mujoco.MjData(m)
+    dofs = [m.joint(name).dofadr[0] for name in arm.joint_names]
+    qadr = [m.joint(name).qposadr[0] for name in arm.joint_names]
+    for name, value in arm.locked.items():
+        d.qpos[m.joint(name).qposadr[0]] = value
+    return m, d, dofs, qadr
+
+
 @pytest.mark.parametrize("kind", ["panda", "ur5", "odd"])
 def test_mass_matrix_and_bias_agree_with_mujoco_from_the_same_urdf(kind, rng, tmp_path):
     arm = (
@@ -80,13 +93,7 @@ def test_mass_matrix_and_bias_agree_with_mujoco_from_the_same_urdf(kind, rng, tm
         if kind == "odd"
         else SpatialArm(**ARMS[kind])
     )
-    text = ODD_CHAIN if kind == "odd" else resolve(ARMS[kind]["urdf"]).read_text()
-    m = mujoco.MjModel.from_xml_string(_after_robot_tag(text))
-    d = mujoco.MjData(m)
-    dofs = [m.joint(name).dofadr[0] for name in arm.joint_names]
-    qadr = [m.joint(name).qposadr[0] for name in arm.joint_names]
-    for name, value in arm.locked.items():  # the Panda's fingers, where the model locked them
-        d.qpos[m.joint(name).qposadr[0]] = value
+    m, d, dofs, qadr = mujoco_model(arm, kind)
     for q, qd in random_states(arm, rng):
         d.qpos[qadr], d.qvel[:] = q, 0.0
         d.qvel[dofs] = qd
@@ -130,6 +137,32 @@ def test_jacobian_and_jdot_qd_match_finite_differences(kind, rng, tmp_path):
         np.testing.assert_allclose(t.J, J, atol=1e-12)
         np.testing.assert_allclose(t.Xd, J @ qd, atol=1e-12)
         np.testing.assert_allclose(t.X[:3], p0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["panda", "ur5", "odd"])
+def test_the_kinetic_energy_gradient_is_dT_dq_by_finite_differences(kind, rng, tmp_path):
+    """dT/dq (the momentum observer's term) against central differences of
+    T = 1/2 qd^T A(q) qd, A from MuJoCo's compilation of the same URDF (not Pinocchio)."""
+    arm = (
+        SpatialArm(_write(tmp_path), end_effector="tip")
+        if kind == "odd"
+        else SpatialArm(**ARMS[kind])
+    )
+    m, d, dofs, qadr = mujoco_model(arm, kind)
+    h = 1e-6
+
+    def T(q, qd):
+        d.qpos[qadr] = q
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        return 0.5 * qd @ M[np.ix_(dofs, dofs)] @ qd
+
+    for q, qd in random_states(arm, rng, 3):
+        fd = np.array([(T(q + h * e, qd) - T(q - h * e, qd)) / (2 * h) for e in np.eye(arm.n)])
+        np.testing.assert_allclose(arm.kinetic_energy_gradient(q, qd), fd, atol=1e-6)
+        out = np.empty(arm.n)
+        assert arm.kinetic_energy_gradient(q, qd, out) is out
 
 
 @pytest.mark.parametrize("kind", ["panda", "odd"])

@@ -62,7 +62,7 @@ class ControllerNode(Node):
         self.executor_priority = self.path.executor_priority(int(self.opts["realtime_priority"]))
         self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = self.controller.arm.joint_names  # of /joint_states
-        self.known = names.coordinate_names(self.controller.arm.n)
+        self.known = self.controller.arm.setpoint_coordinates
         self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, TOPIC_QOS[names.COMMANDS])
         self.command_out = JointStateFiller(self.joint_names, ("effort",))
         self._stack_changed()

@@ -56,6 +56,6 @@ def measured_start(arm: RobotModel, q) -> Reference:
     q = np.asarray(q, dtype=float)
     if q.shape != (arm.n,):
         raise ValueError(f"the start: expected {arm.n} joint angles, got {q.size}")
-    coords = (*arm.joint_names, *arm.coordinates)
+    coords = arm.setpoint_coordinates
     values = [*q.tolist(), *np.asarray(arm.forward_kinematics(q), dtype=float).tolist()]
     return Reference.at_rest(coords, values)

@@ -116,7 +116,7 @@ def trajectory_from_params(p: Mapping[str, Any], arm: RobotModel | None = None) 
     the arm's joints (by name) and its controlled frame's coordinates."""
     coords: Sequence[str] = p["coordinates"]
     arm = arm_from_params(p) if arm is None else arm
-    known = (*arm.joint_names, *arm.coordinates)
+    known = arm.setpoint_coordinates
     bad = [c for c in coords if c not in known]
     if bad:
         raise UnknownCoordinate(f"coordinates: unknown {bad}; known: {list(known)}")

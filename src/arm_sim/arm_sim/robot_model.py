@@ -47,6 +47,11 @@ class RobotModel(ABC):
     def coordinates(self) -> tuple[str, ...]:
         """The operational coordinates of the controlled frame, in the Jacobian's rows."""
 
+    @property
+    def setpoint_coordinates(self) -> tuple[str, ...]:
+        """Every coordinate a setpoint may name: the joints, then the frame's."""
+        return (*self.joint_names, *self.coordinates)
+
     @abstractmethod
     def new_terms(self):
         """Arrays for :meth:`terms` to fill, the caller's to keep."""
@@ -66,6 +71,11 @@ class RobotModel(ABC):
     @abstractmethod
     def joint_positions(self, q) -> np.ndarray:
         """``(n + 1, dim)``: the base, each joint's origin after the first, the frame."""
+
+    @abstractmethod
+    def kinetic_energy_gradient(self, q, qd, out: np.ndarray | None = None) -> np.ndarray:
+        """``(n,)`` ``dT/dq``: Lagrange's term the generalized momentum ``p = A qd`` needs,
+        ``p-dot = tau + dT/dq - g(q)`` (the external-torque observer's)."""
 
     @abstractmethod
     def pose(self, X) -> tuple[np.ndarray, np.ndarray]:

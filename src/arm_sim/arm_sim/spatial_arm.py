@@ -314,6 +314,17 @@ class SpatialArm(RobotModel):
     def kinetic_energy(self, q, qd) -> float:
         return float(pin.computeKineticEnergy(self.model, self.data, self._config(q), self._qd(qd)))
 
+    def kinetic_energy_gradient(self, q, qd, out: np.ndarray | None = None) -> np.ndarray:
+        """``(n,)`` ``dT/dq = C(q, qd)^T qd``, with Pinocchio's Coriolis matrix (the one
+        with ``A-dot - 2 C`` skew, so ``A-dot = C + C^T`` and ``p-dot = tau + C^T qd - g``
+        for the momentum ``p = A qd``)."""
+        C = pin.computeCoriolisMatrix(self.model, self.data, self._config(q), self._qd(qd))
+        g = C.T @ np.asarray(qd, dtype=float)
+        if out is None:
+            return g
+        out[:] = g
+        return out
+
     def potential_energy(self, q) -> float:
         return float(pin.computePotentialEnergy(self.model, self.data, self._config(q)))
 
