@@ -255,3 +255,18 @@ def test_names_that_are_not_there_or_not_a_chain_are_refused(tmp_path):
     with pytest.raises(UrdfChainError, match="not a URDF"):
         (tmp_path / "x.urdf").write_text("<mujoco/>")
         SpatialArm(tmp_path / "x.urdf")
+
+
+def test_the_torque_limits_default_to_the_urdfs_effort_limits():
+    """torque_limits [] for a spatial arm: its URDF's efforts (the Panda's 87 and 12 N m);
+    given ones win; a planar arm's [] stays unlimited."""
+    from arm_sim.arm_params import torque_limits
+    from arm_sim.model import PlanarArm
+
+    panda = SpatialArm(**ARMS["panda"])
+    np.testing.assert_array_equal(
+        torque_limits({"torque_limits": []}, 7, panda), [87.0] * 4 + [12.0] * 3
+    )
+    np.testing.assert_array_equal(torque_limits({"torque_limits": [5.0] * 7}, 7, panda), 5.0)
+    planar = PlanarArm([1.0] * 3, [1.0] * 3, [0.5] * 3, [0.1] * 3)
+    assert torque_limits({"torque_limits": []}, 3, planar) is None

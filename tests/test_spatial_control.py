@@ -96,3 +96,30 @@ def test_the_hand_follows_a_pose_path_and_reaches_its_goal_closed_loop(panda, tu
     assert math.degrees(np.linalg.norm(so3.log(R_goal @ R.T))) < 0.1
     assert np.max(np.abs(plant.qd)) < 1e-2  # at rest
     assert worst < 5e-3  # tracked along the way
+
+
+def test_the_panda_scenario_offline_its_metrics_and_figures(tmp_path, capsys):
+    """config/scenarios/panda_reach.yaml offline: the hand where the trajectory is at
+    that time, ``--json`` with final_ee x_m, y_m, z_m, and the 3D figures (top and side
+    views of the path, the pose error in mm and degrees)."""
+    import json
+    from pathlib import Path
+
+    from arm_control.metrics import compute_metrics
+    from arm_control.offline import main as offline_main
+    from arm_control.offline import run_scenario
+    from arm_control.plots import plot_run
+    from arm_sim.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "panda_reach.yaml"
+    data = run_scenario(load_scenario(path), duration=0.5)
+    assert data.ee.shape == (501, 6)
+    desired = np.array([data.setpoint[c][-1, 0] for c in ("x", "y", "z")])
+    assert np.linalg.norm(data.ee[-1, :3] - desired) < 1e-3  # tracking, mid-path
+    e = compute_metrics(data)["final_ee"]
+    assert [e["x_m"], e["y_m"], e["z_m"]] == pytest.approx(data.ee[-1, :3].tolist(), abs=1e-6)
+    assert offline_main([str(path), "--duration", "0.2", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert {"x_m", "y_m", "z_m", "rotation_vector_rad"} <= set(printed["final_ee"])
+    names = {p.name for p in plot_run(data, tmp_path)}
+    assert {"path.png", "pose_error.png", "operational.png"} <= names, names

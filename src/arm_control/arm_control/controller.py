@@ -161,7 +161,7 @@ class Controller:
         self.world = world if world is not None else Obstacles.from_params({})
         self._holds: dict[str, Reference] = {}
         self._ws = ControlState.workspace(arm)
-        self._limits = torque_limits(self.params, arm.n)
+        self._limits = torque_limits(self.params, arm.n, arm)
         self._observer = self._new_observer(self.params)
         self._last_tau: np.ndarray | None = None
 
@@ -207,7 +207,7 @@ class Controller:
             )
         p = self.check({**self.params, **changes})
         stack = build_stack(p, self.arm, self.world)
-        limits = torque_limits(p, self.arm.n)
+        limits = torque_limits(p, self.arm.n, self.arm)
         obs = self._observer
         if not p["disturbance_observer.enabled"]:
             obs = None

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from arm_control.tasks import TASKS
+from arm_msgs_py.names import is_angle
 from arm_sim.arm_params import ARM_PARAMS, arm_from_params
 from arm_sim.world import Obstacles
 
@@ -53,12 +54,18 @@ def run_obstacles(data: RunData) -> Obstacles:
 
 
 def run_joint_positions(data: RunData) -> np.ndarray:
-    """(K, N+1, 2) the joint positions of a run (base, joints, end effector) from its
-    joint angles and the simulator's arm (the plant's geometry)."""
+    """(K, N+1, d) the joint positions of a run (base, joints, end effector) from its
+    joint angles and the simulator's arm (the plant's geometry): d = 2 for a planar arm,
+    3 for a spatial one."""
+    arm = run_arm(data)
+    return np.array([arm.joint_positions(q) for q in data.q]).reshape(len(data.q), arm.n + 1, -1)
+
+
+def run_arm(data: RunData):
+    """The simulator's robot model of a run (from its arm.* parameters)."""
     p = {s.name: s.default for s in ARM_PARAMS}
     p.update({k: v for k, v in data.params.get("simulator", {}).items() if k in p})
-    arm = arm_from_params(p)
-    return np.array([arm.joint_positions(q) for q in data.q]).reshape(len(data.q), arm.n + 1, 2)
+    return arm_from_params(p)
 
 
 def clearances(data: RunData, world: Obstacles) -> tuple[np.ndarray, np.ndarray]:
@@ -91,7 +98,7 @@ def _unit(coords) -> str:
     """The unit of a task's error norm: rad for angles, m for positions."""
     if not coords:
         return "rad or m"
-    angles = {c.startswith("joint") or c in ("theta", "rx", "ry", "rz") for c in coords}
+    angles = {is_angle(c) for c in coords}
     return "rad" if angles == {True} else "m" if angles == {False} else "m, rad"
 
 

@@ -22,6 +22,7 @@ from arm_control.metrics import (
 from arm_control.rundata import RunData
 from arm_control.state import ControlState
 from arm_control.tasks import Task
+from arm_msgs_py.names import is_angle
 from arm_msgs_py.paramspec import ParamError
 from arm_sim.arm_params import joint_limits
 from arm_sim.world import safety_band_outline
@@ -71,7 +72,7 @@ def _torques(data: RunData, out: Path) -> Path:
 
 def _unit(coords) -> str:
     """The unit of a panel of coordinates as plotted (angles in degrees)."""
-    angles = [_is_angle(c) for c in coords]
+    angles = [is_angle(c) for c in coords]
     return "deg" if all(angles) else "m" if not any(angles) else "m, deg"
 
 
@@ -89,7 +90,7 @@ def _task_errors(data: RunData, out: Path, coordinates: dict[str, tuple[str, ...
         if coords is None or len(coords) != err.shape[1]:
             coords = tuple(f"{task} row {i + 1}" for i in range(err.shape[1]))
         for i, c in enumerate(coords):
-            scale = 180.0 / math.pi if _is_angle(c) else 1.0
+            scale = 180.0 / math.pi if is_angle(c) else 1.0
             ax.plot(data.t, err[:, i] * scale, label=c)
         known = task in coordinates
         unit = _unit(coords) if known else "rad or m"
@@ -109,7 +110,7 @@ def _desired_vs_actual(
         len(coords), 1, figsize=(7, 2.2 * len(coords)), sharex=True, squeeze=False
     )
     for i, (ax, c) in enumerate(zip(axes[:, 0], coords)):
-        angle = _is_angle(c)
+        angle = is_angle(c)
         scale = 180.0 / math.pi if angle else 1.0
         if c in data.setpoint:
             ax.plot(
@@ -123,10 +124,6 @@ def _desired_vs_actual(
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("time [s]")
     return _save(fig, out / name)
-
-
-def _is_angle(coordinate: str) -> bool:
-    return coordinate.startswith("joint") or coordinate == "theta"
 
 
 def _task_values(data: RunData, tasks: tuple[Task, ...], controller: Controller) -> dict:
@@ -159,7 +156,7 @@ def _hierarchy(
     for level, (ax, task) in enumerate(zip(axes[:, 0], tasks), start=1):
         ref = _references(data, task)
         for i, c in enumerate(task.coordinates):
-            scale = 180.0 / math.pi if _is_angle(c) else 1.0
+            scale = 180.0 / math.pi if is_angle(c) else 1.0
             (line,) = ax.plot(data.t, values[task.name][:, i] * scale, label=c)
             ax.plot(data.t, ref[:, i] * scale, "--", color=line.get_color(), lw=1)
         unit = _unit(task.coordinates)
@@ -340,7 +337,11 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
         first = controllers[0].stack.tasks
         if len(first) > 1:
             paths.append(_hierarchy(data, first, values, out))
-    if len(run_obstacles(data)):
+    if data.ee.shape[1] == 6:  # a spatial arm's hand: x, y, z and a rotation vector
+        from arm_control.plots_spatial import spatial_plots
+
+        paths += spatial_plots(data, out, _plt(), _save)
+    elif len(run_obstacles(data)):
         paths += _obstacle_plots(data, out)
         if data.contact_force is not None:
             paths.append(_contact_plot(data, out))

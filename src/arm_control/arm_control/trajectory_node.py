@@ -37,6 +37,7 @@ from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, profile
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.arm_params import arm_values
+from arm_sim.model import PlanarArm
 from arm_sim.registry import all_parameter_names
 from arm_sim.world import Obstacles
 
@@ -130,7 +131,13 @@ class TrajectoryNode(Node):
                 raise GoalError(
                     f"frame {msg.header.frame_id!r}: goals are points in {names.WORLD_FRAME!r}"
                 )
-            speed, lengths = float(self.p["goal_speed"]), arm_values(self.p)["arm.link_lengths"]
+            lengths = arm_values(self.p).get("arm.link_lengths")
+            if not isinstance(self.setup.arm, PlanarArm) or lengths is None:
+                raise GoalError(
+                    "goals on /arm/goal re-plan a planar arm's x, y; this arm "
+                    f"({self.setup.arm!r}) is spatial: give its pose path as waypoints"
+                )
+            speed = float(self.p["goal_speed"])
             world = Obstacles.from_params(self.p)
             t, new = schedule.replan(
                 lambda trajectory, t: plan_to_goal(trajectory, t, (x, y), speed, lengths, world)

@@ -21,7 +21,9 @@ __all__ = [
     "TASK_ERRORS",
     "TOPIC_TYPES",
     "WORLD_FRAME",
+    "POSITIONS",
     "coordinate_names",
+    "is_angle",
     "joint_names",
     "split_task_error_label",
     "task_error_label",
@@ -72,6 +74,13 @@ INPUT_TOPICS = frozenset({GOAL})
 EVENT_TOPICS = frozenset({CONTACT_FORCE})
 
 OPERATIONAL = ("theta", "x", "y")
+POSITIONS = ("x", "y", "z")  # a frame's origin [m]; every other coordinate is an angle [rad]
+
+
+def is_angle(coordinate: str) -> bool:
+    """Whether a coordinate is an angle [rad]: a joint (the arms' joints are revolute),
+    theta, a rotation vector's rx, ry, rz; not x, y, z [m]."""
+    return coordinate not in POSITIONS
 
 
 def joint_names(n: int) -> tuple[str, ...]:

@@ -234,17 +234,22 @@ TORQUE_LIMITS = ParamSpec(
     "torque_limits",
     "double_array",
     [],
-    "actuator torque limit per joint [N m], > 0; [] = unlimited (the controller: the "
-    "lowest-priority levels give way first when the stack asks for more)",
+    "actuator torque limit per joint [N m], > 0; [] = a spatial arm's URDF effort limits "
+    "(where it states them all), else unlimited (the controller: the lowest-priority "
+    "levels give way first when the stack asks for more)",
     low=1e-9,
 )
 
 
-def torque_limits(p: Mapping[str, Any], n: int) -> np.ndarray | None:
+def torque_limits(p: Mapping[str, Any], n: int, arm: RobotModel | None = None) -> np.ndarray | None:
     """The ``torque_limits`` of checked values for an arm of ``n`` joints (None: unlimited);
+    none given: the arm's own effort limits, where its URDF states them all (> 0, finite).
     ParamError if there is not one per joint (each value was checked by its spec)."""
     values = list(p["torque_limits"] or [])
     if not values:
+        effort = None if arm is None else arm.effort_limits
+        if effort is not None and len(effort) == n and np.all(np.isfinite(effort) & (effort > 0)):
+            return np.asarray(effort, dtype=float).copy()
         return None
     if len(values) != n:
         raise ParamError(

@@ -36,6 +36,7 @@ class RobotModel(ABC):
     n: int  # controlled joints
     gravity: float  # [m/s^2]
     urdf_path = None  # the URDF file the model was built from (None: built from numbers)
+    effort_limits = None  # (n,) the actuators' limits its URDF states [N m] (None: none)
 
     @property
     def joint_names(self) -> tuple[str, ...]:

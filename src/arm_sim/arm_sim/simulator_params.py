@@ -186,7 +186,7 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             stiction_velocity=p["friction.stiction_velocity"],
         )
         common = dict(
-            torque_limits=torque_limits(p, n),
+            torque_limits=torque_limits(p, n, arm),
             dt=p["control_period"],
             substeps=int(p["substeps"]),
             joint_limits=joint_limits(p, n),
