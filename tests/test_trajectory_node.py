@@ -8,13 +8,16 @@ import time
 import numpy as np
 import pytest
 
-from rosgraph import FIXTURES, domain_id
+from rosgraph import FIXTURES, ROOT, domain_id
 
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def graph(monkeypatch):
+PANDA = ROOT / "config" / "scenarios" / "panda_reach.yaml"
+
+
+@pytest.fixture(params=[FIXTURES / "q2_joint_space.yaml"])
+def graph(monkeypatch, request):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -22,7 +25,7 @@ def graph(monkeypatch):
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id()))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=["--ros-args", "--params-file", str(FIXTURES / "q2_joint_space.yaml")])
+    rclpy.init(args=["--ros-args", "--params-file", str(request.param)])
     traj = TrajectoryNode()
     probe = rclpy.create_node("probe")
     ex = SingleThreadedExecutor()
@@ -89,3 +92,38 @@ def test_coordinates_changed_before_the_start_give_setpoints_of_the_new_ones(gra
     # once started, the coordinates cannot change
     res = traj.set_parameters_atomically([Parameter("coordinates", value=["joint1"])])
     assert not res.successful and "running" in res.reason
+
+
+@pytest.mark.parametrize("graph", [PANDA], indirect=True)
+def test_a_spatial_arm_starts_from_its_forward_kinematics_and_refuses_a_planar_goal(graph):
+    """The Panda's trajectory: its first setpoint is the hand's pose at the first state
+    (the URDF's joint names in, x y z rx ry rz out); a goal on /arm/goal (a planar arm's
+    x, y) is refused with the reason, and the trajectory goes on."""
+    from geometry_msgs.msg import PointStamped
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    from arm_msgs_py.ros_qos import CONTROL_QOS
+
+    traj, probe, ex = graph
+    got = []
+    probe.create_subscription(JointTrajectory, "/arm/setpoint", got.append, CONTROL_QOS)
+    pub = probe.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+    assert _spin_until(
+        ex, lambda: pub.get_subscription_count() > 0 and traj.pub.get_subscription_count() > 0
+    )
+    q = [0.1, -0.3, 0.2, -2.2, 0.1, 2.0, 0.8]
+    msg = JointState(name=[f"panda_joint{i}" for i in range(1, 8)], position=q)
+    msg.velocity = [0.0] * 7
+    pub.publish(msg)
+    assert _spin_until(ex, lambda: len(got) >= 1), len(got)
+    first = got[0]
+    assert list(first.joint_names) == ["x", "y", "z", "rx", "ry", "rz"]
+    X = traj.setup.arm.forward_kinematics(np.array(q))
+    np.testing.assert_allclose(first.points[0].positions, X, atol=1e-12)
+    goal = PointStamped()
+    goal.header.frame_id = "world"
+    goal.point.x, goal.point.y = 0.5, 0.2
+    traj._on_goal(goal)  # as its subscription would call it
+    assert traj.goals_taken == 0
+    assert traj.schedule.started
