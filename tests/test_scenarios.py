@@ -215,10 +215,11 @@ def test_every_shipped_scenario_is_valid():
         "q4_task_hierarchy",
         "q5_obstacle_avoidance",
         "redundant_7link",
+        "ur5_reach",
     ]
     for path in paths:
         built = check_scenario(load_scenario(path), required=("simulator", "controller"))
-        n = 7 if path.stem in ("redundant_7link", "panda_reach") else 3
+        n = {"redundant_7link": 7, "panda_reach": 7, "ur5_reach": 6}.get(path.stem, 3)
         assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == n
 
 

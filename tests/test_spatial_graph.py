@@ -1,9 +1,9 @@
-"""The Franka Panda through the same graph: ``bringup config/scenarios/panda_reach.yaml``
-runs the simulator, the trajectory, the controller and the recorder on the URDF's arm in
-3D; the recording is the offline loop's run, state for state (lockstep, separate
-processes and composed, both engines); /joint_states carry the URDF's joint names,
-/arm/ee_pose the hand's full pose, /robot_description the URDF itself; the hand ends at
-its goal pose.
+"""The Franka Panda and the UR5 through the same graph: ``bringup
+config/scenarios/panda_reach.yaml`` (``ur5_reach.yaml``) runs the simulator, the
+trajectory, the controller and the recorder on the URDF's arm in 3D; the recording is the
+offline loop's run, state for state (lockstep, separate processes and composed, both
+engines); /joint_states carry the URDF's joint names, /arm/ee_pose the hand's full pose,
+/robot_description the URDF itself; the hand ends at its goal pose.
 
 Every wait is bounded; each test run has its own ROS_DOMAIN_ID and stops only the
 processes it started."""
@@ -23,12 +23,20 @@ from rosgraph import ROOT, ros2
 
 pytestmark = pytest.mark.ros
 
-PANDA = ROOT / "config" / "scenarios" / "panda_reach.yaml"
+SCENARIOS = ROOT / "config" / "scenarios"
+PANDA = SCENARIOS / "panda_reach.yaml"
+JOINTS = {
+    "panda_reach": [f"panda_joint{i}" for i in range(1, 8)],
+    "ur5_reach": [
+        "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
+        "wrist_1_joint", "wrist_2_joint", "wrist_3_joint",
+    ],
+}  # fmt: skip
 
 
-def run(tmp_path, *args):
+def run(tmp_path, scenario, *args):
     bag = tmp_path / "bag"
-    res = ros2("run", "arm_bringup", "bringup", str(PANDA), "--quiet", "--record", str(bag),
+    res = ros2("run", "arm_bringup", "bringup", str(scenario), "--quiet", "--record", str(bag),
                "--duration", "1.0", *args, timeout=300.0)  # fmt: skip
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "(reached)" in res.stdout + res.stderr
@@ -36,14 +44,22 @@ def run(tmp_path, *args):
 
 
 @pytest.mark.parametrize(
-    "engine,mode", [("native", "separate"), ("mujoco", "composed")], ids=["native", "mujoco"]
+    "name,engine,mode",
+    [
+        ("panda_reach", "native", "separate"),
+        ("panda_reach", "mujoco", "composed"),
+        ("ur5_reach", "mujoco", "separate"),
+        ("ur5_reach", "native", "composed"),
+    ],
 )
-def test_the_panda_through_the_graph_is_the_offline_loop(tmp_path, engine, mode):
+def test_a_spatial_arm_through_the_graph_is_the_offline_loop(tmp_path, name, engine, mode):
     extra = tmp_path / "engine.yaml"
     extra.write_text(f"simulator:\n  ros__parameters:\n    engine: {engine}\n")
-    bag = run(tmp_path, "--params", str(extra), *(["--composed"] if mode == "composed" else []))
+    path = SCENARIOS / f"{name}.yaml"
+    composed = ["--composed"] if mode == "composed" else []
+    bag = run(tmp_path, path, "--params", str(extra), *composed)
     graph = read_bag(bag)
-    scen = load_scenario(PANDA, extra)
+    scen = load_scenario(path, extra)
     offline = run_scenario(scen, duration=1.0)
     assert graph.t.shape == offline.t.shape == (1001,)
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
@@ -59,7 +75,7 @@ def test_the_panda_through_the_graph_is_the_offline_loop(tmp_path, engine, mode)
         conns = {c.topic: c for c in reader.connections}
         _, _, raw = next(reader.messages(connections=[conns["/joint_states"]]))
         names = list(reader.deserialize(raw, conns["/joint_states"].msgtype).name)
-        assert names == [f"panda_joint{i}" for i in range(1, 8)]
+        assert names == JOINTS[name]
         if "/robot_description" in conns:
             c = conns["/robot_description"]
             _, _, raw = next(reader.messages(connections=[c]))

@@ -35,7 +35,7 @@ from arm_msgs_py.cdr import read_joint_trajectory
 from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_msg
 from arm_msgs_py.parse import MessageError, parse_setpoint
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import SETPOINT_READER_QOS, TOPIC_QOS, VIEW_QOS
+from arm_msgs_py.ros_qos import CONTROL_QOS, TOPIC_QOS, VIEW_QOS
 from arm_msgs_py.spin import RejectLog, run_nodes
 from arm_sim.registry import all_parameter_names
 
@@ -72,11 +72,7 @@ class ControllerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
         # both inputs are read raw and decoded by arm_msgs_py.cdr: no rclpy message is built
         self.setpoint_sub = self.create_subscription(
-            JointTrajectory,
-            names.SETPOINT,
-            self._on_setpoint_bytes,
-            SETPOINT_READER_QOS,
-            raw=True,
+            JointTrajectory, names.SETPOINT, self._on_setpoint_bytes, CONTROL_QOS, raw=True
         )
         self._publishers_checked = -1.0
         self._has_setpoint_publisher = False

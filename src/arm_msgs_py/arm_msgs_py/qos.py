@@ -46,13 +46,6 @@ CONTROL = QosSpec("keep_last", 1000)
 # (transient local): a recorder whose reader matched after the first messages still gets
 # them; the nodes' own readers stay volatile (a node restarted mid-run wants the present)
 CONTROL_WRITER = QosSpec("keep_last", 1000, "reliable", "transient_local")
-# the controller's reader of the setpoints: it takes the writer's history when it matches,
-# so the setpoints a trajectory published before the controller's reader had matched on
-# the trajectory's side (the trajectory starts once any reader is there: the recorder's
-# can be the first) still arrive, instead of the controller waiting out setpoint_timeout
-# for them.  Stamped and matched by stamp (arm_control.setpoint_buffer): old ones are
-# only forgotten
-SETPOINT_READER = QosSpec("keep_last", 1000, "reliable", "transient_local")
 # for a subscriber that acts on the newest message only: in lockstep only one is in flight,
 # and in real-time mode a controller that falls behind skips to the newest state
 LATEST = QosSpec("keep_last", 1)

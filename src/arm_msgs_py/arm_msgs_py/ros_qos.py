@@ -10,7 +10,6 @@ __all__ = [
     "CLOCK_QOS",
     "CONTROL_QOS",
     "LATEST_QOS",
-    "SETPOINT_READER_QOS",
     "TOPIC_QOS",
     "VIEW_QOS",
     "profile",
@@ -39,7 +38,6 @@ def profile(spec: qos.QosSpec) -> QoSProfile:
 
 CONTROL_QOS = profile(qos.CONTROL)
 LATEST_QOS = profile(qos.LATEST)
-SETPOINT_READER_QOS = profile(qos.SETPOINT_READER)
 CLOCK_QOS = profile(qos.CLOCK)
 VIEW_QOS = profile(qos.VIEW)
 TOPIC_QOS = {topic: profile(spec) for topic, spec in qos.TOPIC_QOS.items()}
