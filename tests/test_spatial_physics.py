@@ -154,3 +154,22 @@ def test_the_mujoco_engine_keeps_friction_and_limits(panda):
     qn = _run(native, np.zeros(7), 300)  # before any stop (measured 1.2e-4: the dry friction
     # held over each step where the native engine re-evaluates it, as the planar engines)
     assert np.max(np.abs(qn - q[:300])) < 5e-4
+
+
+def test_the_engines_agree_on_the_ur5_whose_urdf_carries_gazebo_plug_ins():
+    """The UR5's URDF names a Gazebo plug-in library and transmissions: MuJoCo's engine
+    leaves what it does not simulate out, and agrees with the native one over 2 s."""
+    from arm_sim.spatial_mujoco import SpatialMujocoPhysics, spatial_mjcf
+
+    ur5 = SpatialArm(**ARMS["ur5"])
+    assert "gazebo" not in spatial_mjcf(ur5) and "transmission" not in spatial_mjcf(ur5)
+    q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    qd0 = np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.4])
+    tau = np.array([1.0, 2.0, -1.0, 0.5, 0.2, -0.1])
+    runs = []
+    for cls in (SpatialPhysics, SpatialMujocoPhysics):
+        ph = cls(ur5, dt=1e-3, substeps=2)
+        ph.reset(q0, qd0)
+        runs.append(_run(ph, tau, 2000))
+    assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
+    assert np.max(np.abs(runs[0][-1] - q0)) > 0.1  # they moved

@@ -47,12 +47,15 @@ def spatial_mjcf(arm: SpatialArm) -> str:
     text = arm.urdf_path.read_text()
     for name in arm.locked:
         text = re.sub(rf'(<joint\s+name="{re.escape(name)}"\s+type=")(\w+)(")', r"\1fixed\3", text)
-    text = re.sub(r"<visual\b.*?</visual>", "", text, flags=re.S)
+    # what MuJoCo does not simulate: the visuals, and the simulator plug-ins (Gazebo's,
+    # whose own filename="lib....so" is no robot file) and the transmissions
+    for tag in ("visual", "gazebo", "transmission"):
+        text = re.sub(rf"<{tag}\b.*?</{tag}>", "", text, flags=re.S)
 
     def absolute(m: re.Match) -> str:
-        return f'filename="{resolve(m.group(1))}"'
+        return f'{m.group(1)}filename="{resolve(m.group(2))}"'
 
-    text = re.sub(r'filename="([^"]+)"', absolute, text)
+    text = re.sub(r'(<mesh\b[^>]*?\s)filename="([^"]+)"', absolute, text)
     i = text.index(">", text.index("<robot")) + 1
     compiler = (
         '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false" '
