@@ -529,3 +529,21 @@ def test_a_stale_clock_does_not_stop_the_states_that_follow_the_last_one():
     assert loop.state(800 * MS, Q0, QD, clock_ns=500 * MS) is None  # 0.3 s past the clock
     assert loop.state(801 * MS, Q0, QD, clock_ns=500 * MS) is None
     assert len(out.commands) == 3
+
+
+def test_a_reader_that_matched_late_gets_the_setpoints_ahead_again():
+    """republish: from the last state heard to the newest published, the same stamps and
+    values (a volatile reader that matched after they went out gets them)."""
+    sch, out = schedule(coords=("joint1",), lookahead=4)
+    assert sch.republish() == 0  # nothing yet
+    sch.period(MS)
+    sch.state(0, Q0)
+    sch.state(MS, Q0)
+    first = list(out.setpoints)
+    n = sch.republish()
+    again = out.setpoints[len(first) :]
+    assert n == len(again) and [s for s, _ in again] == list(range(MS, sch.published_ns + 1, MS))
+    for stamp, ref in again:
+        same = next(r for s, r in first if s == stamp)
+        np.testing.assert_array_equal(ref.position, same.position)
+        np.testing.assert_array_equal(ref.velocity, same.velocity)

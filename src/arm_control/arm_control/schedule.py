@@ -18,6 +18,12 @@ and what the offline runner drives through its in-memory transport:
   tops up on /clock instead (:attr:`SetpointSchedule.clock_driven`: the node then
   stops listening to states).  The interval is the smallest seen: a /clock
   message it was too busy to take never makes it publish further ahead.
+* **A reader that matched late.**  :meth:`SetpointSchedule.republish` sends the
+  setpoints from the last state heard to the newest published again: the node calls
+  it when its writer matches another reader, which a volatile reader needs (it gets
+  nothing sent before it matched), so a controller whose reader the trajectory's
+  writer matched after the start does not wait out its timeout for them.  The same
+  stamps and values again: a reader keeps one setpoint per stamp.
 * **Stop.**  Past ``stop_time`` nothing more is published.
 """
 
@@ -145,6 +151,20 @@ class SetpointSchedule:
         while k <= now_ns + dt * ahead and not self.stopped:
             self._publish(k)
             k += dt
+
+    def republish(self) -> int:
+        """The setpoints from the last state heard (or the start) up to the newest
+        published, again (module doc); how many."""
+        if not self.started or self.dt_ns is None or self.published_ns < 0:
+            return 0
+        dt = self.dt_ns
+        k = self.prev_ns if self.prev_ns is not None else self.published_ns
+        sent = 0
+        while k <= self.published_ns:
+            self.out.setpoint(k, self.generator.sample(k / 1e9))
+            sent += 1
+            k += dt
+        return sent
 
     def publishes_at(self, t: float) -> bool:
         """Whether a setpoint for time ``t`` [s] is published (``stop_time``)."""

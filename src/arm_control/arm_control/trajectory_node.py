@@ -71,6 +71,7 @@ class TrajectoryNode(Node):
         # it listens to states (and so starts) only once its setpoint publisher has matched
         # a subscriber (the controller, on the writer's side): the first setpoint is delivered
         self._listening = False
+        self._readers = 0  # the setpoint readers matched, as last seen
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self._watch, clock=wall)
         self.config_out = ConfigurationPublisher(self, self.p)  # what runs, for every bag
@@ -212,7 +213,11 @@ class TrajectoryNode(Node):
         self._after_event()
 
     def _watch(self) -> None:
-        if not self._listening and self.pub.get_subscription_count() > 0:
+        readers = self.pub.get_subscription_count()
+        if readers > self._readers:  # one more matched: what it missed, again
+            self.schedule.republish()
+        self._readers = readers
+        if not self._listening and readers > 0:
             self._listening = True
             self.state_sub = self.create_subscription(
                 JointState, names.JOINT_STATES, self._on_raw_state, CONTROL_QOS, raw=True
