@@ -124,17 +124,22 @@ def _run(physics, tau, steps):
 def test_the_mujoco_engine_and_the_native_engine_agree(panda):
     """MuJoCo compiles the URDF itself (meshes and all), the native engine integrates
     Pinocchio's dynamics: with no friction and no contact, 2 s agree to 1e-6 rad."""
-    from arm_sim.spatial_mujoco import SpatialMujocoPhysics
-
     qd0 = np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.4, 0.1])
     tau = np.array([1.0, 2.0, -1.0, 0.5, 0.2, -0.1, 0.05])
+    _assert_engines_agree(panda, Q0, qd0, tau)
+
+
+def _assert_engines_agree(arm, q0, qd0, tau) -> None:
+    """Both engines from (q0, qd0) under a constant tau for 2 s: within 1e-6 rad, and moved."""
+    from arm_sim.spatial_mujoco import SpatialMujocoPhysics
+
     runs = []
     for cls in (SpatialPhysics, SpatialMujocoPhysics):
-        ph = cls(panda, dt=1e-3, substeps=2)
-        ph.reset(Q0, qd0)
+        ph = cls(arm, dt=1e-3, substeps=2)
+        ph.reset(q0, qd0)
         runs.append(_run(ph, tau, 2000))
     assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
-    assert np.max(np.abs(runs[0][-1] - Q0)) > 0.1  # they moved
+    assert np.max(np.abs(runs[0][-1] - q0)) > 0.1  # they moved
 
 
 def test_the_mujoco_engine_keeps_friction_and_limits(panda):
@@ -159,17 +164,11 @@ def test_the_mujoco_engine_keeps_friction_and_limits(panda):
 def test_the_engines_agree_on_the_ur5_whose_urdf_carries_gazebo_plug_ins():
     """The UR5's URDF names a Gazebo plug-in library and transmissions: MuJoCo's engine
     leaves what it does not simulate out, and agrees with the native one over 2 s."""
-    from arm_sim.spatial_mujoco import SpatialMujocoPhysics, spatial_mjcf
+    from arm_sim.spatial_mujoco import spatial_mjcf
 
     ur5 = SpatialArm(**ARMS["ur5"])
     assert "gazebo" not in spatial_mjcf(ur5) and "transmission" not in spatial_mjcf(ur5)
     q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
     qd0 = np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.4])
     tau = np.array([1.0, 2.0, -1.0, 0.5, 0.2, -0.1])
-    runs = []
-    for cls in (SpatialPhysics, SpatialMujocoPhysics):
-        ph = cls(ur5, dt=1e-3, substeps=2)
-        ph.reset(q0, qd0)
-        runs.append(_run(ph, tau, 2000))
-    assert np.max(np.abs(runs[0] - runs[1])) < 1e-6
-    assert np.max(np.abs(runs[0][-1] - q0)) > 0.1  # they moved
+    _assert_engines_agree(ur5, q0, qd0, tau)

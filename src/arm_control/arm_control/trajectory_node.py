@@ -132,13 +132,12 @@ class TrajectoryNode(Node):
                 raise GoalError(
                     f"frame {msg.header.frame_id!r}: goals are points in {names.WORLD_FRAME!r}"
                 )
-            lengths = arm_values(self.p).get("arm.link_lengths")
-            if not isinstance(self.setup.arm, PlanarArm) or lengths is None:
+            if not isinstance(self.setup.arm, PlanarArm):
                 raise GoalError(
                     "goals on /arm/goal re-plan a planar arm's x, y; this arm "
                     f"({self.setup.arm!r}) is spatial: give its pose path as waypoints"
                 )
-            speed = float(self.p["goal_speed"])
+            speed, lengths = float(self.p["goal_speed"]), arm_values(self.p)["arm.link_lengths"]
             world = Obstacles.from_params(self.p)
             t, new = schedule.replan(
                 lambda trajectory, t: plan_to_goal(trajectory, t, (x, y), speed, lengths, world)
