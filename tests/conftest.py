@@ -27,6 +27,24 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
 
 
+@pytest.fixture
+def ros_node(monkeypatch):
+    """An rclpy node in the test process, on the test run's domain."""
+    import rclpy
+
+    from rosgraph import domain_id
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id()))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init()
+    node_ = rclpy.create_node("test_probe")
+    try:
+        yield node_
+    finally:
+        node_.destroy_node()
+        rclpy.try_shutdown()
+
+
 @pytest.fixture(scope="session", autouse=True)
 def no_leftover_processes():
     """Whatever a failing test left running is stopped at the end of the session."""

@@ -187,3 +187,35 @@ def recorder(tmp_path: Path, bag: Path, topics: str | None = "[/joint_states]") 
     """A recorder writing ``bag`` (only ``topics``; None: every arm topic)."""
     args = ["-p", f"output:={bag}"] + (["-p", f"topics:={topics}"] if topics else [])
     return node("arm_sim", "recorder", tmp_path / "recorder.log", *args)
+
+
+def spin_for(node, seconds: float) -> None:
+    """Spin an rclpy node for ``seconds`` of wall time."""
+    import rclpy
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+
+
+def wait_for_clock(node, t: float, timeout: float) -> bool:
+    """Spin ``node`` until /clock reaches ``t`` [s] of sim time (or ``timeout`` of wall
+    time passes): an event, where a sleep would assume the machine's speed."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    now = [-1.0]
+
+    def heard(msg) -> None:
+        now[0] = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # matches any
+    sub = node.create_subscription(Clock, "/clock", heard, best_effort)
+    try:
+        deadline = time.monotonic() + timeout
+        while now[0] < t and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        return now[0] >= t
+    finally:
+        node.destroy_subscription(sub)

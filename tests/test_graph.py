@@ -13,7 +13,7 @@ from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 from arm_sim.scenario import load_scenario
 
-from rosgraph import FIXTURES, bringup, recorder, ros2, scenario_node, stop_all
+from rosgraph import FIXTURES, bringup, recorder, ros2, scenario_node, stop_all, wait_for_clock
 
 pytestmark = pytest.mark.ros
 
@@ -226,7 +226,7 @@ def _outages(graph, commands):
     return out
 
 
-def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
+def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ros_node):
     """The fault drill: the controller is stopped (SIGSTOP) mid-run, the simulator
     times out and applies the safe torque in real time, the controller is continued
     (SIGCONT) and answers, and lockstep resumes.  The bag says which state the
@@ -247,7 +247,8 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path):
     )  # fmt: skip
     try:
         assert sim.wait_for("starting"), sim.text()
-        time.sleep(0.4)
+        # after a stretch of lockstep (sim time starts with the controller's first answer)
+        assert wait_for_clock(ros_node, 0.2, timeout=60), sim.text()
         ctrl.p.send_signal(signal.SIGSTOP)
         assert sim.wait_for("applying the safe torque", timeout=20), sim.text()
         time.sleep(0.3)  # about 300 periods under the safe torque

@@ -153,6 +153,22 @@ def test_no_command_for_the_timeout_is_a_fault_with_the_safe_torque():
     assert core.stats.ticks == 2
 
 
+def test_lockstep_waits_for_the_first_command_however_long_it_takes():
+    """Sim time runs on commands: a first answer slower than command_timeout (a loaded
+    machine) is waited for, said once, and the run then steps as it would have."""
+    core, out, clock = started(command_timeout=1.0)
+    for _ in range(5):
+        clock.now += 1.1
+        core.watch()
+    assert not core.fault and core.stats.faults == 0 and not out.stepping_on
+    assert sum("holds the start" in m for _, m in out.logs) == 1
+    assert core.command(0, TAU) is None
+    assert core.stats.ticks == 1 and out.states[-1] == (MS, 1)
+    clock.now += 1.1  # from the first command on, the timeout is a fault as ever
+    core.watch()
+    assert core.fault and core.stats.faults == 1
+
+
 def test_a_stale_answer_does_not_end_a_fault_and_a_fresh_one_resumes_lockstep():
     core, out, clock = started(command_timeout=1.0)
     core.command(0, TAU)  # now at t = 1 ms, waiting for its command
@@ -415,7 +431,7 @@ class CtlOut:
         self.logs.append((level, message))
 
 
-def make_loop(expected=True, timeout=0.5):
+def make_loop(expected=True, timeout=0.5, promised=False):
     controller = Controller.from_params(
         {
             "arm.link_lengths": [1.0, 1.0, 1.0],
@@ -428,7 +444,7 @@ def make_loop(expected=True, timeout=0.5):
     out, clock = CtlOut(), Clock()
     loop = ControlLoop(
         controller,
-        SetpointBuffer(timeout),
+        SetpointBuffer(timeout, promised=promised),
         out,
         state_timeout=1.0,
         expected=lambda: expected,
@@ -482,6 +498,21 @@ def test_a_lost_trajectory_is_waited_for_once_then_the_last_setpoint_is_held_at_
     assert len(out.commands) == 3
     loop.setpoint(3 * MS, joint_ref(0.1))
     assert ("info", "setpoints are back") in out.logs
+
+
+def test_a_promised_first_setpoint_is_waited_for_past_the_timeout_said_once():
+    """require_setpoint: a trajectory slow to give its first answer (a loaded machine)
+    never makes the controller hold the first ticks; the wait is said once."""
+    loop, out, clock = make_loop(timeout=0.5, promised=True)
+    loop.state(0, Q0, QD, clock_ns=0)
+    for _ in range(5):
+        clock.now += 0.6
+        loop.watch()
+    assert out.commands == [] and loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 0
+    assert sum("waiting for the trajectory's first one" in m for _, m in out.logs) == 1
+    loop.setpoint(0, joint_ref(0.4))
+    assert [s for s, _ in out.commands] == [0]
+    np.testing.assert_allclose(out.commands[0][1].result.columns()[0], 0.4 - Q0)
 
 
 def test_a_newer_state_answers_the_waiting_one_at_once():

@@ -16,34 +16,10 @@ import pytest
 
 from arm_control.bagdata import read_bag
 
-from rosgraph import FIXTURES, domain_id, recorder, scenario_node, stop_all
+from rosgraph import FIXTURES, recorder, scenario_node, spin_for, stop_all, wait_for_clock
 
 pytestmark = pytest.mark.ros
 Q4 = str(FIXTURES / "q4_task_hierarchy.yaml")
-
-
-@pytest.fixture
-def ros_node(monkeypatch):
-    """An rclpy node in the test process, on the test run's domain."""
-    import rclpy
-
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id()))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init()
-    node_ = rclpy.create_node("reliability_test")
-    try:
-        yield node_
-    finally:
-        node_.destroy_node()
-        rclpy.try_shutdown()
-
-
-def spin_for(n, seconds: float) -> None:
-    import rclpy
-
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        rclpy.spin_once(n, timeout_sec=0.01)
 
 
 def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ros_node):
@@ -234,7 +210,7 @@ def _held(bag) -> float:
     return float(np.abs(data.q - data.q[0]).max())
 
 
-def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
+def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path, ros_node):
     bag = tmp_path / "bag"
     rec = recorder(tmp_path, bag)
     ctrl = scenario_node("arm_control", "controller", tmp_path, Q4)
@@ -244,6 +220,8 @@ def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path):
     ctrl2 = None
     try:
         assert sim.wait_for("starting"), sim.text()
+        # mid-run: lockstep sim time starts with the controller's first answer
+        assert wait_for_clock(ros_node, 0.1, timeout=60), sim.text()
         time.sleep(0.5)
         assert ctrl.stop(signal.SIGKILL) != 0
         assert sim.wait_for("applying the safe torque", timeout=10), sim.text()

@@ -51,6 +51,27 @@ def test_no_wait_without_a_publisher_or_when_a_newer_state_is_waiting():
     assert not buf.absent  # giving up for a newer state is not a timeout
 
 
+def test_a_promised_first_setpoint_is_waited_for_however_long_it_takes():
+    """require_setpoint: the run's first setpoint has no timeout (said once past it);
+    once one has come, a missing one is waited for the timeout, as without the promise."""
+    buf = SetpointBuffer(timeout=0.5, promised=True)
+    assert buf.lookup(0, waited=0.1).wait
+    overdue = buf.lookup(0, waited=0.6)
+    assert overdue.wait and overdue.overdue and not overdue.timed_out
+    later = buf.lookup(0, waited=600.0)
+    assert later.wait and not later.overdue  # said once
+    assert not buf.absent
+    buf.add(0, ref(0.0))
+    assert buf.lookup(0, waited=600.0).exact
+    assert buf.lookup(1000, waited=0.49).wait
+    assert buf.lookup(1000, waited=0.5).timed_out  # after the first: the timeout again
+    # without the promise the first one times out like any other
+    plain = SetpointBuffer(timeout=0.5)
+    assert plain.lookup(0, waited=0.5).timed_out
+    # and a newer state still answers the waiting one at once
+    assert not SetpointBuffer(0.5, promised=True).lookup(0, 9.0, give_up=True).wait
+
+
 def test_a_setpoint_newer_than_the_state_is_never_used_for_it():
     buf = SetpointBuffer(timeout=0.0)
     buf.add(5000, ref(5.0))

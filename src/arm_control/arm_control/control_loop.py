@@ -16,7 +16,8 @@ transport:
   (:class:`~arm_control.setpoint_buffer.SetpointBuffer`): if it is not there and
   setpoints are expected, the state waits (a setpoint of its stamp, or
   :meth:`ControlLoop.watch`, resumes it) up to the buffer's timeout, then the
-  latest setpoint is held at rest.
+  latest setpoint is held at rest; a promised first setpoint is waited for
+  however long it takes (said once past the timeout).
 * The answer is :meth:`Controller.update`'s torque (always finite), handed to
   :meth:`LoopOutputs.command`; the loop counts ticks, fallbacks, torque-limited
   ticks and barrier ticks for the diagnostics.
@@ -154,6 +155,13 @@ class ControlLoop:
             stamp_ns, self.clock() - arrived, expected=self.expected(), give_up=give_up
         )
         if found.wait:
+            if found.overdue:
+                self.out.log(
+                    "warning",
+                    f"no setpoint yet for t = {t:.6f} s after {self.setpoints.timeout:g} s: "
+                    "waiting for the trajectory's first one (require_setpoint), however long "
+                    "it takes",
+                )
             return  # the watch or the setpoint itself resumes
         if found.timed_out:
             self.counts[diag.SETPOINT_WAITS_TIMED_OUT] += 1

@@ -38,8 +38,9 @@ CONTROLLER_NODE_OPTIONS = (
         "require_setpoint",
         "bool",
         False,
-        "always wait for the setpoint of each state (bringup sets it when it starts a trajectory node); "
-        "otherwise wait only while a setpoint publisher exists",
+        "always wait for the setpoint of each state, and for the first one however long it takes "
+        "(bringup sets it when it starts a trajectory node); otherwise wait only while a setpoint "
+        "publisher exists",
     ),
     ParamSpec(
         "setpoint_timeout",
@@ -101,6 +102,8 @@ def apply_options(loop: ControlLoop, options: dict[str, Any], changes: Mapping[s
     options.update(changes)
     if "setpoint_timeout" in changes:
         loop.setpoints.timeout = changes["setpoint_timeout"]
+    if "require_setpoint" in changes:
+        loop.setpoints.promised = bool(changes["require_setpoint"])
     if "state_timeout" in changes:
         loop.state_timeout = changes["state_timeout"]
 
@@ -108,7 +111,8 @@ def apply_options(loop: ControlLoop, options: dict[str, Any], changes: Mapping[s
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
     options = {k: p[k] for k in OPTION_NAMES}
     controller = Controller.from_checked({k: v for k, v in p.items() if k not in OPTION_NAMES})
-    return ControllerSetup(controller, options, SetpointBuffer(options["setpoint_timeout"]))
+    buffer = SetpointBuffer(options["setpoint_timeout"], promised=options["require_setpoint"])
+    return ControllerSetup(controller, options, buffer)
 
 
 CONTROLLER = NodeParameters(

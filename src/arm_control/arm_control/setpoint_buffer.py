@@ -8,6 +8,12 @@ the graph and the offline loop decide alike when a setpoint is late or gone.
   up to ``timeout`` [s, wall time in the node].  Then give up: count it, and do
   not wait again until a setpoint arrives (a lost trajectory must not slow
   every tick by the timeout).
+* The first setpoint of a run, when setpoints are *promised* (the controller's
+  ``require_setpoint``: bringup started a trajectory for it), is waited for
+  however long it takes: a trajectory's first answer waits on discovery and
+  first-time work, which a loaded machine can stretch past any timeout, and a
+  controller that answered the first states without it would make the run depend
+  on the machine's speed.  Past ``timeout`` the lookup says so (``overdue``), once.
 * Without the exact setpoint, the latest one at or before t_k is held at its
   position, at rest (zero velocity and acceleration): a stale setpoint never
   drives the arm along a trajectory that is no longer there.  With none at all
@@ -29,6 +35,7 @@ class Lookup(NamedTuple):
     reference: Reference | None  # the setpoint to use; None: the tasks hold their own
     exact: bool  # the setpoint stamped with the state's time
     timed_out: bool  # this lookup gave up waiting (setpoints are now taken as absent)
+    overdue: bool = False  # the promised first setpoint is past the timeout (said once)
 
 
 _WAIT = Lookup(True, None, False, False)
@@ -37,11 +44,14 @@ _WAIT = Lookup(True, None, False, False)
 class SetpointBuffer:
     """Setpoints by stamp [ns]; :meth:`lookup` decides for a state (see module doc)."""
 
-    def __init__(self, timeout: float) -> None:
+    def __init__(self, timeout: float, promised: bool = False) -> None:
         t = float(timeout)
         if not (t >= 0.0 and not math.isnan(t)):
             raise ValueError(f"setpoint_timeout: must be >= 0 [s], got {timeout!r}")
         self.timeout = t
+        self.promised = bool(promised)  # the first setpoint is waited for without a timeout
+        self.heard = False  # a setpoint has come this run
+        self._overdue_said = False
         self.absent = False  # a wait timed out; no waiting until a setpoint comes
         self._by_stamp: dict[int, Reference] = {}
 
@@ -51,6 +61,7 @@ class SetpointBuffer:
     def add(self, stamp_ns: int, ref: Reference) -> bool:
         """Store a setpoint; True if setpoints were absent until now."""
         self._by_stamp[int(stamp_ns)] = ref
+        self.heard = True
         back, self.absent = self.absent, False
         return back
 
@@ -70,6 +81,9 @@ class SetpointBuffer:
         if expected and not self.absent and not give_up:
             if waited < self.timeout:
                 return _WAIT
+            if self.promised and not self.heard:
+                said, self._overdue_said = self._overdue_said, True
+                return _WAIT if said else Lookup(True, None, False, False, overdue=True)
             timed_out = True
             self.absent = True
         older = [k for k in self._by_stamp if k <= stamp_ns]

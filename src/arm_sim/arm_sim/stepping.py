@@ -17,7 +17,11 @@ The protocol:
   periods away does not meet an arm already falling).  Until that command, in
   real time, the initial state goes out again every ``state_repeat`` seconds: a
   controller whose reader matched after the first state would otherwise never
-  hear one.  No command within ``command_timeout``: the fault below, which steps.
+  hear one.  No command within ``command_timeout``: in real time the fault below,
+  which steps; in lockstep, where sim time runs on commands, the start waits for
+  the first one however long it takes (said once): a controller's first answer
+  waits on discovery and first-time work, which a loaded machine stretches, and a
+  run that began with a fault would depend on the machine's speed.
 * **Lockstep.**  The state for t_k is out; the command stamped t_k steps the arm
   one control period with that torque, and the state for t_k+1 goes out.
 * **Real time.**  From the first command on, :meth:`SteppingCore.realtime_tick`
@@ -158,6 +162,7 @@ class SteppingCore:
         # real time, before the first command: the initial state again this often [s] (0: never)
         self.state_repeat = float(state_repeat)
         self._repeated = 0.0
+        self._first_wait_said = False  # lockstep: the wait for the first command was said
         self.clock = clock
         self.lock = threading.RLock()
         self.stats = SteppingStats()
@@ -244,6 +249,15 @@ class SteppingCore:
             if self.holding:
                 return  # nothing is due while a state is held back
             if not self.fault and now - self.last_command_wall > self.command_timeout:
+                if self.lockstep and self.awaiting_first_command:
+                    if not self._first_wait_said:
+                        self._first_wait_said = True
+                        self.out.log(
+                            "warning",
+                            f"no command for t = {self.physics.t:.3f} s within {self.command_timeout:g} s: lockstep "
+                            "holds the start until the controller's first answer",
+                        )
+                    return
                 self.fault = True
                 self.fault_ns = self.stamp_ns  # only an answer to this state or a later one ends it
                 self.stats.faults += 1
