@@ -59,7 +59,7 @@ class ControllerNode(Node):
         self.controller, self.opts = setup.controller, setup.options
         # the thread that answers the states: the executor's (run_nodes applies it), unless
         # the loop runs on the simulator's stepping thread
-        self.executor_priority = self.path.executor_priority(int(self.opts["realtime_priority"]))
+        self.executor_priority = self.path.executor_priority(self.opts.realtime_priority)
         self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = self.controller.arm.joint_names  # of /joint_states
         self.known = self.controller.arm.setpoint_coordinates
@@ -92,7 +92,7 @@ class ControllerNode(Node):
 
     def setpoints_ready(self) -> bool:
         """The setpoints can come (when they are required): the loop may start."""
-        return not self.opts["require_setpoint"] or self.setpoint_sub.get_publisher_count() > 0
+        return not self.opts.require_setpoint or self.setpoint_sub.get_publisher_count() > 0
 
     # ---------------------------------------------------------------- parameters
     def _on_params(self, changes: dict) -> None:
@@ -105,10 +105,8 @@ class ControllerNode(Node):
         with self.path.lock():
             if prepared is not None:
                 self.controller.commit(prepared)
-            if hasattr(self, "loop"):
-                apply_options(self.loop, self.opts, node_opts)
-            else:
-                self.opts.update(node_opts)
+            if node_opts:
+                self.opts = apply_options(getattr(self, "loop", None), self.opts, node_opts)
             self._stack_changed()  # the labels of the stack the next tick runs
         if self.controller.stack.names != before:
             self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
@@ -124,7 +122,7 @@ class ControllerNode(Node):
     def command(self, stamp_ns: int, out, tick: int) -> None:
         errors = (
             out.result is not None
-            and tick % self.opts["task_errors_every"] == 0
+            and tick % self.opts.task_errors_every == 0
             and self.pub_err.get_subscription_count()
         )
         self.path.command(stamp_ns, out.tau, out.result.columns() if errors else None)
@@ -151,7 +149,7 @@ class ControllerNode(Node):
         self.path.setpoint(stamp_ns, sp)
 
     def _setpoints_expected(self) -> bool:
-        if self.opts["require_setpoint"]:
+        if self.opts.require_setpoint:
             return True
         now = time.monotonic()
         if now - self._publishers_checked > 0.1:  # a graph query: not on every tick

@@ -12,11 +12,13 @@ from arm_control.control_loop import ControlLoop, LoopOutputs
 from arm_control.controller import CONTROL_LAW_PARAMS, Controller
 from arm_control.setpoint_buffer import SetpointBuffer
 from arm_msgs_py.paramspec import NodeParameters, ParamSpec
+from arm_msgs_py.paramtypes import as_flat
 from arm_sim.arm_params import arm_joints
 
 __all__ = [
     "CONTROLLER",
     "CONTROLLER_NODE_OPTIONS",
+    "CONTROLLER_OPTIONS",
     "ControllerSetup",
     "OPTION_NAMES",
     "apply_options",
@@ -81,37 +83,39 @@ CONTROLLER_NODE_OPTIONS = (
     ),
 )
 OPTION_NAMES = frozenset(s.name for s in CONTROLLER_NODE_OPTIONS)
+# the node options' own table: its typed, frozen values (CONTROLLER_OPTIONS.Values)
+CONTROLLER_OPTIONS = NodeParameters("controller_options", CONTROLLER_NODE_OPTIONS)
 
 
 class ControllerSetup(NamedTuple):
     controller: Controller
-    options: dict[str, Any]  # the node options above
+    options: Any  # CONTROLLER_OPTIONS.Values: the node options above, typed and frozen
     buffer: SetpointBuffer
 
     def loop(self, out: LoopOutputs, **kwargs) -> ControlLoop:
         """The state/setpoint handshake of this controller, answering into ``out``
         (``kwargs``: ``expected``, ``clock``; see :class:`ControlLoop`)."""
         return ControlLoop(
-            self.controller, self.buffer, out, state_timeout=self.options["state_timeout"], **kwargs
+            self.controller, self.buffer, out, state_timeout=self.options.state_timeout, **kwargs
         )
 
 
-def apply_options(loop: ControlLoop, options: dict[str, Any], changes: Mapping[str, Any]) -> None:
+def apply_options(loop: ControlLoop | None, options: Any, changes: Mapping[str, Any]) -> Any:
     """Node options changed while the loop runs (the node's and the offline loop's one
-    way): the waits take effect at once; the rest are the node's own."""
-    options.update(changes)
-    if "setpoint_timeout" in changes:
-        loop.setpoints.timeout = changes["setpoint_timeout"]
-    if "require_setpoint" in changes:
-        loop.setpoints.promised = bool(changes["require_setpoint"])
-    if "state_timeout" in changes:
-        loop.state_timeout = changes["state_timeout"]
+    way): the new options value (frozen: a reader sees the old or the new one); the waits
+    take effect at once in ``loop`` (None: not built yet); the rest are the node's own."""
+    new = CONTROLLER_OPTIONS.values({**as_flat(options), **changes})
+    if loop is not None:
+        loop.setpoints.timeout = new.setpoint_timeout
+        loop.setpoints.promised = new.require_setpoint
+        loop.state_timeout = new.state_timeout
+    return new
 
 
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
-    options = {k: p[k] for k in OPTION_NAMES}
+    options = CONTROLLER_OPTIONS.values({k: p[k] for k in OPTION_NAMES})
     controller = Controller.from_checked({k: v for k, v in p.items() if k not in OPTION_NAMES})
-    buffer = SetpointBuffer(options["setpoint_timeout"], promised=options["require_setpoint"])
+    buffer = SetpointBuffer(options.setpoint_timeout, promised=options.require_setpoint)
     return ControllerSetup(controller, options, buffer)
 
 

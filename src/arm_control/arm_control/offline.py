@@ -96,7 +96,7 @@ class Bus:
         self.log_lines: list[tuple[str, str]] = []
         self.changes: list = []  # timed parameter changes still to come, in time order
         self.controller = None  # the controller and its node options, for the changes
-        self.options: dict = {}
+        self.options = None  # CONTROLLER_OPTIONS.Values
         self.stack_names: tuple = ()  # the stack the task-error columns are of
 
     def clock(self) -> float:
@@ -133,7 +133,7 @@ class Bus:
         """One timed parameter change, as the node takes it (checked before the run)."""
         if c.node == "controller":
             if c.name in OPTION_NAMES:
-                apply_options(self.loop, self.options, {c.name: c.value})
+                self.options = apply_options(self.loop, self.options, {c.name: c.value})
             else:
                 self.controller.commit(self.controller.prepare({c.name: c.value}))
         elif c.node == "simulator":
@@ -266,7 +266,7 @@ def run_scenario(
     bus.sim = SteppingCore(physics, bus, lockstep=True, clock=bus.clock, **protocol)
     bus.schedule = traj.schedule(bus)
     bus.loop = ctl.loop(bus, expected=lambda: True, clock=bus.clock)
-    bus.controller, bus.options = controller, dict(ctl.options)
+    bus.controller, bus.options = controller, ctl.options
     bus.stack_names = controller.stack.names
     coordinates = {t.name: tuple(t.coordinates) for t in controller.stack.tasks}
     bus.changes = sorted(changes, key=lambda c: c.t)

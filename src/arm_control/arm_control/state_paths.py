@@ -117,7 +117,7 @@ class DdsStates(StatePath):
     def _listen(self) -> None:
         # the newest state only: in lockstep one is in flight anyway, and in real time a
         # controller that falls behind answers the newest state instead of a backlog
-        depth = int(self.node.opts["state_queue_depth"])
+        depth = self.node.opts.state_queue_depth
         qos = LATEST_QOS if depth == 1 else profile(QosSpec("keep_last", depth))
         self.sub = self.node.create_subscription(
             JointState, names.JOINT_STATES, self._on_bytes, qos, raw=True
