@@ -36,10 +36,8 @@ from arm_msgs_py.parse import (
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, profile
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
-from arm_sim.arm_params import arm_values
 from arm_sim.model import PlanarArm
 from arm_sim.registry import all_parameter_names
-from arm_sim.world import Obstacles
 
 __all__ = ["TrajectoryNode", "main"]
 
@@ -55,6 +53,7 @@ class TrajectoryNode(Node):
         self.period_ns: int | None = None  # the simulator's control period, once heard
         self.reject_log = RejectLog(self.get_logger())
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
+        self.params = TRAJECTORY.values(self.p)  # typed and frozen: a change makes a new one
         self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, TOPIC_QOS[names.SETPOINT])
         self.state_sub = None
         self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
@@ -90,7 +89,7 @@ class TrajectoryNode(Node):
         self.setpoint_out = SetpointFiller(coords)
         self._warm_up(setup)
         self.get_logger().info(
-            f"{self.p['kind']} trajectory of {list(coords)} over {setup.trajectory.times.tolist()} s"
+            f"{self.params.kind} trajectory of {list(coords)} over {setup.trajectory.times.tolist()} s"
         )
 
     def _on_params(self, changes: dict) -> None:
@@ -98,7 +97,7 @@ class TrajectoryNode(Node):
         merged = {**self.p, **changes}
         if started and set(changes) <= {"goal_speed"}:
             TRAJECTORY.validate(merged)  # raises with the reason
-            self.p = merged
+            self.p, self.params = merged, TRAJECTORY.values(merged)
             self.config_out.publish(changes)
             return
         if started:
@@ -107,7 +106,7 @@ class TrajectoryNode(Node):
                 "it starts only"
             )
         setup = TRAJECTORY.validate(merged)  # raises with the reason
-        self.p = merged
+        self.p, self.params = merged, TRAJECTORY.values(merged)
         if hasattr(self, "schedule"):  # not while the node is being built
             self._configure(setup)
         if hasattr(self, "config_out"):
@@ -137,8 +136,11 @@ class TrajectoryNode(Node):
                     "goals on /arm/goal re-plan a planar arm's x, y; this arm "
                     f"({self.setup.arm!r}) is spatial: give its pose path as waypoints"
                 )
-            speed, lengths = float(self.p["goal_speed"]), arm_values(self.p)["arm.link_lengths"]
-            world = Obstacles.from_params(self.p)
+            speed, lengths, world = (
+                self.params.goal_speed,
+                self.setup.arm.link_lengths,
+                self.setup.world,
+            )
             t, new = schedule.replan(
                 lambda trajectory, t: plan_to_goal(trajectory, t, (x, y), speed, lengths, world)
             )
@@ -197,7 +199,7 @@ class TrajectoryNode(Node):
         if self.period_ns is None:
             self.get_logger().info(
                 f"control period {period * 1e3:g} ms (the simulator's): the start publishes "
-                f"{self.p['lookahead']} periods ahead at once"
+                f"{self.params.lookahead} periods ahead at once"
             )
         self.period_ns = int(round(period * 1e9))
         self.schedule.period(self.period_ns)

@@ -99,6 +99,7 @@ class TrajectorySetup(NamedTuple):
     stop_time: float  # [s], 0 = never
     lookahead: int  # periods of setpoints kept published ahead
     arm: RobotModel  # its kinematics measure the start
+    world: Obstacles  # what a goal's path keeps clear of
 
     def schedule(self, out: ScheduleOutputs) -> SetpointSchedule:
         """The publishing schedule of this trajectory, publishing into ``out``."""
@@ -144,7 +145,7 @@ def trajectory_from_params(p: Mapping[str, Any], arm: RobotModel | None = None) 
 
 
 def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
-    Obstacles.from_params(p)  # checked here, used for goals
+    world = Obstacles.from_params(p)  # for goals
     arm = arm_from_params(p)
     if p["num_joints"] and int(p["num_joints"]) != arm.n:
         raise ParamError(
@@ -157,6 +158,7 @@ def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
         p["stop_time"],
         int(p["lookahead"]),
         arm,
+        world,
     )
 
 
