@@ -139,7 +139,7 @@ def test_mujoco_joint_ranges_hold_within_the_stated_tolerance():
 
 
 def test_bad_torques_are_never_integrated():
-    ph = MujocoPhysics(PlanarArm([1.0], [1.0], [0.5], [0.1]))
+    ph = MujocoPhysics(PlanarArm([1.0], [1.0], [0.5], [0.1]), dt=1e-3, substeps=2)
     ph.reset([0.3])
     for bad in ([np.nan], [np.inf], [1.0, 2.0]):
         with pytest.raises(ValueError, match="tau"):

@@ -12,6 +12,8 @@ from arm_sim.physics import ArmPhysics, Friction
 
 from conftest import random_arm, seed_arm
 
+STEP = {"dt": 1e-3, "substeps": 2}  # the control period and its RK4 substeps
+
 
 def test_energy_is_conserved_in_free_motion_without_friction():
     """10 s of chaotic triple-pendulum motion: RK4 at 1 ms keeps E to ~1e-7 relative."""
@@ -57,7 +59,9 @@ def test_power_balance_with_torque_and_friction(rng):
 
 def test_friction_only_dissipates_energy():
     friction = Friction.create(3, viscous=0.5, coulomb=0.4, static=0.6)
-    phys = ArmPhysics(PlanarArm([1.0] * 3, [1.0] * 3, [0.5] * 3, [0.1] * 3, gravity=0.0), friction)
+    phys = ArmPhysics(
+        PlanarArm([1.0] * 3, [1.0] * 3, [0.5] * 3, [0.1] * 3, gravity=0.0), friction, **STEP
+    )
     phys.reset([0.0, 0.0, 0.0], [3.0, -2.0, 1.0])
     energies = [phys.energy()]
     for _ in range(3000):
@@ -110,7 +114,7 @@ def test_stiction_gives_a_break_away_peak():
 
 
 def test_torque_limits_saturate_and_are_reported():
-    phys = ArmPhysics(seed_arm(), torque_limits=[10.0, 5.0, 2.0])
+    phys = ArmPhysics(seed_arm(), torque_limits=[10.0, 5.0, 2.0], **STEP)
     phys.reset(np.zeros(3))
     s = phys.step([20.0, -3.0, -7.0])
     np.testing.assert_allclose(s.tau_applied, [10.0, -3.0, -2.0])
@@ -121,7 +125,7 @@ def test_torque_limits_saturate_and_are_reported():
     "bad", [[float("nan"), 0.0, 0.0], [0.0, float("inf"), 0.0], [1.0, 2.0], "x"]
 )
 def test_non_finite_or_malformed_torque_is_never_integrated(bad):
-    phys = ArmPhysics(seed_arm())
+    phys = ArmPhysics(seed_arm(), **STEP)
     before = phys.reset([0.1, 0.2, 0.3], [0.1, 0.0, 0.0])
     with pytest.raises(ValueError, match="tau"):
         phys.step(bad)
@@ -143,7 +147,7 @@ def test_non_finite_or_malformed_torque_is_never_integrated(bad):
 )
 def test_bad_physics_arguments(kwargs, field):
     with pytest.raises(ValueError, match=field):
-        ArmPhysics(seed_arm(), **kwargs)
+        ArmPhysics(seed_arm(), **(STEP | kwargs))
 
 
 @pytest.mark.parametrize(
@@ -162,7 +166,7 @@ def test_bad_friction_arguments(kwargs, field):
 
 
 def test_time_does_not_accumulate_rounding():
-    phys = ArmPhysics(seed_arm(), dt=1e-3)
+    phys = ArmPhysics(seed_arm(), **STEP)
     phys.reset(np.zeros(3), t=2.0)
     for _ in range(1000):
         phys.step(np.zeros(3))

@@ -110,7 +110,7 @@ def test_a_non_finite_torque_is_refused_and_the_state_kept(panda):
     with pytest.raises(TypeError, match="SpatialArm"):
         from conftest import seed_arm
 
-        SpatialPhysics(seed_arm())
+        SpatialPhysics(seed_arm(), dt=1e-3, substeps=2)
 
 
 def _run(physics, tau, steps):

@@ -67,7 +67,7 @@ class ControlLoop:
         setpoints: SetpointBuffer,
         out: LoopOutputs,
         *,
-        state_timeout: float = 1.0,
+        state_timeout: float,  # the controller table's (arm_control.controller_params)
         expected: Callable[[], bool] = lambda: True,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:

@@ -139,15 +139,18 @@ class MujocoPhysics(ArmPhysics):
         arm: PlanarArm,
         friction: Friction | None = None,
         torque_limits: Sequence[float] | None = None,
-        dt: float = 1e-3,
-        substeps: int = 2,
+        *,
+        dt: float,  # the simulator table's (arm_sim.simulator_params): no second default
+        substeps: int,
         joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
         obstacles: np.ndarray | None = None,
         infinite_lines: bool = False,
         link_radius: float = DEFAULT_LINK_RADIUS,
         obstacle_radius: float = OBSTACLE_RADIUS,
     ) -> None:
-        super().__init__(arm, friction, torque_limits, dt, substeps, joint_limits)
+        super().__init__(
+            arm, friction, torque_limits, dt=dt, substeps=substeps, joint_limits=joint_limits
+        )
         import mujoco  # here: the native engine never loads it
 
         self._mj = mujoco

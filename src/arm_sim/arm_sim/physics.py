@@ -179,8 +179,9 @@ class ArmPhysics:
         arm: RobotModel,
         friction: Friction | None = None,
         torque_limits: Sequence[float] | None = None,
-        dt: float = 1e-3,
-        substeps: int = 2,
+        *,
+        dt: float,  # the simulator table's (arm_sim.simulator_params): no second default
+        substeps: int,
         joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
     ) -> None:
         self.arm = arm
@@ -347,8 +348,8 @@ class ArmPhysics:
         """Compile (or load from the cache) the kernels of the per-tick path now, on a
         scratch copy, so that the first real step is not the one that pays for it."""
         scratch = ArmPhysics(
-            self.arm, self.friction, self.torque_limits.tolist(), self.dt, self.substeps,
-            (self.lower, self.upper),
+            self.arm, self.friction, self.torque_limits.tolist(),
+            dt=self.dt, substeps=self.substeps, joint_limits=(self.lower, self.upper),
         )  # fmt: skip
         scratch.reset(self._q, self._qd)
         scratch.advance(np.zeros(self.arm.n))

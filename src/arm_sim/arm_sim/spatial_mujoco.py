@@ -74,11 +74,14 @@ class SpatialMujocoPhysics(SpatialPhysics):
         arm: SpatialArm,
         friction: Friction | None = None,
         torque_limits: Sequence[float] | None = None,
-        dt: float = 1e-3,
-        substeps: int = 2,
+        *,
+        dt: float,  # the simulator table's (arm_sim.simulator_params): no second default
+        substeps: int,
         joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
     ) -> None:
-        super().__init__(arm, friction, torque_limits, dt, substeps, joint_limits)
+        super().__init__(
+            arm, friction, torque_limits, dt=dt, substeps=substeps, joint_limits=joint_limits
+        )
         import mujoco  # here: the native engine never loads it
 
         self._mj = mujoco
