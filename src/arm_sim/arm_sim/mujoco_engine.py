@@ -203,14 +203,7 @@ class MujocoPhysics(ArmPhysics):
         return state
 
     def advance(self, tau_cmd) -> None:
-        cmd = self._cmd
-        try:
-            cmd[:] = tau_cmd
-        except (TypeError, ValueError):
-            self._command(tau_cmd)  # raises with the reason
-            raise
-        if not kernels.saturate(cmd, self.torque_limits, self._tau, self._sat):
-            raise ValueError(f"tau: values must be finite, got {cmd.tolist()}")
+        self._take_saturated(tau_cmd, self._tau, self._sat)
         mj, m, d = self._mj, self.model, self.data
         qpos, qvel, applied = self._qpos, self._qvel, self._applied
         self._q0[:] = qpos

@@ -277,6 +277,25 @@ class ArmPhysics:
             tuple(self._sat.tolist()),
         )
 
+    def _take(self, tau_cmd) -> np.ndarray:
+        """``tau_cmd`` copied into the command buffer (returned), or ValueError with the
+        reason for a wrong length; every engine's first step of :meth:`advance`."""
+        cmd = self._cmd
+        try:
+            cmd[:] = tau_cmd
+        except (TypeError, ValueError):
+            self._command(tau_cmd)  # raises with the reason
+            raise
+        return cmd
+
+    def _take_saturated(self, tau_cmd, tau: np.ndarray, sat: np.ndarray) -> None:
+        """:meth:`_take`, then the command saturated at the torque limits into ``tau``
+        (``sat``: which joints were); ValueError for a non-finite value: an engine that
+        integrates itself never steps with one."""
+        cmd = self._take(tau_cmd)
+        if not kernels.saturate(cmd, self.torque_limits, tau, sat):
+            raise ValueError(f"tau: values must be finite, got {cmd.tolist()}")
+
     def _command(self, tau) -> np.ndarray:
         """``tau`` as an (N,) finite array, or ValueError with the reason (nothing is
         clipped into range silently: NaN is a fault, not a torque)."""
@@ -304,12 +323,7 @@ class ArmPhysics:
         Raises ValueError for a wrong length or a non-finite torque and
         FloatingPointError if the integration diverged; the state is then unchanged.
         """
-        cmd = self._cmd
-        try:
-            cmd[:] = tau_cmd
-        except (TypeError, ValueError):
-            self._command(tau_cmd)  # raises with the reason
-            raise
+        cmd = self._take(tau_cmd)
         geom, g, fric, vs, ve = self._core
         code = kernels.rk4_step(
             geom, g, fric, vs, ve, self.torque_limits, self.lower, self.upper,

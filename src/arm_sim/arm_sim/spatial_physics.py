@@ -49,14 +49,7 @@ class SpatialPhysics(ArmPhysics):
         return pin.aba(arm.model, self._data, qc, qd, self._ts - self._tf).copy()
 
     def advance(self, tau_cmd) -> None:
-        cmd = self._cmd
-        try:
-            cmd[:] = tau_cmd
-        except (TypeError, ValueError):
-            self._command(tau_cmd)  # raises with the reason
-            raise
-        if not kernels.saturate(cmd, self.torque_limits, self._ts, self._ss):
-            raise ValueError(f"tau: values must be finite, got {cmd.tolist()}")
+        self._take_saturated(tau_cmd, self._ts, self._ss)
         h = self._h
         q, v = self._q.copy(), self._qd.copy()
         for _ in range(self.substeps):
