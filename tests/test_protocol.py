@@ -128,16 +128,16 @@ def test_a_command_ahead_of_the_state_or_older_than_the_last_is_rejected():
     assert core.stats.rejected == 2 and core.stats.ticks == 2
 
 
-def test_no_command_for_the_timeout_is_a_fault_with_the_safe_torque():
+def test_a_controller_gone_in_lockstep_is_a_fault_with_the_safe_torque():
+    """Lockstep faults when the controller leaves the graph (DDS says so), never on a
+    wait alone; the fault steps with g(q) - D qd on the wall clock."""
     core, out, clock = started(command_timeout=1.0, safe_damping=2.0)
     core.command(0, TAU)
     clock.now += 0.9
-    core.watch()
-    assert not core.fault
-    clock.now += 0.2
-    core.watch()
+    core.watch(controller=False)  # gone: a fault at once, whatever the wait
     assert core.fault and core.stats.faults == 1 and core.fault_ns == MS
     assert out.stepping_on and out.logs[-1][0] == "error"
+    assert "the controller is gone" in out.logs[-1][1]
     ph = core.physics
     q, qd = ph.q.copy(), ph.qd.copy()
     core.realtime_tick()
@@ -153,27 +153,44 @@ def test_no_command_for_the_timeout_is_a_fault_with_the_safe_torque():
     assert core.stats.ticks == 2
 
 
-def test_lockstep_waits_for_the_first_command_however_long_it_takes():
-    """Sim time runs on commands: a first answer slower than command_timeout (a loaded
-    machine) is waited for, said once, and the run then steps as it would have."""
+def test_lockstep_waits_for_a_controller_that_is_there_however_long_it_takes():
+    """Sim time runs on the answers: a first answer or a later one slower than
+    command_timeout (a loaded machine) is waited for, said once a wait, and the run
+    then steps as it would have: no fault, no real-time step."""
     core, out, clock = started(command_timeout=1.0)
     for _ in range(5):
         clock.now += 1.1
+        core.watch(controller=False)  # not seen yet at the start: no fault either
         core.watch()
     assert not core.fault and core.stats.faults == 0 and not out.stepping_on
-    assert sum("holds the start" in m for _, m in out.logs) == 1
+    assert sum("first answer while it is there" in m for _, m in out.logs) == 1
     assert core.command(0, TAU) is None
     assert core.stats.ticks == 1 and out.states[-1] == (MS, 1)
-    clock.now += 1.1  # from the first command on, the timeout is a fault as ever
+    for _ in range(5):
+        clock.now += 1.1
+        core.watch()
+    assert not core.fault and core.stats.ticks == 1 and not out.stepping_on
+    assert sum("answer while it is there" in m for _, m in out.logs) == 2
+    assert core.command(MS, TAU) is None and core.stats.ticks == 2
+
+
+def test_no_command_for_the_timeout_in_real_time_is_a_fault():
+    core, out, clock = started(lockstep=False, command_timeout=1.0)
+    core.command(0, TAU)
+    clock.now += 0.9
+    core.watch()
+    assert not core.fault
+    clock.now += 0.2
     core.watch()
     assert core.fault and core.stats.faults == 1
+    assert "no command for 1 s" in out.logs[-1][1]
 
 
 def test_a_stale_answer_does_not_end_a_fault_and_a_fresh_one_resumes_lockstep():
     core, out, clock = started(command_timeout=1.0)
     core.command(0, TAU)  # now at t = 1 ms, waiting for its command
     clock.now += 1.5
-    core.watch()
+    core.watch(controller=False)
     assert core.fault and core.fault_ns == MS
     for _ in range(5):
         core.realtime_tick()  # the fault steps on in real time
@@ -427,11 +444,14 @@ class CtlOut:
     def command(self, stamp_ns, out, tick):
         self.commands.append((stamp_ns, out))
 
+    def resend(self, stamp_ns, tau):
+        self.commands.append((stamp_ns, tau))
+
     def log(self, level, message, every_tick=False):
         self.logs.append((level, message))
 
 
-def make_loop(expected=True, timeout=0.5, promised=False):
+def make_loop(expected=True, timeout=0.5, wait="timeout"):
     controller = Controller.from_params(
         {
             "arm.link_lengths": [1.0, 1.0, 1.0],
@@ -442,14 +462,16 @@ def make_loop(expected=True, timeout=0.5, promised=False):
         }
     )
     out, clock = CtlOut(), Clock()
+    published = [expected]  # a setpoint publisher is there (a test may take it away)
     loop = ControlLoop(
         controller,
-        SetpointBuffer(timeout, promised=promised),
+        SetpointBuffer(timeout, wait),
         out,
         state_timeout=1.0,
-        expected=lambda: expected,
+        expected=lambda: published[0],
         clock=clock,
     )
+    loop.published = published
     return loop, out, clock
 
 
@@ -500,19 +522,46 @@ def test_a_lost_trajectory_is_waited_for_once_then_the_last_setpoint_is_held_at_
     assert ("info", "setpoints are back") in out.logs
 
 
-def test_a_promised_first_setpoint_is_waited_for_past_the_timeout_said_once():
-    """require_setpoint: a trajectory slow to give its first answer (a loaded machine)
-    never makes the controller hold the first ticks; the wait is said once."""
-    loop, out, clock = make_loop(timeout=0.5, promised=True)
+def test_lockstep_waits_for_a_setpoint_while_the_trajectory_is_there():
+    """setpoint_wait while_published (lockstep): a trajectory slowed by a loaded machine
+    never makes the controller hold; each wait past the timeout is said once; a
+    trajectory gone from the graph is given up at once and counted."""
+    loop, out, clock = make_loop(timeout=0.5, wait="while_published")
     loop.state(0, Q0, QD, clock_ns=0)
     for _ in range(5):
         clock.now += 0.6
         loop.watch()
     assert out.commands == [] and loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 0
-    assert sum("waiting for the trajectory's first one" in m for _, m in out.logs) == 1
+    said = "waiting for it while the trajectory is there"
+    assert sum(said in m for _, m in out.logs) == 1
     loop.setpoint(0, joint_ref(0.4))
     assert [s for s, _ in out.commands] == [0]
     np.testing.assert_allclose(out.commands[0][1].result.columns()[0], 0.4 - Q0)
+    loop.state(MS, Q0, QD, clock_ns=MS)  # later: waited for again, said again
+    clock.now += 60.0
+    loop.watch()
+    assert len(out.commands) == 1 and sum(said in m for _, m in out.logs) == 2
+    loop.published[0] = False  # the trajectory died: DDS took its publisher away
+    loop.watch()
+    assert len(out.commands) == 2 and loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 1
+    assert any("the setpoint publisher is gone" in m for _, m in out.logs)
+    loop.state(2 * MS, Q0, QD, clock_ns=2 * MS)  # no publisher: answered at once
+    assert len(out.commands) == 3 and loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 1
+
+
+def test_the_last_state_again_is_answered_again_with_the_same_torque():
+    """A lockstep simulator sends its waiting state again (a sample lost on the way):
+    the answer goes again, the same torque, no new tick; still waiting, nothing yet."""
+    loop, out, clock = make_loop()
+    loop.setpoint(0, joint_ref(0.4))
+    loop.state(0, Q0, QD, clock_ns=0)
+    assert loop.state(0, Q0, QD, clock_ns=0) is None
+    (s0, first), (s1, again) = out.commands
+    assert s0 == s1 == 0 and again is first.tau and loop.counts[diag.TICKS] == 1
+    assert loop.counts[diag.REJECTED_STATES] == 0
+    loop.state(MS, Q0, QD, clock_ns=MS)  # waits for its setpoint
+    loop.state(MS, Q0, QD, clock_ns=MS)
+    assert len(out.commands) == 2 and loop.pending is not None
 
 
 def test_a_newer_state_answers_the_waiting_one_at_once():
@@ -527,7 +576,7 @@ def test_a_newer_state_answers_the_waiting_one_at_once():
 def test_old_and_future_states_are_rejected_and_counted():
     loop, out, clock = make_loop(expected=False)
     loop.state(5 * MS, Q0, QD, clock_ns=5 * MS)
-    assert "not after the last state" in loop.state(5 * MS, Q0, QD, clock_ns=5 * MS)
+    assert "not after the last state" in loop.state(4 * MS, Q0, QD, clock_ns=5 * MS)
     future = 5 * MS + FUTURE_TOLERANCE_NS + MS
     assert "from the future" in loop.state(future, Q0, QD, clock_ns=5 * MS)
     assert loop.counts[diag.REJECTED_STATES] == 2 and len(out.commands) == 1

@@ -51,25 +51,33 @@ def test_no_wait_without_a_publisher_or_when_a_newer_state_is_waiting():
     assert not buf.absent  # giving up for a newer state is not a timeout
 
 
-def test_a_promised_first_setpoint_is_waited_for_however_long_it_takes():
-    """require_setpoint: the run's first setpoint has no timeout (said once past it);
-    once one has come, a missing one is waited for the timeout, as without the promise."""
-    buf = SetpointBuffer(timeout=0.5, promised=True)
+def test_while_published_waits_as_long_as_a_publisher_is_there():
+    """Lockstep's wait: no timeout while a publisher is there (overdue said once a
+    wait); its publisher gone, given up at once (counted once); never a give-up counted
+    where no publisher ever was."""
+    buf = SetpointBuffer(timeout=0.5, wait="while_published")
     assert buf.lookup(0, waited=0.1).wait
     overdue = buf.lookup(0, waited=0.6)
     assert overdue.wait and overdue.overdue and not overdue.timed_out
     later = buf.lookup(0, waited=600.0)
     assert later.wait and not later.overdue  # said once
-    assert not buf.absent
     buf.add(0, ref(0.0))
     assert buf.lookup(0, waited=600.0).exact
-    assert buf.lookup(1000, waited=0.49).wait
-    assert buf.lookup(1000, waited=0.5).timed_out  # after the first: the timeout again
-    # without the promise the first one times out like any other
-    plain = SetpointBuffer(timeout=0.5)
-    assert plain.lookup(0, waited=0.5).timed_out
-    # and a newer state still answers the waiting one at once
-    assert not SetpointBuffer(0.5, promised=True).lookup(0, 9.0, give_up=True).wait
+    assert buf.lookup(1000, waited=600.0).wait  # the next wait: no timeout either
+    gone = buf.lookup(1000, waited=600.0, expected=False)
+    assert gone.timed_out and not gone.wait and gone.reference.position[0] == 0.0
+    again = buf.lookup(2000, waited=0.0, expected=False)
+    assert not again.wait and not again.timed_out
+    # a newer state still answers the waiting one at once
+    assert not buf.lookup(3000, 9.0, give_up=True).wait
+    never = SetpointBuffer(0.5, "while_published")
+    found = never.lookup(0, waited=0.0, expected=False)
+    assert not found.wait and not found.timed_out and found.reference is None
+
+
+def test_an_unknown_wait_policy_is_refused():
+    with pytest.raises(ValueError, match="setpoint_wait"):
+        SetpointBuffer(0.5, "forever")
 
 
 def test_a_setpoint_newer_than_the_state_is_never_used_for_it():

@@ -85,6 +85,10 @@ class Run:
         }
         self.tmp = tempfile.TemporaryDirectory(prefix="arm_bringup_")
         controller = {"require_setpoint": True}
+        if not self.realtime and "setpoint_wait" not in scen.params("controller"):
+            # lockstep: sim time runs on the answers, so a state waits for its setpoint as
+            # long as the trajectory is there, never for a time a loaded machine exceeds
+            controller["setpoint_wait"] = "while_published"
         if self.realtime and "realtime_priority" not in scen.params("controller"):
             # separate processes: the controller's answering thread just below the
             # simulator's stepping thread (composed, it is the stepping thread)

@@ -11,13 +11,15 @@ transport:
   no /clock while it waits, so a stale clock alone must never stop it).  It becomes
   the *pending* state; a newer state replaces a pending one, which is then
   answered at once with what is there (a controller that falls behind answers
-  the newest state, not a backlog).
+  the newest state, not a backlog).  The last state again (the simulator sent it
+  again: a sample lost on the way) is answered again with the same torque, or, still
+  waiting, with nothing yet.
 * The pending state is answered with the setpoint stamped t_k
   (:class:`~arm_control.setpoint_buffer.SetpointBuffer`): if it is not there and
   setpoints are expected, the state waits (a setpoint of its stamp, or
   :meth:`ControlLoop.watch`, resumes it) up to the buffer's timeout, then the
-  latest setpoint is held at rest; a promised first setpoint is waited for
-  however long it takes (said once past the timeout).
+  latest setpoint is held at rest; with the buffer's ``while_published`` wait, as
+  long as a setpoint publisher is there (lockstep).
 * The answer is :meth:`Controller.update`'s torque (always finite), handed to
   :meth:`LoopOutputs.command`; the loop counts ticks, fallbacks, torque-limited
   ticks and barrier ticks for the diagnostics.
@@ -48,6 +50,10 @@ class LoopOutputs(Protocol):
     def command(self, stamp_ns: int, out: ControlOutput, tick: int) -> None:
         """Publish the torque answering the state stamped ``stamp_ns`` (the ``tick``-th
         answer; ``out.result`` has the task rows, None for the fallback torque)."""
+
+    def resend(self, stamp_ns: int, tau: np.ndarray) -> None:
+        """Publish the torque that answered the state stamped ``stamp_ns`` again (the
+        simulator sent that state again)."""
 
     def log(self, level: str, message: str, every_tick: bool = False) -> None:
         """``level``: ``info``, ``warning`` or ``error``; ``every_tick``: a message that
@@ -91,6 +97,7 @@ class ControlLoop:
             diag.BARRIER_TICKS: 0,
             diag.BARRIER_ROWS_MAX: 0,
         }
+        self._answer: tuple[int, np.ndarray] | None = None  # the last state's stamp, torque
         self.levels_cut: list[str] = []  # the levels the torque limits cut last, with scales
         self.disturbance: np.ndarray | None = None
 
@@ -99,7 +106,13 @@ class ControlLoop:
         """A parsed state stamped ``stamp_ns`` (``clock_ns``: the sim time now, None when
         no clock is known).  Returns the reason if it is rejected (counted), else None."""
         t = stamp_ns / 1e9
-        if stamp_ns <= self.last_state_ns:
+        if stamp_ns == self.last_state_ns:
+            # the simulator sent it again (a state or the answer lost on the way): the
+            # same answer again, or, still waiting for its setpoint, nothing yet
+            if self.pending is None and self._answer is not None and self._answer[0] == stamp_ns:
+                self.out.resend(stamp_ns, self._answer[1])
+            return None
+        if stamp_ns < self.last_state_ns:
             return self.reject(diag.REJECTED_STATES, f"stamp {t:.9f} s is not after the last state")
         if (
             clock_ns is not None
@@ -159,22 +172,28 @@ class ControlLoop:
                 self.out.log(
                     "warning",
                     f"no setpoint yet for t = {t:.6f} s after {self.setpoints.timeout:g} s: "
-                    "waiting for the trajectory's first one (require_setpoint), however long "
-                    "it takes",
+                    "waiting for it while the trajectory is there (setpoint_wait "
+                    "while_published)",
                 )
             return  # the watch or the setpoint itself resumes
         if found.timed_out:
             self.counts[diag.SETPOINT_WAITS_TIMED_OUT] += 1
+            why = (
+                "the setpoint publisher is gone"
+                if self.setpoints.wait == "while_published"
+                else f"none within {self.setpoints.timeout:g} s"
+            )
             self.out.log(
                 "warning",
-                f"no setpoint for t = {t:.6f} s within {self.setpoints.timeout:g} s: "
-                "holding the last one at rest (or the measured pose) until setpoints come again",
+                f"no setpoint for t = {t:.6f} s ({why}): holding the last one at rest (or the "
+                "measured pose) until setpoints come again",
             )
         self.pending = None
         out = self.controller.update(t, q, qd, found.reference)  # finite: see update
         counts = self.counts
         tick = counts[diag.TICKS]
         self.out.command(stamp_ns, out, tick)  # the command first: the simulator waits for it
+        self._answer = (stamp_ns, out.tau)
         counts[diag.TICKS] = tick + 1
         scales = out.level_scales
         # the lowest level gives way first: any level cut means the last one is

@@ -2,8 +2,9 @@
 
 For each /joint_states message (time t_k) it takes the setpoint stamped t_k
 (the trajectory node sends it `lookahead` periods ahead, 20 by default, so it is usually there first;
-otherwise it waits up to ``setpoint_timeout`` of wall time, then holds the
-latest one) and publishes /arm/joint_commands stamped t_k.  The stack and every
+otherwise it waits, up to ``setpoint_timeout`` of wall time or, with
+``setpoint_wait: while_published`` (lockstep), as long as a setpoint publisher is
+there, then holds the latest one) and publishes /arm/joint_commands stamped t_k.  The stack and every
 gain change with ``ros2 param set``: a bad value is rejected with its reason
 and the running stack is untouched; a good one takes effect on the next tick.
 
@@ -127,6 +128,9 @@ class ControllerNode(Node):
         )
         self.path.command(stamp_ns, out.tau, out.result.columns() if errors else None)
 
+    def resend(self, stamp_ns: int, tau) -> None:
+        self.path.command(stamp_ns, tau, None)
+
     def publish(self, stamp_ns: int, tau, columns, errors_out) -> None:
         """The command first (the simulator waits for it), then the task errors."""
         self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=tau))
@@ -149,7 +153,9 @@ class ControllerNode(Node):
         self.path.setpoint(stamp_ns, sp)
 
     def _setpoints_expected(self) -> bool:
-        if self.opts.require_setpoint:
+        # required, a timed wait waits even before a publisher is seen; a wait while
+        # published follows the publisher alone (DDS's liveliness: gone when it dies)
+        if self.opts.require_setpoint and self.opts.setpoint_wait == "timeout":
             return True
         now = time.monotonic()
         if now - self._publishers_checked > 0.1:  # a graph query: not on every tick

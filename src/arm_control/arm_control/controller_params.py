@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 
 from arm_control.control_loop import ControlLoop, LoopOutputs
 from arm_control.controller import CONTROL_LAW_PARAMS, Controller
-from arm_control.setpoint_buffer import SetpointBuffer
+from arm_control.setpoint_buffer import WAITS, SetpointBuffer
 from arm_msgs_py.paramspec import NodeParameters, ParamSpec
 from arm_msgs_py.paramtypes import as_flat
 from arm_sim.arm_params import arm_joints
@@ -40,9 +40,8 @@ CONTROLLER_NODE_OPTIONS = (
         "require_setpoint",
         "bool",
         False,
-        "always wait for the setpoint of each state, and for the first one however long it takes "
-        "(bringup sets it when it starts a trajectory node); otherwise wait only while a setpoint "
-        "publisher exists",
+        "always wait for the setpoint of each state (bringup sets it when it starts a trajectory "
+        "node); otherwise wait only while a setpoint publisher exists",
     ),
     ParamSpec(
         "setpoint_timeout",
@@ -52,6 +51,15 @@ CONTROLLER_NODE_OPTIONS = (
         "does not wait again until setpoints come back) [s]",
         low=0.0,
         high=10.0,
+    ),
+    ParamSpec(
+        "setpoint_wait",
+        "string",
+        "timeout",
+        "how long a state waits for its setpoint: timeout = up to setpoint_timeout, then the "
+        "latest is held (real time); while_published = as long as a setpoint publisher is there, "
+        "however long (lockstep, where sim time runs on the answers: bringup sets it)",
+        choices=WAITS,
     ),
     ParamSpec(
         "state_timeout",
@@ -107,7 +115,7 @@ def apply_options(loop: ControlLoop | None, options: Any, changes: Mapping[str, 
     new = CONTROLLER_OPTIONS.values({**as_flat(options), **changes})
     if loop is not None:
         loop.setpoints.timeout = new.setpoint_timeout
-        loop.setpoints.promised = new.require_setpoint
+        loop.setpoints.wait = new.setpoint_wait
         loop.state_timeout = new.state_timeout
     return new
 
@@ -115,7 +123,7 @@ def apply_options(loop: ControlLoop | None, options: Any, changes: Mapping[str, 
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
     options = CONTROLLER_OPTIONS.values({k: p[k] for k in OPTION_NAMES})
     controller = Controller.from_checked({k: v for k, v in p.items() if k not in OPTION_NAMES})
-    buffer = SetpointBuffer(options.setpoint_timeout, promised=options.require_setpoint)
+    buffer = SetpointBuffer(options.setpoint_timeout, options.setpoint_wait)
     return ControllerSetup(controller, options, buffer)
 
 

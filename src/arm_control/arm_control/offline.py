@@ -163,6 +163,9 @@ class Bus:
                         self.sp[c][k] = (ref.position[i], ref.velocity[i], ref.acceleration[i])
 
     # ---------------------------------------------------- the controller's output
+    def resend(self, stamp_ns: int, tau) -> None:
+        raise AssertionError("offline: no state is sent twice (nothing is lost)")
+
     def command(self, stamp_ns: int, out, tick: int) -> None:
         k = self.index(stamp_ns)
         if out.result is not None and self.controller.stack.names == self.stack_names:
@@ -215,7 +218,8 @@ class Bus:
             idle += 1
             if idle > 10**7:
                 raise RuntimeError("offline: the loop stalled (nothing in flight, no step)")
-            sim.watch(ready=True)
+            # an outage is a controller gone from the graph: lockstep faults on that
+            sim.watch(ready=True, controller=self.controller_live)
             if self.controller_live:
                 self.loop.watch()
             if self.stepping_on:
@@ -265,7 +269,8 @@ def run_scenario(
     protocol.update(start_delay=0.0, stop_time=steps * dt, hold_at=())
     bus.sim = SteppingCore(physics, bus, lockstep=True, clock=bus.clock, **protocol)
     bus.schedule = traj.schedule(bus)
-    bus.loop = ctl.loop(bus, expected=lambda: True, clock=bus.clock)
+    # setpoints are expected until the trajectory stops (its node then leaves the topic)
+    bus.loop = ctl.loop(bus, expected=lambda: not bus.schedule.stopped, clock=bus.clock)
     bus.controller, bus.options = controller, ctl.options
     bus.stack_names = controller.stack.names
     coordinates = {t.name: tuple(t.coordinates) for t in controller.stack.tasks}

@@ -24,7 +24,9 @@ and what the offline runner drives through its in-memory transport:
   nothing sent before it matched), so a controller whose reader the trajectory's
   writer matched after the start does not wait out its timeout for them.  The same
   stamps and values again: a reader keeps one setpoint per stamp.
-* **Stop.**  Past ``stop_time`` nothing more is published.
+* **Stop.**  Past ``stop_time`` nothing more is published (:attr:`stopped`; the node
+  then leaves the topic, so a controller that waits while setpoints are published
+  hears the end).
 """
 
 from __future__ import annotations

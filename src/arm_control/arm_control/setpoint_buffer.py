@@ -4,16 +4,17 @@ Pure (no ROS): the controller node and the offline runner use the same class, so
 the graph and the offline loop decide alike when a setpoint is late or gone.
 
 * A state at t_k is answered with the setpoint stamped t_k.
-* If there is none yet and setpoints are expected, wait (the caller asks again)
-  up to ``timeout`` [s, wall time in the node].  Then give up: count it, and do
-  not wait again until a setpoint arrives (a lost trajectory must not slow
-  every tick by the timeout).
-* The first setpoint of a run, when setpoints are *promised* (the controller's
-  ``require_setpoint``: bringup started a trajectory for it), is waited for
-  however long it takes: a trajectory's first answer waits on discovery and
-  first-time work, which a loaded machine can stretch past any timeout, and a
-  controller that answered the first states without it would make the run depend
-  on the machine's speed.  Past ``timeout`` the lookup says so (``overdue``), once.
+* If there is none yet and setpoints are expected, wait (the caller asks again).
+  How long is the buffer's *wait* policy (:data:`WAITS`):
+
+  - ``timeout`` (real time): up to ``timeout`` [s, wall time in the node].  Then
+    give up: count it, and do not wait again until a setpoint arrives (a lost
+    trajectory must not slow every tick by the timeout).
+  - ``while_published`` (lockstep, where sim time runs on the answers): as long as
+    a setpoint publisher is there (``expected``: the graph, which DDS's liveliness
+    keeps), however long that is, said once per wait past ``timeout``; a trajectory
+    slowed down by a loaded machine changes no state of the run.  When the
+    publisher is gone, give up at once, counted as above.
 * Without the exact setpoint, the latest one at or before t_k is held at its
   position, at rest (zero velocity and acceleration): a stale setpoint never
   drives the arm along a trajectory that is no longer there.  With none at all
@@ -35,7 +36,10 @@ class Lookup(NamedTuple):
     reference: Reference | None  # the setpoint to use; None: the tasks hold their own
     exact: bool  # the setpoint stamped with the state's time
     timed_out: bool  # this lookup gave up waiting (setpoints are now taken as absent)
-    overdue: bool = False  # the promised first setpoint is past the timeout (said once)
+    overdue: bool = False  # a wait while published is past the timeout (said once a wait)
+
+
+WAITS = ("timeout", "while_published")  # the wait policies (module doc)
 
 
 _WAIT = Lookup(True, None, False, False)
@@ -44,15 +48,17 @@ _WAIT = Lookup(True, None, False, False)
 class SetpointBuffer:
     """Setpoints by stamp [ns]; :meth:`lookup` decides for a state (see module doc)."""
 
-    def __init__(self, timeout: float, promised: bool = False) -> None:
+    def __init__(self, timeout: float, wait: str = "timeout") -> None:
         t = float(timeout)
         if not (t >= 0.0 and not math.isnan(t)):
             raise ValueError(f"setpoint_timeout: must be >= 0 [s], got {timeout!r}")
+        if wait not in WAITS:
+            raise ValueError(f"setpoint_wait: {wait!r} is not one of {list(WAITS)}")
         self.timeout = t
-        self.promised = bool(promised)  # the first setpoint is waited for without a timeout
-        self.heard = False  # a setpoint has come this run
-        self._overdue_said = False
-        self.absent = False  # a wait timed out; no waiting until a setpoint comes
+        self.wait = wait
+        self.absent = False  # a wait gave up; no waiting until a setpoint comes
+        self._overdue_said = False  # this wait's overdue was said
+        self._published = False  # while_published: a publisher was there (since a give-up)
         self._by_stamp: dict[int, Reference] = {}
 
     def __len__(self) -> int:
@@ -61,7 +67,6 @@ class SetpointBuffer:
     def add(self, stamp_ns: int, ref: Reference) -> bool:
         """Store a setpoint; True if setpoints were absent until now."""
         self._by_stamp[int(stamp_ns)] = ref
-        self.heard = True
         back, self.absent = self.absent, False
         return back
 
@@ -76,16 +81,25 @@ class SetpointBuffer:
         ref = self._by_stamp.get(stamp_ns)
         if ref is not None:
             self._forget_before(stamp_ns)
+            self._overdue_said = False
             return Lookup(False, ref, True, False)
         timed_out = False
-        if expected and not self.absent and not give_up:
+        if self.wait == "while_published":
+            self._published = self._published or expected
+            if expected and not give_up:
+                if waited < self.timeout or self._overdue_said:
+                    return _WAIT
+                self._overdue_said = True
+                return Lookup(True, None, False, False, overdue=True)
+            if not expected and self._published and not self.absent:
+                timed_out = self.absent = True  # the publisher is gone: given up
+                self._published = False
+        elif expected and not self.absent and not give_up:
             if waited < self.timeout:
                 return _WAIT
-            if self.promised and not self.heard:
-                said, self._overdue_said = self._overdue_said, True
-                return _WAIT if said else Lookup(True, None, False, False, overdue=True)
             timed_out = True
             self.absent = True
+        self._overdue_said = False
         older = [k for k in self._by_stamp if k <= stamp_ns]
         if not older:
             return Lookup(False, None, False, timed_out)

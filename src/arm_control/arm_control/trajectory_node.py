@@ -15,6 +15,7 @@ import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
@@ -114,7 +115,8 @@ class TrajectoryNode(Node):
 
     # ----------------------------------------------------------- schedule outputs
     def setpoint(self, stamp_ns: int, ref) -> None:
-        self.pub.publish(self.setpoint_out.fill(stamp_ns, ref))
+        if self.pub is not None:  # (None: it left the topic at its stop_time)
+            self.pub.publish(self.setpoint_out.fill(stamp_ns, ref))
 
     def log(self, level: str, message: str) -> None:
         log_at(self.get_logger(), level, message)
@@ -214,6 +216,16 @@ class TrajectoryNode(Node):
         self._after_event()
 
     def _watch(self) -> None:
+        if self.pub is None:
+            return
+        if self.schedule.stopped:
+            # stopped (stop_time): it leaves the topic once its readers have every setpoint
+            # it sent, so a controller waiting while setpoints are published hears the end
+            if self.pub.wait_for_all_acked(Duration(nanoseconds=1)):
+                self.destroy_publisher(self.pub)
+                self.pub = None
+                self.get_logger().info(f"left {names.SETPOINT}: no more setpoints")
+            return
         readers = self.pub.get_subscription_count()
         if readers > self._readers:  # one more matched: what it missed, again
             self.schedule.republish()

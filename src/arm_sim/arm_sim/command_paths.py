@@ -51,7 +51,7 @@ class CommandPath:
         self.core.realtime_tick()
 
     def watch(self, ready: bool) -> None:
-        """The wall-clock watch (the start, the command timeout)."""
+        """The wall-clock watch (the start, the fault)."""
         self.core.watch(ready)
 
     def state(self, stamp_ns: int, q, qd) -> None:
@@ -87,6 +87,10 @@ class DdsCommands(CommandPath):
     def ready(self) -> bool:
         # lockstep steps on commands: a controller must be there to give them
         return not self.core.lockstep or self.sub.get_publisher_count() > 0
+
+    def watch(self, ready: bool) -> None:
+        # lockstep faults when the controller is gone from the graph, not on a wait
+        self.core.watch(ready, controller=self.sub.get_publisher_count() > 0)
 
     def graph_check(self) -> tuple[str, str] | None:
         line = self.commanders.update(self.sub.get_publisher_count())

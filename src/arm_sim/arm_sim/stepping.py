@@ -18,19 +18,22 @@ The protocol:
   real time, the initial state goes out again every ``state_repeat`` seconds: a
   controller whose reader matched after the first state would otherwise never
   hear one.  No command within ``command_timeout``: in real time the fault below,
-  which steps; in lockstep, where sim time runs on commands, the start waits for
-  the first one however long it takes (said once): a controller's first answer
-  waits on discovery and first-time work, which a loaded machine stretches, and a
-  run that began with a fault would depend on the machine's speed.
+  which steps; in lockstep the start waits for the first one however long it takes.
 * **Lockstep.**  The state for t_k is out; the command stamped t_k steps the arm
   one control period with that torque, and the state for t_k+1 goes out.
 * **Real time.**  From the first command on, :meth:`SteppingCore.realtime_tick`
   (every period of the wall clock) steps with the latest command held.
-* **Fault.**  No command for ``command_timeout`` of wall time: the safe torque
-  ``g(q) - D qd`` (:func:`arm_sim.model.safe_torque`), stepping in real time,
-  until a command answers a state from the fault on (an answer to an older one
-  is a dead controller's, still queued: *stale*).  In lockstep that command
-  steps at once and lockstep resumes.
+* **Fault.**  In real time, no command for ``command_timeout`` of wall time; in
+  lockstep, where sim time runs on the answers, no controller any more (its command
+  publisher gone from the graph: DDS's liveliness says when a process died or
+  stopped), never a wait alone: a loaded machine slows a lockstep run but changes
+  none of its states (a wait past ``command_timeout`` is said, once, and the
+  waiting state goes out again every ``command_timeout``, with ``state_repeat``:
+  a state or an answer lost on the way does not stall the run).  The fault
+  applies the safe torque ``g(q) - D qd`` (:func:`arm_sim.model.safe_torque`),
+  stepping in real time, until a command answers a state from the fault on (an
+  answer to an older one is a dead controller's, still queued: *stale*).  In
+  lockstep that command steps at once and lockstep resumes.
 * **Rejected** commands (ahead of the state, older than the last command) are
   counted with their reason and change nothing; an answer to an older state in
   lockstep (after a fault) is *stale*: counted, not applied.
@@ -58,6 +61,7 @@ import numpy as np
 
 from arm_sim.model import safe_torque
 from arm_sim.physics import ArmPhysics
+from arm_sim.stepping_stats import SteppingStats
 
 __all__ = ["PROTOCOL_PARAMS", "TIME_EPS", "StepOutputs", "SteppingCore", "SteppingStats"]
 
@@ -87,44 +91,6 @@ class StepOutputs(Protocol):
 
     def log(self, level: str, message: str) -> None:
         """``level``: ``info``, ``warning`` or ``error``."""
-
-
-class Window:
-    """The last ``size`` values in a preallocated array: :meth:`append` is O(1) and
-    allocates nothing (it runs on the stepping thread, under the core's lock), and
-    :meth:`values` is one array copy, so the percentiles are computed from a snapshot
-    outside the lock (sorting 100,000 samples under it stalled the stepping once a
-    second)."""
-
-    def __init__(self, size: int) -> None:
-        self._a = np.empty(int(size))
-        self._n = 0
-
-    def append(self, value: float) -> None:
-        self._a[self._n % len(self._a)] = value
-        self._n += 1
-
-    def __len__(self) -> int:
-        return min(self._n, len(self._a))
-
-    def __iter__(self):
-        return iter(self.values())
-
-    def values(self) -> np.ndarray:
-        return self._a[: len(self)].copy()
-
-
-class SteppingStats:
-    """The counters the simulator reports (read under the lock, or after the run)."""
-
-    def __init__(self) -> None:
-        self.ticks = 0  # steps integrated
-        self.published = 0  # states published
-        self.answered = 0  # states answered by their own command while still current
-        self.rejected = 0  # commands that could not be used
-        self.stale = 0  # commands for a state already handled (or from before a fault)
-        self.faults = 0  # command timeouts
-        self.latencies = Window(100_000)  # state -> its command [s], the newest
 
 
 class SteppingCore:
@@ -162,7 +128,7 @@ class SteppingCore:
         # real time, before the first command: the initial state again this often [s] (0: never)
         self.state_repeat = float(state_repeat)
         self._repeated = 0.0
-        self._first_wait_said = False  # lockstep: the wait for the first command was said
+        self._wait_said = False  # lockstep: this wait for a command was said
         self.clock = clock
         self.lock = threading.RLock()
         self.stats = SteppingStats()
@@ -219,9 +185,10 @@ class SteppingCore:
         return self.lockstep and any(0.0 < h <= t for h in self.hold_at)
 
     # ------------------------------------------------------------------ events
-    def watch(self, ready: bool = True) -> None:
+    def watch(self, ready: bool = True, controller: bool = True) -> None:
         """The wall-clock watch (every few ms): the start once ``ready`` has held for
-        ``start_delay``, and the command timeout."""
+        ``start_delay``; the fault: in real time no command for ``command_timeout``, in
+        lockstep no ``controller`` (a command publisher: gone from the graph)."""
         with self.lock:
             if self.stopped:
                 return
@@ -246,28 +213,44 @@ class SteppingCore:
             ):
                 self._repeated = now
                 self.out.state(self.stamp_ns, 0)  # the same state again (not counted twice)
-            if self.holding:
+            if self.holding or self.fault:
                 return  # nothing is due while a state is held back
-            if not self.fault and now - self.last_command_wall > self.command_timeout:
-                if self.lockstep and self.awaiting_first_command:
-                    if not self._first_wait_said:
-                        self._first_wait_said = True
-                        self.out.log(
-                            "warning",
-                            f"no command for t = {self.physics.t:.3f} s within {self.command_timeout:g} s: lockstep "
-                            "holds the start until the controller's first answer",
-                        )
-                    return
-                self.fault = True
-                self.fault_ns = self.stamp_ns  # only an answer to this state or a later one ends it
-                self.stats.faults += 1
-                self.out.log(
-                    "error",
-                    f"no command for {self.command_timeout:g} s at t = {self.physics.t:.3f} s: "
-                    "applying the safe torque (gravity compensation + damping)",
-                )
-                if not self.stepping_on:
-                    self._stepping(True)
+            silent = now - self.last_command_wall > self.command_timeout
+            if not self.lockstep:
+                if silent:
+                    self._declare_fault(f"no command for {self.command_timeout:g} s")
+                return
+            # lockstep: sim time runs on the answers, so the core waits for one as long as
+            # the controller is there (a loaded machine slows it; it changes no state)
+            if not controller and not self.awaiting_first_command:
+                self._declare_fault("the controller is gone (no command publisher)")
+            elif silent:
+                if not self._wait_said:
+                    self._wait_said = True
+                    first = "first " if self.awaiting_first_command else ""
+                    self.out.log(
+                        "warning",
+                        f"no command for {self.command_timeout:g} s at t = "
+                        f"{self.physics.t:.3f} s: lockstep waits for the controller's {first}"
+                        "answer while it is there (and sends its state again)",
+                    )
+                if self.state_repeat > 0.0 and now - self._repeated >= self.command_timeout:
+                    # a state or its answer can be lost (a reader that matched again after
+                    # a stop): the same state again, which the controller answers again
+                    self._repeated = now
+                    self.out.state(self.stamp_ns, self.stats.ticks)
+
+    def _declare_fault(self, why: str) -> None:
+        self.fault = True
+        self.fault_ns = self.stamp_ns  # only an answer to this state or a later one ends it
+        self.stats.faults += 1
+        self.out.log(
+            "error",
+            f"{why} at t = {self.physics.t:.3f} s: applying the safe torque "
+            "(gravity compensation + damping)",
+        )
+        if not self.stepping_on:
+            self._stepping(True)
 
     def command(self, stamp_ns: int, tau: np.ndarray) -> str | None:
         """A parsed command (finite, one torque per joint) answering the state stamped
@@ -294,6 +277,7 @@ class SteppingCore:
                 return None
             self.last_command_ns = stamp_ns
             self.last_command_wall = now
+            self._wait_said = False
             self.latest_tau = tau
             if self.fault:
                 self.fault = False
