@@ -4,6 +4,7 @@ its own ROS_DOMAIN_ID and stops only the processes it started."""
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -276,6 +277,52 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ro
     np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
     # and the outage mattered: without it the run differs
     assert np.abs(run_scenario(scen, duration=2.0).q - graph.q).max() > 1e-6
+
+
+def test_the_nodes_bringup_started_stop_when_it_is_killed(tmp_path):
+    """SIGKILL leaves bringup no time to stop its nodes: they stop themselves (the
+    parent-death signal, SIGTERM), and the recorder's bag is finished, not left open."""
+    import signal
+
+    from rosgraph import Proc
+
+    bag = tmp_path / "bag"
+    proc = Proc(
+        "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q2_joint_space.yaml"), "--duration", "600",
+        "--record", str(bag), log=tmp_path / "bringup.log",
+    )  # fmt: skip
+    try:
+        assert proc.wait_for("starting", timeout=60), proc.text()
+        children = _children(proc.p.pid)
+        assert len(children) >= 4, (children, proc.text())  # the nodes and the recorder
+        os.kill(proc.p.pid, signal.SIGKILL)
+        proc.p.wait(timeout=10)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(_alive(c) for c in children):
+            time.sleep(0.1)
+        assert not any(_alive(c) for c in children), children
+    finally:
+        for c in children if "children" in locals() else []:
+            if _alive(c):
+                os.kill(c, signal.SIGKILL)
+    assert read_bag(bag).t.size > 0  # finished: it reads back
+
+
+def _children(pid: int) -> list[int]:
+    """The processes ``pid`` started (Linux)."""
+    out = []
+    for task in os.listdir(f"/proc/{pid}/task"):
+        text = open(f"/proc/{pid}/task/{task}/children").read()
+        out += [int(c) for c in text.split()]
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"  # a zombie has exited (its parent is gone: init reaps it)
 
 
 def test_bringup_checks_the_bag_directory_first_and_takes_the_scenario_after_params(tmp_path):

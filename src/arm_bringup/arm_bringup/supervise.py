@@ -17,6 +17,7 @@ from arm_bringup.compose import composed_nodes, in_process_nodes
 from arm_bringup.summary import summary
 from arm_bringup.watcher import Watcher
 from arm_msgs_py.realtime import configure_process, set_fifo
+from arm_msgs_py.spin import SUPERVISOR_ENV
 
 __all__ = ["run_graph", "signal_out"]
 
@@ -64,6 +65,7 @@ def run_graph(run) -> int:
     from arm_msgs_py.spin import CallbackGuard, StopFlag, apply_executor_priority, stop_nodes
 
     env = dict(os.environ)  # the processes it starts: their own set-up, from their mains
+    env[SUPERVISOR_ENV] = str(os.getpid())  # they stop when bringup dies, however it dies
     out = subprocess.DEVNULL if run.args.quiet else None
     for problem in configure_process(run.policy):
         print(f"bringup: {problem}", file=sys.stderr)

@@ -21,6 +21,8 @@ from arm_msgs_py.realtime import ProcessPolicy, configure_process
 __all__ = [
     "CallbackGuard",
     "DDS_PROFILE",
+    "SUPERVISOR_ENV",
+    "die_with_supervisor",
     "apply_dds_defaults",
     "StopFlag",
     "apply_executor_priority",
@@ -50,6 +52,27 @@ class StopFlag:
     def _handle(self, signum, frame) -> None:
         self.stop = True
         self.signal = signum
+
+
+SUPERVISOR_ENV = "ARM_SUPERVISOR_PID"  # set by bringup for the processes it starts
+
+
+def die_with_supervisor() -> None:
+    """A process that bringup started stops (SIGTERM: a clean stop, a bag finished)
+    when bringup dies, however it dies (SIGKILL included): Linux's parent-death signal.
+    Call it once the stop flag handles SIGTERM.  Nothing without the environment
+    variable (a node run on its own) or off Linux."""
+    supervisor = os.environ.get(SUPERVISOR_ENV, "")
+    if not supervisor.isdigit() or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) != 0:
+        return
+    if os.getppid() != int(supervisor):  # it died before the signal was asked for
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def make_executor(kind: str = "events"):
@@ -95,6 +118,7 @@ def run_nodes(
             print(f"warning: {problem}", file=sys.stderr)
     apply_dds_defaults()
     flag = StopFlag()
+    die_with_supervisor()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     status = 0
