@@ -76,7 +76,7 @@ class ShapedSim(Node):
         self.pub.publish(self.state.fill(ns, self.q, self.q, self.q))
         if self.count % 10 == 0:
             self.pub_clock.publish(self.clock.fill(ns))
-        self.pub_pose.publish(self.pose.fill(ns, 0.1, 1.0, 2.0))
+        self.pub_pose.publish(self.pose.fill(ns, (0.1, 1.0, 0.0), (0.0, 0.0, 0.8415, 0.5403)))
 
     def on_command(self, msg: JointState) -> None:
         self.count += 1
