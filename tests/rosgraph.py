@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -198,24 +199,32 @@ def spin_for(node, seconds: float) -> None:
         rclpy.spin_once(node, timeout_sec=0.01)
 
 
-def wait_for_clock(node, t: float, timeout: float) -> bool:
-    """Spin ``node`` until /clock reaches ``t`` [s] of sim time (or ``timeout`` of wall
-    time passes): an event, where a sleep would assume the machine's speed."""
+def wait_for_clock(node, t: float, timeout: float, after: bool = False) -> bool:
+    """Spin ``node`` until /clock reaches ``t`` [s] of sim time (``after``: ``t`` past
+    the first /clock it hears), or ``timeout`` of wall time passes: an event, where a
+    sleep would assume the machine's speed."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    now = [-1.0]
+    now, start = [-1.0], [None]
 
     def heard(msg) -> None:
         now[0] = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if start[0] is None:
+            start[0] = now[0]
 
     best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)  # matches any
     sub = node.create_subscription(Clock, "/clock", heard, best_effort)
     try:
         deadline = time.monotonic() + timeout
-        while now[0] < t and time.monotonic() < deadline:
+
+        def reached() -> bool:
+            base = (start[0] if start[0] is not None else math.inf) if after else 0.0
+            return now[0] >= base + t
+
+        while not reached() and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.01)
-        return now[0] >= t
+        return reached()
     finally:
         node.destroy_subscription(sub)

@@ -129,7 +129,7 @@ def test_analyze_a_bag_without_joint_states(tmp_path, capsys):
 
 
 @pytest.mark.ros
-def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_path):
+def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_path, ros_node):
     """Nodes and recorder started by hand (no scenario files for the recorder): the bag
     describes itself through /arm/configuration, and a stack switched mid-run splits the
     analysis into two segments, each with its own stack and metrics."""
@@ -140,7 +140,7 @@ def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_pat
     from arm_control.bagdata import read_bag
     from arm_control.metrics import compute_metrics, format_table
 
-    from rosgraph import recorder, ros2, scenario_node, stop_all
+    from rosgraph import recorder, ros2, scenario_node, stop_all, wait_for_clock
 
     scen = FIXTURES / "q4_task_hierarchy.yaml"
     bag = tmp_path / "bag"
@@ -149,14 +149,16 @@ def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_pat
     traj = scenario_node("arm_control", "trajectory", tmp_path, scen)
     sim = scenario_node(
         "arm_sim", "simulator", tmp_path, scen,
-        "wait_for_subscribers:=3", "mode:=realtime", "stop_time:=12.0",
+        "wait_for_subscribers:=3", "mode:=realtime",
     )  # fmt: skip
     try:
         assert sim.wait_for("starting", 60), sim.text()
         ok = ros2("param", "set", "/controller", "task_stack", "[posture]")
         assert ok.returncode == 0 and "Set parameter successful" in ok.stdout, ok.stdout + ok.stderr
         assert ctrl.wait_for("task stack: posture")
-        assert sim.wait_for("stop_time 12 s reached", 60), sim.text()
+        # two more seconds with the new stack, however long the CLI took (on a loaded
+        # core, seconds): the run ends on that event, not at a fixed time
+        assert wait_for_clock(ros_node, 2.0, timeout=120, after=True), sim.text()
     finally:
         codes = stop_all(sim, ctrl, traj, rec)
     assert codes == [0, 0, 0, 0]
@@ -176,7 +178,7 @@ def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_pat
             rows.append((t, [n.split("/")[0] for n in msg.name], np.array(msg.position)))
     rows.sort(key=lambda r: r[0])
     switch = next(t for t, tasks, _ in rows if tasks == ["posture"] * 3)
-    assert 0.0 < switch < 12.0 and segs[1].start == pytest.approx(switch, abs=1e-9)
+    assert 0.0 < switch < data.t[-1] - 1.0 and segs[1].start == pytest.approx(switch, abs=1e-9)
     metrics = compute_metrics(data)
     first, second = metrics["segments"]
     assert first["task_stack"] == ["orientation", "posture"] and second["task_stack"] == ["posture"]

@@ -57,7 +57,6 @@ class InLoopCommands(CommandPath):
     """The simulator's side: the commands come from the controller's loop in its tick."""
 
     name = "composed"
-    repeats_initial_state = False  # the loop hears the first state itself
 
     def __init__(self, composition: Composition) -> None:
         self.c = composition

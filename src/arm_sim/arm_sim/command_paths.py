@@ -35,7 +35,6 @@ class CommandPath:
     :meth:`open` and :meth:`graph_check` is called under the core's lock."""
 
     name = "?"  # on /diagnostics (diag.LOOP)
-    repeats_initial_state = True  # real time: the initial state again until a command
 
     def open(self, node) -> None:
         """Called once by the node, with its ``core`` and its outbox in place."""

@@ -70,7 +70,10 @@ from arm_sim.urdf import arm_urdf
 
 __all__ = ["SimulatorNode", "main"]
 
-STATE_REPEAT_S = 0.1  # real time, before the first command: the initial state again, this often
+# real time, before the first command: the initial state again this often; lockstep,
+# a state waiting past command_timeout goes out again (for every path: the trajectory
+# hears the states over DDS even when the controller is composed)
+STATE_REPEAT_S = 0.1
 
 
 class SimulatorNode(Node):
@@ -139,7 +142,7 @@ class SimulatorNode(Node):
             self.physics,
             self,
             lockstep=self.lockstep,
-            state_repeat=STATE_REPEAT_S if self.path.repeats_initial_state else 0.0,
+            state_repeat=STATE_REPEAT_S,
             **self._protocol(),
         )
         # real-time (and fault) stepping: its own thread, on absolute deadlines
