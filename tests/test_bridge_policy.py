@@ -49,3 +49,31 @@ def test_parameters_are_writable_only_where_a_pattern_and_the_capability_allow()
     assert "read-only" in p.parameter_refusal("trajectory.kind")
     assert "read-only" in p.parameter_refusal("simulator.mode")
     assert "read-only" in policy(capabilities=["time"]).parameter_refusal("controller.kp")
+
+
+def test_a_new_channels_messages_wait_for_its_first_ros_subscriber():
+    """A goal clicked the moment the channel is advertised is kept until the ROS
+    publisher has matched a subscriber (then all go, in order), or the grace is over;
+    at most ``depth`` are kept, the newest; a channel once matched holds nothing."""
+    from arm_sim.bridge_policy import HoldBack
+
+    hb = HoldBack(grace=5.0, depth=3)
+    key = (1, 7)
+    hb.opened(key, now=100.0)
+    assert hb.offer(key, b"a", matched=False, now=100.1) == []
+    assert hb.offer(key, b"b", matched=False, now=100.2) == []
+    assert hb.waiting() == [key]
+    assert hb.due(key, matched=False, now=101.0) == []
+    assert hb.due(key, matched=True, now=101.0) == [b"a", b"b"]
+    assert hb.waiting() == []
+    assert hb.offer(key, b"c", matched=False, now=101.1) == [b"c"]  # once matched: at once
+    late = (2, 1)
+    hb.opened(late, now=200.0)
+    for d in (b"1", b"2", b"3", b"4"):
+        assert hb.offer(late, d, matched=False, now=200.5) == []
+    assert hb.due(late, matched=False, now=205.0) == [b"2", b"3", b"4"]  # grace over
+    gone = (3, 3)
+    hb.opened(gone, now=300.0)
+    hb.offer(gone, b"x", matched=False, now=300.0)
+    hb.forget(gone)
+    assert hb.waiting() == []

@@ -109,7 +109,10 @@ TORQUES = st.one_of(
 @pytest.mark.parametrize("engine", [ArmPhysics, MujocoPhysics])
 def test_physics_never_integrates_a_bad_torque(engine):
     arm = PlanarArm([1.0] * 3, [1.0] * 3, [0.5] * 3, [1.0 / 12.0] * 3)
-    ph = engine(arm, torque_limits=[150.0, 80.0, 40.0], joint_limits=([-3.0] * 3, [3.0] * 3))
+    ph = engine(
+        arm, torque_limits=[150.0, 80.0, 40.0], dt=1e-3, substeps=2,
+        joint_limits=([-3.0] * 3, [3.0] * 3),
+    )  # fmt: skip
     ph.reset([0.1, 0.2, 0.3])
 
     @FUZZ

@@ -8,7 +8,52 @@ from __future__ import annotations
 import fnmatch
 from collections.abc import Iterable
 
-__all__ = ["ClientPolicy"]
+__all__ = ["ClientPolicy", "HoldBack"]
+
+HOLD_S = 5.0  # [s] how long a new channel's messages wait for a ROS subscriber
+HOLD_DEPTH = 10  # messages kept per channel meanwhile (the ROS publisher's depth)
+
+
+class HoldBack:
+    """A client's messages on a channel just published into ROS, kept until the ROS
+    publisher has matched a subscriber (or ``grace`` seconds have passed): a goal
+    clicked the moment the channel is advertised is not lost to discovery.  At most
+    ``depth`` are kept, the newest."""
+
+    def __init__(self, grace: float = HOLD_S, depth: int = HOLD_DEPTH) -> None:
+        self.grace = float(grace)
+        self.depth = int(depth)
+        self._opened: dict[tuple[int, int], float] = {}
+        self._held: dict[tuple[int, int], list[bytes]] = {}
+
+    def opened(self, key: tuple[int, int], now: float) -> None:
+        """The ROS publisher of a client channel was made at ``now``."""
+        self._opened[key] = now
+
+    def offer(self, key: tuple[int, int], data: bytes, matched: bool, now: float) -> list[bytes]:
+        """A message: what to publish now (the held ones first, in order), or [] while
+        it waits for a subscriber."""
+        held = self._held.setdefault(key, [])
+        held.append(data)
+        del held[: max(0, len(held) - self.depth)]
+        return self.due(key, matched, now)
+
+    def due(self, key: tuple[int, int], matched: bool, now: float) -> list[bytes]:
+        """What of ``key``'s held messages to publish now: all once a subscriber matched
+        or the grace is over (then nothing is held for it again)."""
+        opened = self._opened.get(key)
+        if opened is not None and not matched and now - opened < self.grace:
+            return []
+        self._opened.pop(key, None)
+        return self._held.pop(key, [])
+
+    def waiting(self) -> list[tuple[int, int]]:
+        """The channels with messages held."""
+        return [k for k, v in self._held.items() if v]
+
+    def forget(self, key: tuple[int, int]) -> None:
+        self._opened.pop(key, None)
+        self._held.pop(key, None)
 
 
 class ClientPolicy:

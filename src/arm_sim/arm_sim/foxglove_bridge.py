@@ -59,7 +59,7 @@ from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bridge_parameters import ParameterProxy
 from arm_sim.bridge_params import FOXGLOVE_BRIDGE
-from arm_sim.bridge_policy import ClientPolicy
+from arm_sim.bridge_policy import ClientPolicy, HoldBack
 from arm_sim.msgtypes import message_class, starts_with_stamp
 
 __all__ = ["FoxgloveBridge", "main"]
@@ -114,6 +114,7 @@ class FoxgloveBridge(Node):
         self.only = set(p.topics)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self._work: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self.holdback = HoldBack()  # a new client channel's messages, until ROS listens
         # wall-clock timers (the graph may run on sim time); the work queue is polled, as
         # the events executor has no guard conditions
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
@@ -190,6 +191,7 @@ class FoxgloveBridge(Node):
         self._work.put(fn)
 
     def _run_work(self) -> None:
+        self._release_held()
         while True:
             try:
                 fn = self._work.get_nowait()
@@ -297,11 +299,13 @@ class FoxgloveBridge(Node):
             )
             return
         self.client_pubs[key] = self.create_publisher(cls, topic, 10)
+        self.holdback.opened(key, time.monotonic())
         self.get_logger().info(f"client channel {topic} ({schema}) published into ROS")
 
     def client_unadvertised(self, key: tuple[int, int]) -> None:
         pub = self.client_pubs.pop(key, None)
         self.policy.forget(key)
+        self.holdback.forget(key)
         if pub is not None:
             self.destroy_publisher(pub)
 
@@ -309,11 +313,24 @@ class FoxgloveBridge(Node):
         pub = self.client_pubs.get(key)
         if pub is None:
             return  # a channel that was refused: nothing reaches ROS
-        drop = self.policy.message_drop(key, len(data), time.monotonic())
+        now = time.monotonic()
+        drop = self.policy.message_drop(key, len(data), now)
         if drop:
             self._drop(drop)
             return
-        pub.publish(data)
+        for d in self.holdback.offer(key, data, pub.get_subscription_count() > 0, now):
+            pub.publish(d)
+
+    def _release_held(self) -> None:
+        """Client messages held for a new channel's first subscriber (HoldBack)."""
+        now = time.monotonic()
+        for key in self.holdback.waiting():
+            pub = self.client_pubs.get(key)
+            if pub is None:
+                self.holdback.forget(key)
+                continue
+            for d in self.holdback.due(key, pub.get_subscription_count() > 0, now):
+                pub.publish(d)
 
     def _drop(self, what: str) -> None:
         self.client_dropped += 1
