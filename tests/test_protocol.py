@@ -611,6 +611,22 @@ def test_a_stale_clock_does_not_stop_the_states_that_follow_the_last_one():
     assert len(out.commands) == 3
 
 
+def test_driven_by_clock_it_sends_again_from_the_clock_not_from_the_first_states():
+    """Driven by /clock it hears no states: a reader that matched again (a controller
+    back from a stop) gets the setpoints from the last /clock on, not the whole run."""
+    sch, out = schedule(coords=("joint1",), lookahead=4)
+    sch.period(MS)
+    for k in range(25):  # the period learnt from the states, then /clock drives it
+        sch.state(k * MS, Q0)
+    for c in range(30, 1000, 10):
+        sch.clock(c * MS)
+    assert sch.clock_driven and sch.prev_ns == 24 * MS
+    before = len(out.setpoints)
+    n = sch.republish()
+    again = [s for s, _ in out.setpoints[before:]]
+    assert again == list(range(990 * MS, sch.published_ns + 1, MS)) and n == len(again) < 30
+
+
 def test_a_reader_that_matched_late_gets_the_setpoints_ahead_again():
     """republish: from the last state heard to the newest published, the same stamps and
     values (a volatile reader that matched after they went out gets them)."""

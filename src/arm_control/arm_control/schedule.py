@@ -155,12 +155,16 @@ class SetpointSchedule:
             k += dt
 
     def republish(self) -> int:
-        """The setpoints from the last state heard (or the start) up to the newest
-        published, again (module doc); how many."""
+        """The setpoints from the last state or /clock heard (or the start) up to the
+        newest published, again (module doc); how many.  (Driven by /clock it hears no
+        states: from the last one it would send the whole run again, and a burst that
+        long overflows the reader it is for.)"""
         if not self.started or self.dt_ns is None or self.published_ns < 0:
             return 0
         dt = self.dt_ns
         k = self.prev_ns if self.prev_ns is not None else self.published_ns
+        if self.last_clock_ns is not None and self.last_clock_ns > k:
+            k = min(self.last_clock_ns, self.published_ns)  # states before it are answered
         sent = 0
         while k <= self.published_ns:
             self.out.setpoint(k, self.generator.sample(k / 1e9))
