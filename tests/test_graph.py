@@ -251,7 +251,8 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ro
         # after a stretch of lockstep (sim time starts with the controller's first answer)
         assert wait_for_clock(ros_node, 0.2, timeout=60), sim.text()
         ctrl.p.send_signal(signal.SIGSTOP)
-        assert sim.wait_for("applying the safe torque", timeout=20), sim.text()
+        # the controller is gone once its participant's lease (20 s) runs out
+        assert sim.wait_for("applying the safe torque", timeout=90), sim.text()
         time.sleep(0.3)  # about 300 periods under the safe torque
         ctrl.p.send_signal(signal.SIGCONT)
         assert sim.wait_for("controller is back", timeout=20), sim.text()

@@ -224,7 +224,7 @@ def test_controller_killed_gives_the_safe_torque_and_resumes(tmp_path, ros_node)
         assert wait_for_clock(ros_node, 0.1, timeout=60), sim.text()
         time.sleep(0.5)
         assert ctrl.stop(signal.SIGKILL) != 0
-        assert sim.wait_for("applying the safe torque", timeout=10), sim.text()
+        assert sim.wait_for("applying the safe torque", timeout=90), sim.text()  # the lease
         time.sleep(1.0)  # the arm under the safe torque for a while
         ctrl2 = scenario_node("arm_control", "controller", tmp_path, Q4, log="controller2.log")
         assert sim.wait_for("controller is back", timeout=20), sim.text()

@@ -10,23 +10,11 @@
   on it - the writer sends nothing new that would carry a heartbeat - until the
   simulator's command_timeout applies the safe torque.
 
-  A participant's lease is 5 s (announced every second) instead of 20 s: a lockstep
-  simulator and controller wait for each other as long as the other is in the graph,
-  so a process that died or stopped is told by DDS's liveliness within 5 s.  The
-  transports and the rest of discovery stay the defaults.
+  Transports and discovery stay the defaults (a participant's lease: 20 s, so a
+  lockstep simulator tells a controller that died or stopped within 20 s).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
-    <participant profile_name="arm_participant" is_default_profile="true">
-      <rtps>
-        <builtin>
-          <discovery_config>
-            <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>
-            <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
-          </discovery_config>
-        </builtin>
-      </rtps>
-    </participant>
     <data_writer profile_name="arm_writer" is_default_profile="true">
       <times>
         <heartbeatPeriod><sec>0</sec><nanosec>10000000</nanosec></heartbeatPeriod>
