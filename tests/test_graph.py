@@ -229,7 +229,8 @@ def _outages(graph, commands):
 
 def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ros_node):
     """The fault drill: the controller is stopped (SIGSTOP) mid-run, the simulator
-    times out and applies the safe torque in real time, the controller is continued
+    (once the controller's participant's lease has run out: it is gone) applies the safe
+    torque in real time, the controller is continued
     (SIGCONT) and answers, and lockstep resumes.  The bag says which state the
     controller stopped at, which it answered on its return (and with what torque: a
     state the stop caught waiting for its setpoint is answered with what was there) and
@@ -238,13 +239,16 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ro
     import signal
 
     scen = FIXTURES / "q3_operational_space.yaml"
+    # the safe torque steps in real time from the fault until the controller's participant is
+    # discovered again (its announcements come every few seconds): room for that before the stop
+    STOP = 10.0
     bag = tmp_path / "bag"
     rec = recorder(tmp_path, bag, "[/joint_states, /arm/joint_commands]")
     traj = scenario_node("arm_control", "trajectory", tmp_path, scen)
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen, "require_setpoint:=true")
     sim = scenario_node(
         "arm_sim", "simulator", tmp_path, scen,
-        "wait_for_subscribers:=3", "stop_time:=2.0", "command_timeout:=1.0",
+        "wait_for_subscribers:=3", f"stop_time:={STOP:g}", "command_timeout:=1.0",
     )  # fmt: skip
     try:
         assert sim.wait_for("starting"), sim.text()
@@ -255,8 +259,8 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ro
         assert sim.wait_for("applying the safe torque", timeout=90), sim.text()
         time.sleep(0.3)  # about 300 periods under the safe torque
         ctrl.p.send_signal(signal.SIGCONT)
-        assert sim.wait_for("controller is back", timeout=20), sim.text()
-        assert sim.wait_for("stop_time 2 s reached", timeout=60), sim.text()
+        assert sim.wait_for("controller is back", timeout=60), sim.text()
+        assert sim.wait_for(f"stop_time {STOP:g} s reached", timeout=120), sim.text()
     finally:
         if ctrl.p.poll() is None:
             ctrl.p.send_signal(signal.SIGCONT)
@@ -271,13 +275,13 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ro
     # the safe torque stepped (how many ticks depends on how fast the machine steps it)
     assert resume > silent_from, outages[0]
     assert silent_from > 100_000_000  # after a stretch of normal lockstep
-    offline = run_scenario(scen, duration=2.0, outage=outages)
+    offline = run_scenario(scen, duration=STOP, outage=outages)
     assert graph.t.shape == offline.t.shape
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
     np.testing.assert_allclose(graph.qd, offline.qd, atol=1e-9)
     np.testing.assert_allclose(graph.tau[:-1], offline.tau[:-1], atol=1e-8)
     # and the outage mattered: without it the run differs
-    assert np.abs(run_scenario(scen, duration=2.0).q - graph.q).max() > 1e-6
+    assert np.abs(run_scenario(scen, duration=STOP).q - graph.q).max() > 1e-6
 
 
 def test_the_nodes_bringup_started_stop_when_it_is_killed(tmp_path):

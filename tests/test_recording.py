@@ -14,10 +14,21 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from arm_msgs_py import names
 from arm_msgs_py.names import EVENT_TOPICS, INPUT_TOPICS, TOPIC_TYPES
+from arm_msgs_py.qos import TOPIC_QOS
 from arm_sim.bagtools import recover
 
-from rosgraph import FIXTURES, ROOT, recorder, scenario_node, stop_all
+from rosgraph import (
+    FIXTURES,
+    ROOT,
+    domain_id,
+    node,
+    recorder,
+    scenario_node,
+    spin_for,
+    stop_all,
+)
 
 pytestmark = pytest.mark.ros
 FOXGLOVE = ROOT / "tools" / "foxglove-check"
@@ -96,10 +107,85 @@ def test_every_message_reads_back_with_rosbags_and_log_times_are_sim_time(q5_bag
     counts = read_all(q5_bag)
     assert counts["/joint_states"] == 6001
     assert counts["/arm/joint_commands"] == 6001
+    assert counts["/arm/task_errors"] == 6001
     # no goal was sent in this run, and the native engine has no contacts
     assert set(counts) == set(TOPIC_TYPES) - INPUT_TOPICS - EVENT_TOPICS
     # the bare .mcap reads too
     assert read_all(next(q5_bag.glob("*.mcap"))) == counts
+
+
+def test_the_recording_has_the_loop_topics_from_the_first_tick(q5_bag):
+    """Bringup's recorder lets the run start only with a publisher of every loop topic
+    matched (arm_sim.recording_start): none of their first messages is missing."""
+    first = {}
+    with AnyReader([q5_bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t, _ in reader.messages():
+            first[conn.topic] = min(t, first.get(conn.topic, t))
+    loop = {t for topics in names.LOOP_TOPICS.values() for t in topics}
+    assert {t: first[t] for t in loop | {names.JOINT_STATES}} == dict.fromkeys(
+        loop | {names.JOINT_STATES}, 0
+    )
+
+
+def test_the_loop_topics_are_what_the_nodes_publish(monkeypatch):
+    import rclpy
+
+    from arm_control.controller_node import ControllerNode
+    from arm_control.trajectory_node import TrajectoryNode
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id()))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=["--ros-args", "--params-file", str(FIXTURES / "q4_task_hierarchy.yaml")])
+    built = []
+    try:
+        for name, cls in (("controller", ControllerNode), ("trajectory", TrajectoryNode)):
+            built.append(cls())
+            published = {p.topic_name for p in built[-1].publishers}
+            assert set(names.LOOP_TOPICS[name]) <= published, (name, published)
+    finally:
+        for n in built:
+            n.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_a_recorder_holds_joint_states_back_until_the_topics_it_waits_for_are_published(
+    tmp_path, ros_node
+):
+    """What a lockstep simulator waiting for the recorder sees: no subscriber on
+    /joint_states until a controller's commands have a writer the recorder matched."""
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from arm_msgs_py.ros_qos import VIEW_QOS, profile
+
+    rec = node(
+        "arm_sim", "recorder", tmp_path / "recorder.log",
+        "-p", f"output:={tmp_path / 'bag'}", "-p", "wait_for_publishers:=[/arm/joint_commands]",
+    )  # fmt: skip
+    states = ros_node.create_publisher(
+        JointState, names.JOINT_STATES, profile(TOPIC_QOS[names.JOINT_STATES])
+    )
+    try:
+        assert rec.wait_for("recording", timeout=60), rec.text()
+        assert "/joint_states once /arm/joint_commands have a publisher" in rec.text()
+        # the recorder's other readers are discovered (this writer matched its /arm/markers
+        # reader), and still none on /joint_states
+        markers = ros_node.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and markers.get_subscription_count() == 0:
+            spin_for(ros_node, 0.05)
+        assert markers.get_subscription_count() == 1, rec.text()
+        spin_for(ros_node, 0.5)
+        assert states.get_subscription_count() == 0, rec.text()
+        ros_node.create_publisher(JointState, names.COMMANDS, profile(TOPIC_QOS[names.COMMANDS]))
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and states.get_subscription_count() == 0:
+            spin_for(ros_node, 0.05)
+        assert states.get_subscription_count() == 1, rec.text()
+        assert rec.wait_for("the simulator may start", timeout=10), rec.text()
+    finally:
+        code = rec.stop(signal.SIGINT)
+    assert code == 0, rec.text()
 
 
 def test_foxglove_parsers_decode_every_message(q5_bag):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from arm_msgs_py import names
 from arm_msgs_py.paramspec import ParamError
 from arm_msgs_py.realtime import ProcessPolicy, priority
 from arm_sim.registry import node_package
@@ -117,10 +118,19 @@ class Run:
         if bridge:
             overrides["foxglove_bridge"] = {"ros__parameters": {"port": int(args.foxglove)}}
         if args.record:
+            recorded = list(built["recorder"].topics or names.TOPIC_TYPES)
             overrides["recorder"] = {
                 "ros__parameters": {
                     "output": str(Path(args.record).resolve()),
                     "scenario_files": [str(f.resolve()) for f in files],
+                    # the run starts once the recording has the loop's every topic from its
+                    # first message (the simulator waits for the recorder on /joint_states)
+                    "wait_for_publishers": sorted(
+                        t
+                        for n in self.nodes
+                        for t in names.LOOP_TOPICS.get(n, ())
+                        if t in recorded and names.JOINT_STATES in recorded
+                    ),
                 }
             }
         self.override_file = Path(self.tmp.name, "bringup_overrides.yaml")

@@ -15,6 +15,7 @@ __all__ = [
     "INPUT_TOPICS",
     "ROBOT_DESCRIPTION",
     "JOINT_STATES",
+    "LOOP_TOPICS",
     "MARKERS",
     "OPERATIONAL",
     "SETPOINT",
@@ -63,6 +64,12 @@ TOPIC_TYPES = {
     CONFIGURATION: "std_msgs/msg/String",
     ROBOT_DESCRIPTION: "std_msgs/msg/String",
 }
+
+# the control topics the loop's nodes other than the simulator publish from their first
+# answer on (the simulator's writers are there before it starts): a recording of the whole
+# run has a matched publisher of each before the first state goes out (bringup's recorder
+# waits for them: arm_sim.recording_start)
+LOOP_TOPICS = {"controller": (COMMANDS, TASK_ERRORS), "trajectory": (SETPOINT,)}
 
 # MCAP chunk compressions a recording may use: zstd (rosbag2's zstd_fast preset writes it;
 # Foxglove reads it natively), or none

@@ -31,6 +31,9 @@ import time
 from pathlib import Path
 
 import yaml
+from rclpy.clock import Clock as SteadyClock
+from rclpy.clock import ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.typesys import Stores, get_typestore
@@ -46,6 +49,7 @@ from arm_sim.bagtools import main as recover_main
 from arm_sim.bagwriter import BagWriter, offered_qos
 from arm_sim.msgtypes import message_class, starts_with_stamp
 from arm_sim.recorder_params import RECORDER
+from arm_sim.recording_start import RecordingStart
 from arm_sim.scenario import load_scenario
 
 __all__ = ["RECORD_QOS", "RecorderNode", "main"]
@@ -63,6 +67,7 @@ RECORD_LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+WAIT_LOG_S = 10.0  # say once what the start is still waiting for, after this long [s]
 DRAIN_QUIET_S = 0.3  # no message for this long [s]: everything queued has been taken
 
 
@@ -97,21 +102,69 @@ class RecorderNode(Node):
         self.failed = ""  # why the recording stopped ("": it did not)
         self.last_message_wall = time.monotonic()
         self.cpu_start: float | None = None  # the process's CPU time at the first message
+        self.lost = dict.fromkeys(topics, 0)  # what the DDS readers reported lost, by topic
         for topic in topics:
-            msgtype = names.TOPIC_TYPES[topic]
-            conn = self.writer.add_connection(
-                topic, msgtype, typestore=self.typestore, offered_qos_profiles=offered_qos(topic)
-            )
-            self.connections[topic] = conn
-            stamped = starts_with_stamp(self.typestore, msgtype)
-            self.create_subscription(
-                message_class(msgtype),
+            self.connections[topic] = self.writer.add_connection(
                 topic,
-                lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
-                RECORD_LATCHED_QOS if _offers_history(topic) else RECORD_QOS,
-                raw=True,
+                names.TOPIC_TYPES[topic],
+                typestore=self.typestore,
+                offered_qos_profiles=offered_qos(topic),
             )
-        self.get_logger().info(f"recording {len(topics)} topics to {self.path}")
+        self.start = RecordingStart(p.wait_for_publishers)
+        self.subs = {}
+        for topic in topics:
+            if topic != names.JOINT_STATES or self.start.open:
+                self._subscribe(topic)
+        for topic, sub in list(self.subs.items()):  # matched before the event was heard
+            self._on_matched(topic, sub.get_publisher_count())
+        held = "" if self.start.open else f"; {names.JOINT_STATES} once {self.start.describe()} "
+        self.get_logger().info(
+            f"recording {len(topics)} topics to {self.path}"
+            + (held + "have a publisher" if held else "")
+        )
+        self.wait_logged = False
+        wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
+        self.wait_timer = self.create_timer(WAIT_LOG_S, self._say_waiting, clock=wall)
+
+    def _subscribe(self, topic: str) -> None:
+        msgtype = names.TOPIC_TYPES[topic]
+        stamped = starts_with_stamp(self.typestore, msgtype)
+        self.subs[topic] = self.create_subscription(
+            message_class(msgtype),
+            topic,
+            lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
+            RECORD_LATCHED_QOS if _offers_history(topic) else RECORD_QOS,
+            raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                matched=lambda status, topic=topic: self._on_matched(topic, status.current_count),
+                message_lost=lambda status, topic=topic: self._on_lost(topic, status),
+            ),
+        )
+
+    def _on_matched(self, topic: str, publishers: int) -> None:
+        if self.start.matched(topic, publishers) and names.JOINT_STATES in self.connections:
+            self._subscribe(names.JOINT_STATES)
+            self.get_logger().info(
+                f"every topic of wait_for_publishers has a publisher: recording "
+                f"{names.JOINT_STATES} (the simulator may start)"
+            )
+
+    def _say_waiting(self) -> None:
+        self.wait_timer.cancel()
+        if not self.start.open:
+            self.get_logger().warning(
+                f"still no publisher on {self.start.describe()} after {WAIT_LOG_S:g} s: "
+                f"{names.JOINT_STATES} is not subscribed to, so a simulator waiting for this "
+                "recorder does not start; is every node of the graph running?"
+            )
+
+    def _on_lost(self, topic: str, status) -> None:
+        self.lost[topic] += status.total_count_change
+        self.get_logger().warning(
+            f"{topic}: {status.total_count_change} message(s) lost before the recorder took "
+            f"them ({status.total_count} in all): the bag misses them",
+            throttle_duration_sec=5.0,
+        )
 
     def drain_pending(self) -> bool:
         """Messages are still coming (taken within the last DRAIN_QUIET_S): when the graph
@@ -176,9 +229,11 @@ class RecorderNode(Node):
             total = sum(self.counts.values())
             cpu = time.process_time() - (self.cpu_start or time.process_time())
             size = sum(f.stat().st_size for f in self.path.glob("*.mcap"))
+            lost = {t: n for t, n in self.lost.items() if n}
             self.get_logger().info(
                 f"wrote {total} messages to {self.path}: {size / 2**20:.2f} MiB, "
                 f"{cpu:.2f} s of CPU while recording"
+                + (f"; LOST (reported by DDS) {lost}" if lost else "")
             )
 
     def destroy_node(self) -> None:

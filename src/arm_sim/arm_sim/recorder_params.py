@@ -17,6 +17,20 @@ def _check_recorder(p: Mapping[str, Any]) -> Any:
     unknown = [t for t in p["topics"] if t not in names.TOPIC_TYPES]
     if unknown:
         raise ParamError(f"topics: unknown {unknown}; known: {sorted(names.TOPIC_TYPES)}")
+    recorded = list(p["topics"]) or sorted(names.TOPIC_TYPES)
+    waits = list(p["wait_for_publishers"])
+    if waits:
+        not_recorded = [t for t in waits if t not in recorded]
+        if not_recorded:
+            raise ParamError(
+                f"wait_for_publishers: {not_recorded} not among the recorded topics {recorded}"
+            )
+        if names.JOINT_STATES in waits or names.JOINT_STATES not in recorded:
+            raise ParamError(
+                f"wait_for_publishers: the recorder holds back its {names.JOINT_STATES} "
+                f"subscription until these topics have a publisher (the simulator's start "
+                f"waits for it), so {names.JOINT_STATES} must be recorded and not waited for"
+            )
     return RECORDER.values(p)  # typed and frozen
 
 
@@ -35,6 +49,15 @@ RECORDER = NodeParameters(
             "string_array",
             [],
             f"topics to record; [] = all of {sorted(names.TOPIC_TYPES)}",
+            read_only=True,
+        ),
+        ParamSpec(
+            "wait_for_publishers",
+            "string_array",
+            [],
+            f"topics that must be recorded from their first message: {names.JOINT_STATES} "
+            "is subscribed to (a simulator waiting for the recorder starts) only once each has "
+            "a matched publisher; bringup names its nodes' control topics; [] = at once",
             read_only=True,
         ),
         ParamSpec(
