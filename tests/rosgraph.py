@@ -184,9 +184,14 @@ def scenario_node(
     return node(package, executable, tmp_path / (log or f"{executable}.log"), *args)
 
 
-def recorder(tmp_path: Path, bag: Path, topics: str | None = "[/joint_states]") -> Proc:
-    """A recorder writing ``bag`` (only ``topics``; None: every arm topic)."""
+def recorder(
+    tmp_path: Path, bag: Path, topics: str | None = "[/joint_states]", wait_for: str = ""
+) -> Proc:
+    """A recorder writing ``bag`` (only ``topics``; None: every arm topic); with
+    ``wait_for`` (``"[/arm/joint_commands]"``) it subscribes to /joint_states, and so lets
+    a simulator waiting for it start, only once those topics have a matched writer."""
     args = ["-p", f"output:={bag}"] + (["-p", f"topics:={topics}"] if topics else [])
+    args += ["-p", f"wait_for_publishers:={wait_for}"] if wait_for else []
     return node("arm_sim", "recorder", tmp_path / "recorder.log", *args)
 
 

@@ -243,7 +243,9 @@ def test_graph_equals_offline_through_a_controller_fault_and_resume(tmp_path, ro
     # discovered again (its announcements come every few seconds): room for that before the stop
     STOP = 10.0
     bag = tmp_path / "bag"
-    rec = recorder(tmp_path, bag, "[/joint_states, /arm/joint_commands]")
+    rec = recorder(
+        tmp_path, bag, "[/joint_states, /arm/joint_commands]", wait_for="[/arm/joint_commands]"
+    )
     traj = scenario_node("arm_control", "trajectory", tmp_path, scen)
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen, "require_setpoint:=true")
     sim = scenario_node(

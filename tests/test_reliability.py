@@ -281,16 +281,13 @@ def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
         lambda m: clock.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
         QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
     )
-    rec = recorder(tmp_path, bag, "[/joint_states, /arm/setpoint]")
+    # the recorder has the trajectory's writer matched before the run starts (the trajectory
+    # is killed 0.5 s of sim time in: on a busy machine that can be before discovery ends)
+    rec = recorder(tmp_path, bag, "[/joint_states, /arm/setpoint]", wait_for="[/arm/setpoint]")
     ctrl = scenario_node(
         "arm_control", "controller", tmp_path, Q4, "require_setpoint:=true", "setpoint_timeout:=0.2"
     )
     traj = scenario_node("arm_control", "trajectory", tmp_path, Q4, "times:=[0.0, 20.0]")
-    # the recorder's setpoint reader discovered before the run starts (the trajectory is
-    # killed 0.5 s of sim time in: on a busy machine that can be before discovery ends)
-    deadline = time.monotonic() + 60
-    while ros_node.count_subscribers("/arm/setpoint") < 2 and time.monotonic() < deadline:
-        spin_for(ros_node, 0.05)
     sim = scenario_node(
         "arm_sim", "simulator", tmp_path, Q4, "wait_for_subscribers:=4", "stop_time:=3.0"
     )
