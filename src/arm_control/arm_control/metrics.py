@@ -69,11 +69,21 @@ def run_arm(data: RunData):
 
 
 def clearances(data: RunData, world: Obstacles) -> tuple[np.ndarray, np.ndarray]:
-    """The end effector's (K,) and each link's (K, N) least distance to the obstacles [m].
+    """The end effector's (K,) and each link's (K, N) least distance to the obstacles [m]
+    (a spatial arm: the clearance of its hand, the capsules the last joint carries, and of
+    each link capsule (K, m), surface to surface).
 
     Both come from the joint states and the plant's geometry, so a state is measured
     whether or not its end-effector pose reached the recording (a recorder on a busy
     machine can lose stretches of one topic and not of another)."""
+    if world.solids:  # a spatial arm: its link capsules against the solids
+        arm = run_arm(data)
+        names, joint, _, _, radius = arm.link_capsules
+        segs = [arm.capsule_segments(q) for q in data.q]
+        a = np.array([s[0] for s in segs]).reshape(len(data.q), len(names), 3)
+        b = np.array([s[1] for s in segs]).reshape(a.shape)
+        links = world.capsule_distances(a, b, radius).min(axis=2)
+        return links[:, joint == arm.n - 1].min(axis=1), links
     positions = run_joint_positions(data)
     ee = world.distances(positions[:, -1]).min(axis=1)
     links = world.link_distances(positions).min(axis=2)

@@ -255,6 +255,7 @@ class MarkersFiller:
         obstacle_lines: np.ndarray | None = None,
         band_lines: np.ndarray | None = None,
         path_length: int = 200,
+        solids: Sequence[tuple] = (),
     ) -> None:
         self.links = _marker(0.0, "links", 0, Marker.LINE_STRIP, 0.04, _color(0.2, 0.45, 0.85))
         self.joints = _marker(0.0, "joints", 1, Marker.SPHERE_LIST, 0.08, _color(0.15, 0.15, 0.15))
@@ -277,6 +278,7 @@ class MarkersFiller:
             )
             band.points = _line_points(band_lines)
             self.static.append(band)
+        self.static += solid_markers(solids)
 
     def add_path_point(self, x: float, y: float, z: float = 0.0) -> None:
         if self.path.maxlen:
@@ -337,6 +339,61 @@ def markers_msg(
     for x, y in path:
         filler.add_path_point(x, y)
     return filler.fill(_ns(t), joint_positions)
+
+
+def _axis_quaternion(d: np.ndarray) -> tuple[float, float, float, float]:
+    """The rotation ``(x, y, z, w)`` taking the z axis onto the unit vector ``d``."""
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(np.dot(z, d))
+    if c < -1.0 + 1e-12:
+        return 1.0, 0.0, 0.0, 0.0
+    axis = np.cross(z, d)
+    w = 1.0 + c
+    norm = math.sqrt(w * w + float(axis @ axis))
+    return axis[0] / norm, axis[1] / norm, axis[2] / norm, w / norm
+
+
+def solid_markers(solids: Sequence[tuple]) -> list[Marker]:
+    """3D obstacles as markers (namespace ``obstacles``, and ``safety_band`` for the same
+    shapes grown by the safety distance, translucent): ``("sphere", centre, radius)``,
+    ``("capsule", p1, p2, radius)`` (a cylinder and two spheres), ``("box", centre, sizes)``,
+    each with a last element ``band`` (True: the band's)."""
+    out = []
+    for k, (kind, *geo, band) in enumerate(solids):
+        ns, color = (
+            ("safety_band", _color(0.8, 0.1, 0.1, 0.15))
+            if band
+            else ("obstacles", _color(0.8, 0.1, 0.1, 0.8))
+        )
+        base = 100 + 4 * k
+        if kind == "sphere":
+            m = _marker(0.0, ns, base, Marker.SPHERE, 2.0 * geo[1], color)
+            m.pose.position = Point(x=geo[0][0], y=geo[0][1], z=geo[0][2])
+            out.append(m)
+        elif kind == "capsule":
+            p1, p2, r = np.asarray(geo[0], float), np.asarray(geo[1], float), float(geo[2])
+            axis = p2 - p1
+            length = float(np.linalg.norm(axis))
+            m = _marker(0.0, ns, base, Marker.CYLINDER, 2.0 * r, color)
+            m.scale.z = length
+            mid = 0.5 * (p1 + p2)
+            m.pose.position = Point(x=mid[0], y=mid[1], z=mid[2])
+            qx, qy, qz, qw = _axis_quaternion(axis / length)
+            m.pose.orientation.x, m.pose.orientation.y = qx, qy
+            m.pose.orientation.z, m.pose.orientation.w = qz, qw
+            out.append(m)
+            for e, p in enumerate((p1, p2)):
+                cap = _marker(0.0, ns, base + 1 + e, Marker.SPHERE, 2.0 * r, color)
+                cap.pose.position = Point(x=p[0], y=p[1], z=p[2])
+                out.append(cap)
+        elif kind == "box":
+            m = _marker(0.0, ns, base, Marker.CUBE, 1.0, color)
+            m.pose.position = Point(x=geo[0][0], y=geo[0][1], z=geo[0][2])
+            m.scale.x, m.scale.y, m.scale.z = (float(v) for v in geo[1])
+            out.append(m)
+        else:
+            raise ValueError(f"solid_markers: unknown shape {kind!r}")
+    return out
 
 
 def _line_points(lines: np.ndarray) -> list[Point]:

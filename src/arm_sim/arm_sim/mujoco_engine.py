@@ -133,6 +133,7 @@ class MujocoPhysics(ArmPhysics):
     ``(k, 4)`` segment array.  After each step :attr:`contacts` holds the contacts."""
 
     engine = "mujoco"
+    reports_contacts = True
 
     def __init__(
         self,

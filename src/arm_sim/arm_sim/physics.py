@@ -173,6 +173,9 @@ class ArmPhysics:
 
     engine = "native"
     contacts = NO_CONTACT
+    # whether :attr:`contacts` says what touches the obstacles (the planar MuJoCo engine's;
+    # a spatial arm's MuJoCo engine collides with them but does not report the forces)
+    reports_contacts = False
 
     def __init__(
         self,

@@ -124,11 +124,14 @@ class SimulatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
         # the world is static: its markers are built once
         self.markers_out = MarkersFiller(
-            obstacles.drawn_lines(), obstacles.band_lines(), self.params.path_length
+            obstacles.drawn_lines(),
+            obstacles.band_lines(),
+            self.params.path_length,
+            solids=obstacles.primitives(),
         )
         # contacts (the MuJoCo engine's, with obstacles): the net force on its topic, the
         # points and arrows in the markers, counted on /diagnostics
-        self.has_contacts = self.physics.engine == "mujoco" and len(obstacles) > 0
+        self.has_contacts = self.physics.reports_contacts and len(obstacles) > 0
         self.pub_contact = self.create_publisher(
             WrenchStamped, names.CONTACT_FORCE, TOPIC_QOS[names.CONTACT_FORCE]
         )

@@ -176,6 +176,9 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
     """``(physics, q0, qd0)`` from the simulator parameters."""
     arm = arm_from_params(p)
     n = arm.n
+    world = Obstacles.from_params(p)
+    spatial = not isinstance(arm, PlanarArm)
+    world.check_arm(spatial, f"the arm of {arm.urdf_path.name}" if spatial else "the planar arm")
     try:
         friction = Friction.create(
             n,
@@ -191,12 +194,11 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
             substeps=int(p["substeps"]),
             joint_limits=joint_limits(p, n),
         )
-        if not isinstance(arm, PlanarArm):
-            physics = _spatial_physics(arm, p, friction, common)
+        if spatial:
+            physics = _spatial_physics(arm, p, friction, common, world)
         elif p["engine"] == "mujoco":
             from arm_sim.mujoco_engine import MujocoPhysics  # loads mujoco only when chosen
 
-            world = Obstacles.from_params(p)
             physics = MujocoPhysics(
                 arm,
                 friction,
@@ -227,20 +229,15 @@ def physics_from_params(p: Mapping[str, Any]) -> tuple[ArmPhysics, np.ndarray, n
     return physics, q0, qd0
 
 
-def _spatial_physics(arm, p: Mapping[str, Any], friction: Friction, common: dict) -> ArmPhysics:
+def _spatial_physics(
+    arm, p: Mapping[str, Any], friction: Friction, common: dict, world: Obstacles
+) -> ArmPhysics:
     """A spatial arm's engine: Pinocchio's ABA with the same RK4 (native), or MuJoCo's
     compilation of the same URDF."""
-    world = Obstacles.from_params(p)
-    if len(world):
-        raise ParamError(
-            "obstacles.segments: line segments in the x-y plane are a planar arm's obstacles; "
-            f"a spatial arm ({arm.urdf_path.name}) is simulated without them: give "
-            "obstacles.segments: []"
-        )
     if p["engine"] == "mujoco":
         from arm_sim.spatial_mujoco import SpatialMujocoPhysics  # loads mujoco only then
 
-        return SpatialMujocoPhysics(arm, friction, **common)
+        return SpatialMujocoPhysics(arm, friction, **common, obstacles=world)
     from arm_sim.spatial_physics import SpatialPhysics
 
     return SpatialPhysics(arm, friction, **common)

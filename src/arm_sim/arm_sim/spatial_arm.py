@@ -30,6 +30,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -38,11 +39,27 @@ from arm_sim.model import ArmTerms, check_vector
 from arm_sim.robot_files import resolve
 from arm_sim.robot_model import RobotModel
 
-__all__ = ["SPATIAL_COORDINATES", "SpatialArm", "UrdfChainError", "urdf_joints"]
+__all__ = ["SPATIAL_COORDINATES", "LinkMotion", "SpatialArm", "UrdfChainError", "urdf_joints"]
 
 SPATIAL_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
 MOVABLE = ("revolute", "continuous", "prismatic")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class LinkMotion(NamedTuple):
+    """The link capsules and the chain's motion at one state (the obstacle rows' input):
+    capsule ``k`` is the segment ``a[k] -> b[k]`` (world) of radius ``radius[k]``, fixed in
+    the body of controlled joint ``joint[k]`` (0-based); ``S`` ``(6, n)`` the joints'
+    motion axes and ``dS`` their time derivative, in Pinocchio's WORLD convention (linear
+    part first, taken at the world's origin): the body of joint ``j`` moves with the twist
+    ``S[:, :j+1] qd`` and, at ``qdd = 0``, the spatial acceleration ``dS[:, :j+1] qd``."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: np.ndarray
+    joint: np.ndarray
+    S: np.ndarray
+    dS: np.ndarray
 
 
 class UrdfChainError(ValueError):
@@ -296,6 +313,67 @@ class SpatialArm(RobotModel):
         pin.forwardKinematics(self.model, self.data, qc, qd, self._zeros)
         a = pin.getFrameClassicalAcceleration(self.model, self.data, self._fid, _LWA)
         return np.concatenate([a.linear, a.angular])
+
+    # -------------------------------------------------------- collision geometry
+    @property
+    def link_capsules(
+        self,
+    ) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The moving links' capsules, fitted to their URDF collision geometry
+        (:mod:`arm_sim.link_capsules`; the base and what is fixed to it are left out):
+        ``(names, joint (m,), a (m, 3), b (m, 3), radius (m,))``, each segment in the frame
+        of the controlled joint ``joint`` (0-based) that carries it."""
+        if getattr(self, "_capsules", None) is None:
+            if list(self.model.parents[1:]) != list(range(self.n)):
+                raise UrdfChainError(f"internal: {self!r} is not one chain of joints")
+            from arm_sim.link_capsules import collision_points, fit_capsule
+
+            names, joints, a, b, r = [], [], [], [], []
+            for link, pts in collision_points(self.urdf_path).items():
+                if not self.model.existFrame(link):
+                    continue
+                frame = self.model.frames[self.model.getFrameId(link)]
+                if frame.parentJoint == 0:  # the base: it does not move
+                    continue
+                R, t = frame.placement.rotation, frame.placement.translation
+                cap = fit_capsule(pts @ R.T + t)
+                names.append(link)
+                joints.append(frame.parentJoint - 1)
+                a.append(cap.a)
+                b.append(cap.b)
+                r.append(cap.radius)
+            self._capsules = (
+                tuple(names), np.array(joints, dtype=np.int64), np.array(a).reshape(-1, 3),
+                np.array(b).reshape(-1, 3), np.array(r, dtype=float),
+            )  # fmt: skip
+            carriers = sorted({int(j) + 1 for j in joints})  # Pinocchio's joint ids
+            self._carriers = (carriers, np.array([carriers.index(int(j) + 1) for j in joints]))
+        return self._capsules
+
+    def link_motion(self, q, qd) -> LinkMotion:
+        """The capsules in the world and the chain's motion axes at ``(q, qd)``
+        (:class:`LinkMotion`)."""
+        m, d = self.model, self.data
+        qc, qd_ = self._config(q), self._qd(qd)
+        _, joint, _, _, radius = self.link_capsules
+        pin.computeJointJacobiansTimeVariation(m, d, qc, qd_)  # J, dJ and the placements
+        a, b = self._placed_capsules()
+        return LinkMotion(a, b, radius, joint, d.J.copy(), d.dJ.copy())
+
+    def capsule_segments(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The capsules' axes in the world at ``q``: ``(a, b)``, each ``(m, 3)``."""
+        _ = self.link_capsules  # fitted once
+        pin.forwardKinematics(self.model, self.data, self._config(q))
+        return self._placed_capsules()
+
+    def _placed_capsules(self) -> tuple[np.ndarray, np.ndarray]:
+        """The capsules' axes at the placements the last kinematics left in ``data``."""
+        _, _, a_loc, b_loc, _ = self.link_capsules
+        carriers, which = self._carriers
+        d = self.data
+        R = np.array([d.oMi[j].rotation for j in carriers])[which]
+        t = np.array([d.oMi[j].translation for j in carriers])[which]
+        return np.einsum("kij,kj->ki", R, a_loc) + t, np.einsum("kij,kj->ki", R, b_loc) + t
 
     # ---------------------------------------------------------------- dynamics
     def mass_matrix(self, q) -> np.ndarray:

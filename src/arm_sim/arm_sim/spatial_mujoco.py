@@ -33,6 +33,7 @@ from arm_sim.physics import Friction
 from arm_sim.robot_files import resolve
 from arm_sim.spatial_arm import SpatialArm
 from arm_sim.spatial_physics import SpatialPhysics
+from arm_sim.world import Obstacles
 
 __all__ = ["SpatialMujocoPhysics", "spatial_mjcf"]
 
@@ -64,6 +65,29 @@ def spatial_mjcf(arm: SpatialArm) -> str:
     return text[:i] + compiler + text[i:]
 
 
+def add_obstacles(spec, world: Obstacles) -> None:
+    """The world's 3D obstacles as static geoms of the world body (``contype 1,
+    conaffinity 0``: they collide with the links, not with each other): spheres, capsules
+    (``fromto``), boxes (half sizes) and the floor as a plane."""
+    import mujoco
+
+    G = mujoco.mjtGeom
+    body = spec.worldbody
+    for i, (x, y, z, r) in enumerate(world.spheres):
+        body.add_geom(name=f"sphere{i + 1}", type=G.mjGEOM_SPHERE, size=[r, 0, 0], pos=[x, y, z])
+    for i, c in enumerate(world.capsules):
+        body.add_geom(
+            name=f"capsule{i + 1}", type=G.mjGEOM_CAPSULE, size=[c[6], 0, 0], fromto=c[:6]
+        )
+    for i, b in enumerate(world.boxes):
+        body.add_geom(name=f"box{i + 1}", type=G.mjGEOM_BOX, size=0.5 * b[3:], pos=b[:3])
+    if world.floor:
+        body.add_geom(name="floor", type=G.mjGEOM_PLANE, size=[0, 0, 1], pos=[0, 0, world.floor_z])
+    for g in body.geoms:
+        if g.name in world.solid_names():
+            g.contype, g.conaffinity = 1, 0
+
+
 class SpatialMujocoPhysics(SpatialPhysics):
     """:class:`SpatialPhysics` stepped by MuJoCo (module doc)."""
 
@@ -78,6 +102,7 @@ class SpatialMujocoPhysics(SpatialPhysics):
         dt: float,  # the simulator table's (arm_sim.simulator_params): no second default
         substeps: int,
         joint_limits: tuple[Sequence[float], Sequence[float]] | None = None,
+        obstacles: Obstacles | None = None,
     ) -> None:
         super().__init__(
             arm, friction, torque_limits, dt=dt, substeps=substeps, joint_limits=joint_limits
@@ -91,6 +116,8 @@ class SpatialMujocoPhysics(SpatialPhysics):
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
         for g in spec.geoms:  # the links collide with the world only
             g.contype, g.conaffinity = 0, 1
+        if obstacles is not None:
+            add_obstacles(spec, obstacles)
         model = spec.compile()
         if model.nv != arm.n:
             raise ValueError(

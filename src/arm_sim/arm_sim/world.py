@@ -1,10 +1,14 @@
 """World state: the obstacles, declared once and read by every node that needs them.
 
-Obstacles are line segments ``p1 -> p2`` in the plane, given as the parameter
-``obstacles.segments`` (flat, ``x1 y1 x2 y2`` per segment [m]) with the safety
-distance ``obstacles.safety_distance`` (beta [m]) and ``obstacles.infinite_lines``
-(the seed's unclamped line through p1, p2).  In a scenario file they live in
-the ``/**`` section, which ROS applies to every node: the simulator draws them,
+A planar arm's obstacles are line segments ``p1 -> p2`` in the plane, given as the
+parameter ``obstacles.segments`` (flat, ``x1 y1 x2 y2`` per segment [m]) with
+``obstacles.infinite_lines`` (the seed's unclamped line through p1, p2).  A spatial
+arm's are solids in 3D: ``obstacles.spheres`` (``x y z r`` each), ``obstacles.capsules``
+(``x1 y1 z1 x2 y2 z2 r``: a segment with a radius), ``obstacles.boxes`` (``cx cy cz sx sy
+sz``: centre and full sizes, axis aligned) and a table top, the half-space below
+``obstacles.floor_z`` (with ``obstacles.floor: true``).  Both keep the safety distance
+``obstacles.safety_distance`` (beta [m]) from the arm's links.  In a scenario file they
+live in the ``/**`` section, which ROS applies to every node: the simulator draws them,
 the controller avoids them, and analysis measures the clearance, all from one
 declaration.
 
@@ -18,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,6 +31,7 @@ from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_sim import kernels
 
 __all__ = [
+    "SPATIAL_SHAPES",
     "OBSTACLE_RADIUS",
     "WORLD_PARAMS",
     "Obstacles",
@@ -64,6 +69,43 @@ WORLD_PARAMS = (
         read_only=True,
     ),
     ParamSpec(
+        "obstacles.spheres",
+        "double_array",
+        [],
+        "a spatial arm's spherical obstacles, flat: x y z r per sphere [m]",
+        read_only=True,
+    ),
+    ParamSpec(
+        "obstacles.capsules",
+        "double_array",
+        [],
+        "a spatial arm's capsule obstacles (a segment with a radius: a post, a bar), flat: "
+        "x1 y1 z1 x2 y2 z2 r per capsule [m]",
+        read_only=True,
+    ),
+    ParamSpec(
+        "obstacles.boxes",
+        "double_array",
+        [],
+        "a spatial arm's box obstacles, axis aligned, flat: cx cy cz sx sy sz per box (the "
+        "centre and the full sizes) [m]",
+        read_only=True,
+    ),
+    ParamSpec(
+        "obstacles.floor",
+        "bool",
+        False,
+        "a spatial arm's table top: the half-space below obstacles.floor_z is an obstacle",
+        read_only=True,
+    ),
+    ParamSpec(
+        "obstacles.floor_z",
+        "double",
+        0.0,
+        "the height of the table top (with obstacles.floor) [m]",
+        read_only=True,
+    ),
+    ParamSpec(
         "obstacles.infinite_lines",
         "bool",
         False,
@@ -72,6 +114,39 @@ WORLD_PARAMS = (
     ),
 )
 WORLD_NAMES = frozenset(s.name for s in WORLD_PARAMS)
+
+
+# the 3D shapes: parameter, numbers per shape, their meaning
+SPATIAL_SHAPES = {
+    "spheres": (4, "x y z r"),
+    "capsules": (7, "x1 y1 z1 x2 y2 z2 r"),
+    "boxes": (6, "cx cy cz sx sy sz"),
+}
+
+
+def parse_shapes(kind: str, flat: Sequence[float]) -> np.ndarray:
+    """``(k, width)`` shapes of ``obstacles.<kind>`` (spheres, capsules, boxes), checked:
+    ParamError with the reason."""
+    width, fields = SPATIAL_SHAPES[kind]
+    name = f"obstacles.{kind}"
+    arr = np.asarray(list(flat), dtype=float)
+    if arr.ndim != 1 or arr.size % width != 0:
+        raise ParamError(
+            f"{name}: expected a flat list of {width} numbers per shape ({fields}), got "
+            f"{arr.size} numbers"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ParamError(f"{name}: values must be finite")
+    shapes = arr.reshape(-1, width)
+    if kind == "boxes":
+        bad = np.flatnonzero(np.any(shapes[:, 3:] <= 0.0, axis=1))
+        what = "sizes must be > 0"
+    else:
+        bad = np.flatnonzero(shapes[:, -1] <= 0.0)
+        what = "radius must be > 0"
+    if bad.size:
+        raise ParamError(f"{name}: shape(s) {bad.tolist()}: {what} [m]")
+    return shapes
 
 
 def parse_segments(flat: Sequence[float]) -> np.ndarray:
@@ -138,6 +213,27 @@ def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
+def _point_box(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Distance of points p to an axis-aligned box (0 inside)."""
+    return np.linalg.norm(p - np.clip(p, lo, hi), axis=-1)
+
+
+def _min_along(a: np.ndarray, b: np.ndarray, dist, iters: int = 80) -> np.ndarray:
+    """The least ``dist(a + t (b - a))`` over ``t`` in [0, 1], for a distance convex in
+    the point (to a convex set): a golden-section search on every segment at once."""
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    lo, hi = np.zeros(a.shape[:-1]), np.ones(a.shape[:-1])
+    for _ in range(iters):
+        t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        f1 = dist(a + t1[..., None] * (b - a))
+        f2 = dist(a + t2[..., None] * (b - a))
+        left = f1 <= f2
+        hi = np.where(left, t2, hi)
+        lo = np.where(left, lo, t1)
+    ends = np.minimum(dist(a), dist(b))
+    return np.minimum(dist(a + (0.5 * (lo + hi))[..., None] * (b - a)), ends)
+
+
 def _crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray) -> np.ndarray:
     """Whether segments a-b cross c-e (proper crossings, broadcast)."""
 
@@ -149,30 +245,117 @@ def _crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray) -> np.
     return (orient(a, b, c) * orient(a, b, e) < 0) & (orient(c, e, a) * orient(c, e, b) < 0)
 
 
+_NONE = {kind: np.zeros((0, width)) for kind, (width, _) in SPATIAL_SHAPES.items()}
+
+
 @dataclass(frozen=True)
 class Obstacles:
-    """The obstacles of the world: ``segments`` (k, 4) [m], ``safety_distance`` beta [m],
-    ``infinite_lines``."""
+    """The obstacles of the world (module doc): a planar arm's ``segments`` (k, 4) [m]
+    and ``infinite_lines``, or a spatial arm's ``spheres`` (k, 4), ``capsules`` (k, 7),
+    ``boxes`` (k, 6) and ``floor`` at ``floor_z``; ``safety_distance`` beta [m]."""
 
     segments: np.ndarray
     safety_distance: float = 0.1
     infinite_lines: bool = False
     radius: float = 0.01  # [m], the contact shape's (the MuJoCo engine's)
+    spheres: np.ndarray = field(default_factory=lambda: _NONE["spheres"])
+    capsules: np.ndarray = field(default_factory=lambda: _NONE["capsules"])
+    boxes: np.ndarray = field(default_factory=lambda: _NONE["boxes"])
+    floor: bool = False
+    floor_z: float = 0.0
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> Obstacles:
         """From the ``obstacles.*`` parameters (defaults where absent); ParamError if bad."""
         v = check_params(WORLD_PARAMS, {k: p[k] for k in WORLD_NAMES if k in p})
         segs = parse_segments(v["obstacles.segments"])
-        return cls(
+        shapes = {kind: parse_shapes(kind, v[f"obstacles.{kind}"]) for kind in SPATIAL_SHAPES}
+        world = cls(
             segs,
             float(v["obstacles.safety_distance"]),
             bool(v["obstacles.infinite_lines"]),
             float(v["obstacles.radius"]),
+            floor=bool(v["obstacles.floor"]),
+            floor_z=float(v["obstacles.floor_z"]),
+            **shapes,
         )
+        if len(segs) and world.solids:
+            raise ParamError(
+                "obstacles: segments are a planar arm's obstacles, spheres, capsules, boxes "
+                "and the floor a spatial arm's: declare the ones of your arm only"
+            )
+        return world
 
     def __len__(self) -> int:
-        return len(self.segments)
+        return len(self.segments) + self.solids
+
+    @property
+    def solids(self) -> int:
+        """How many 3D obstacles (spheres, capsules, boxes, the floor) there are."""
+        return len(self.spheres) + len(self.capsules) + len(self.boxes) + int(self.floor)
+
+    def check_arm(self, spatial: bool, arm: str = "the arm") -> None:
+        """ParamError if the obstacles are not the kind ``arm`` can have: segments in the
+        plane for a planar arm, solids in 3D for a spatial one."""
+        if spatial and len(self.segments):
+            raise ParamError(
+                "obstacles.segments: line segments in the x-y plane are a planar arm's "
+                f"obstacles; {arm} is spatial: give it obstacles.spheres, capsules, boxes "
+                "or floor (and obstacles.segments: [])"
+            )
+        if not spatial and self.solids:
+            raise ParamError(
+                f"obstacles: spheres, capsules, boxes and the floor are a spatial arm's "
+                f"obstacles; {arm} is planar: give it obstacles.segments (x1 y1 x2 y2 each)"
+            )
+
+    def solid_names(self) -> tuple[str, ...]:
+        """The 3D obstacles' names, in the order of their rows: sphere1.., capsule1..,
+        box1.., floor."""
+        return (
+            *(f"sphere{i + 1}" for i in range(len(self.spheres))),
+            *(f"capsule{i + 1}" for i in range(len(self.capsules))),
+            *(f"box{i + 1}" for i in range(len(self.boxes))),
+            *(("floor",) if self.floor else ()),
+        )
+
+    def primitives(self, floor_size: float = 2.0) -> list[tuple]:
+        """The 3D obstacles as drawn (:func:`arm_msgs_py.convert.solid_markers`): each
+        shape, then each grown by the safety distance (its band); the floor as a thin
+        slab of ``floor_size`` [m] square under its plane."""
+        out = []
+        for band in (False, True):
+            g = self.safety_distance if band else 0.0
+            out += [("sphere", s[:3], s[3] + g, band) for s in self.spheres]
+            out += [("capsule", c[:3], c[3:6], c[6] + g, band) for c in self.capsules]
+            out += [("box", b[:3], b[3:] + 2.0 * g, band) for b in self.boxes]
+            if self.floor:
+                top = self.floor_z + g
+                out.append(("box", (0.0, 0.0, top - 0.005), (floor_size, floor_size, 0.01), band))
+        return out
+
+    def capsule_distances(self, a: np.ndarray, b: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """``(K, m, k)``: the clearance between each of ``m`` capsules (axis ``a -> b``,
+        ``(K, m, 3)``, radii ``(m,)``) and each 3D obstacle (:meth:`solid_names`' order),
+        surface to surface [m], negative where they overlap.  Plain numpy, by a method of
+        its own (a golden-section search along the axis), independent of the controller's
+        closed-form kernel."""
+        a = np.asarray(a, dtype=float).reshape(-1, np.shape(a)[-2], 3)
+        b = np.asarray(b, dtype=float).reshape(a.shape)
+        rad = np.asarray(radius, dtype=float).reshape(1, -1)
+        cols = []
+        for c in self.spheres:
+            cols.append(_min_along(a, b, lambda p, c=c: np.linalg.norm(p - c[:3], axis=-1)) - c[3])
+        for c in self.capsules:
+            cols.append(_min_along(a, b, lambda p, c=c: _point_segment(p, c[:3], c[3:6])) - c[6])
+        for c in self.boxes:
+            lo, hi = c[:3] - 0.5 * c[3:], c[:3] + 0.5 * c[3:]
+            cols.append(_min_along(a, b, lambda p, lo=lo, hi=hi: _point_box(p, lo, hi)))
+        if self.floor:
+            cols.append(np.minimum(a[..., 2], b[..., 2]) - self.floor_z)
+        if not cols:
+            return np.zeros((*a.shape[:2], 0))
+        return np.stack(cols, axis=-1) - rad[..., None]
 
     def distances(self, points: np.ndarray) -> np.ndarray:
         """(K, k) distance of each point (K, 2) to each obstacle [m]."""

@@ -61,6 +61,7 @@ import numpy as np
 from arm_control.state import ControlState
 from arm_control.tasks.base import BarrierTask, Reference, barrier_rates
 from arm_control.tasks.obstacle_rows import obstacle_rows
+from arm_msgs_py.names import OPERATIONAL
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.robot_model import RobotModel
 from arm_sim.world import Obstacles
@@ -98,9 +99,15 @@ class ObstacleAvoidanceTask(BarrierTask):
         return len(world) > 0
 
     @classmethod
-    def from_params(
-        cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles
-    ) -> ObstacleAvoidanceTask:
+    def from_params(cls, p: Mapping[str, Any], arm: RobotModel, world: Obstacles) -> BarrierTask:
+        if tuple(arm.coordinates) != OPERATIONAL:  # a spatial arm: capsules among solids
+            from arm_control.tasks.spatial_obstacle import SpatialObstacleTask
+
+            return SpatialObstacleTask(
+                cls.param(p, "kp"), cls.param(p, "kd"), world, arm, cls.param(p, "margin"),
+                cls.param(p, "whole_arm"),
+            )  # fmt: skip
+        world.check_arm(False, "the planar arm")
         return cls(
             cls.param(p, "kp"),
             cls.param(p, "kd"),
