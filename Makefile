@@ -108,7 +108,7 @@ demo: setup
 	@echo "demo: bag in bags/demo (open it in Foxglove with config/foxglove/arm.json), plots in bags/demo/analysis"
 
 # the README's figures: every scenario through the graph, recorded and analysed into docs/plots/
-SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance redundant_7link panda_reach ur5_reach
+SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance redundant_7link panda_reach panda_obstacles ur5_reach
 plots: setup
 	@for s in $(SCENARIOS); do \
 		rm -rf bags/$$s && $(ACTIVATE) && ros2 run arm_bringup bringup config/scenarios/$$s.yaml --record bags/$$s --quiet \

@@ -82,6 +82,30 @@ def bench_spatial(row: Callable, per_call_us: Callable) -> None:
         "<= 50 us",
         tick_us <= 50.0,
     )
+    # the showcase's stack: four levels, the obstacle rows of ten link capsules against a
+    # post, a box and the table (30 rows)
+    from pathlib import Path
+
+    from arm_sim.scenario import check_scenario, load_scenario
+
+    scen = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "panda_obstacles.yaml"
+    full = check_scenario(load_scenario(scen), required=("controller",))["controller"].controller
+    obstacle = next(t for t in full.stack.tasks if t.name == "obstacle")
+    state = full.update(0.0, Q0, qd, sp).state
+    rows = np.empty((obstacle.dim, arm.n + 4))
+    row(
+        f"panda: obstacle rows ({obstacle.dim}: link capsules x post, box, table)",
+        per_call_us(lambda: obstacle.fill(state, obstacle.fixed_reference, rows), 2000),
+        "us/call",
+    )
+    full_us = per_call_us(lambda: full.update(0.0, Q0, qd, sp), 2000)
+    row(
+        "panda: controller tick, joint_limits > obstacle > operational > posture",
+        full_us,
+        "us/tick",
+        "<= 50 us",
+        full_us <= 50.0,
+    )
     plant = SpatialMujocoPhysics(arm, dt=1e-3, substeps=2)
     plant.reset(Q0)
 

@@ -209,6 +209,7 @@ def test_a_four_link_variant_of_a_seed_scenario_is_one_block_changed():
 def test_every_shipped_scenario_is_valid():
     paths = sorted(SCENARIOS.glob("*.yaml"))
     assert [p.stem for p in paths] == [
+        "panda_obstacles",
         "panda_reach",
         "q2_joint_space",
         "q3_operational_space",
@@ -219,7 +220,9 @@ def test_every_shipped_scenario_is_valid():
     ]
     for path in paths:
         built = check_scenario(load_scenario(path), required=("simulator", "controller"))
-        n = {"redundant_7link": 7, "panda_reach": 7, "ur5_reach": 6}.get(path.stem, 3)
+        n = {"redundant_7link": 7, "panda_reach": 7, "panda_obstacles": 7, "ur5_reach": 6}.get(
+            path.stem, 3
+        )
         assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == n
 
 

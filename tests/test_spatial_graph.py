@@ -99,3 +99,36 @@ def test_the_panda_reaches_its_goal_pose(tmp_path):
 
     turn = so3.log(so3.exp(goal[3:]) @ so3.exp(X[3:]).T)
     assert np.degrees(np.linalg.norm(turn)) < 0.1, turn
+
+
+def test_the_panda_passes_the_post_and_the_box_through_the_graph(tmp_path):
+    """config/scenarios/panda_obstacles.yaml (joint limits > obstacles > the hand's pose >
+    posture) through the graph, lockstep, to its end: the run is the offline loop's, every
+    link capsule keeps the safety distance, the hand ends within 1 cm of its goal, and
+    /arm/markers draws the post, the box and the table with their safety distance."""
+    from arm_control.metrics import compute_metrics
+
+    path = SCENARIOS / "panda_obstacles.yaml"
+    bag = tmp_path / "bag"
+    res = ros2("run", "arm_bringup", "bringup", str(path), "--quiet", "--record", str(bag),
+               timeout=600.0)  # fmt: skip
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    graph = read_bag(bag)
+    scen = load_scenario(path)
+    offline = run_scenario(scen)
+    assert graph.t.shape == offline.t.shape
+    np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
+    m = compute_metrics(graph)["obstacles"]
+    assert min(m["min_link_distance_m"]) >= m["safety_distance_m"], m
+    goal = np.array(scen.params("trajectory")["waypoints"][-6:-3])
+    arm = arm_from_params(scen.params("simulator"))
+    assert np.linalg.norm(arm.forward_kinematics(graph.q[-1])[:3] - goal) < 0.01
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/arm/markers"]
+        _, _, raw = next(reader.messages(connections=conns))
+        msg = reader.deserialize(raw, conns[0].msgtype)
+    shapes = {(str(mk.ns), int(mk.type)) for mk in msg.markers}
+    # the post (a cylinder and its two end spheres), the box and the table (cubes), each
+    # also grown by the safety distance
+    for ns in ("obstacles", "safety_band"):
+        assert {(ns, 3), (ns, 2), (ns, 1)} <= shapes, shapes  # CYLINDER, SPHERE, CUBE

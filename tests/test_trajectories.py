@@ -199,3 +199,44 @@ def test_an_orientation_is_all_three_rotation_coordinates_at_rest_at_its_waypoin
         Trajectory(["rx", "rz"], [0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]])
     with pytest.raises(ValueError, match="at rest"):
         Trajectory(["rx", "ry", "rz"], [0.0, 1.0], [[0.0] * 3, [1.0] * 3], [[0.0] * 3, [0.1, 0, 0]])
+
+
+def test_a_3d_goal_replans_the_hands_origin_and_holds_its_orientation():
+    """plan_to_point: x, y, z from the current reference to the goal at rest, rx, ry, rz
+    held where they are at the switch (at rest); beyond the reach sphere, within the
+    safety distance of a solid or below the table: GoalError with the reason."""
+    from arm_control.goals import GoalError, plan_to_point
+    from arm_sim.world import Obstacles
+
+    coords = ["x", "y", "z", "rx", "ry", "rz"]
+    old = Trajectory(
+        coords, [0.0, 2.0], [[0.4, 0.0, 0.4, 3.0, 0.0, 0.0], [0.5, 0.2, 0.3, 2.8, 0.1, 0.0]]
+    )
+    world = Obstacles.from_params(
+        {
+            "obstacles.spheres": [0.3, -0.3, 0.3, 0.05],
+            "obstacles.floor": True,
+            "obstacles.safety_distance": 0.04,
+        }
+    )
+    sphere = (np.array([0.0, 0.0, 0.333]), 0.9)
+    t = 0.8
+    new = plan_to_point(old, t, (0.35, 0.25, 0.2), 0.3, sphere, world)
+    a, b = old.sample(t + 1e-7), new.sample(t + 1e-7)
+    np.testing.assert_allclose(b.position, a.position, atol=1e-6)
+    np.testing.assert_allclose(b.velocity[:3], a.velocity[:3], atol=1e-5)
+    end = new.sample(new.tf)
+    np.testing.assert_allclose(end.position[:3], [0.35, 0.25, 0.2], atol=1e-12)
+    np.testing.assert_allclose(end.position[3:], old.sample(t).position[3:], atol=1e-9)
+    np.testing.assert_allclose(end.velocity, 0.0, atol=1e-12)
+    for goal, match in (
+        ((1.5, 0.0, 0.3), "out of reach"),
+        ((0.3, -0.3, 0.37), "sphere1"),  # 0.02 above the sphere's top
+        ((0.4, 0.0, 0.02), "floor"),
+        ((0.4, float("inf"), 0.2), "finite"),
+    ):
+        with pytest.raises(GoalError, match=match):
+            plan_to_point(old, t, goal, 0.3, sphere, world)
+    planar = Trajectory(["x", "y"], [0.0, 1.0], [[0.0, 0.0], [1.0, 1.0]])
+    with pytest.raises(GoalError, match="needs x, y and z"):
+        plan_to_point(planar, 0.5, (0.3, 0.0, 0.3), 0.3, sphere, world)

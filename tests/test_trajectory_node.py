@@ -95,10 +95,10 @@ def test_coordinates_changed_before_the_start_give_setpoints_of_the_new_ones(gra
 
 
 @pytest.mark.parametrize("graph", [PANDA], indirect=True)
-def test_a_spatial_arm_starts_from_its_forward_kinematics_and_refuses_a_planar_goal(graph):
+def test_a_spatial_arm_starts_from_its_forward_kinematics_and_takes_a_3d_goal(graph):
     """The Panda's trajectory: its first setpoint is the hand's pose at the first state
-    (the URDF's joint names in, x y z rx ry rz out); a goal on /arm/goal (a planar arm's
-    x, y) is refused with the reason, and the trajectory goes on."""
+    (the URDF's joint names in, x y z rx ry rz out); a goal on /arm/goal re-plans the
+    hand's x, y, z with its orientation held, and one out of reach is refused."""
     from geometry_msgs.msg import PointStamped
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
@@ -123,7 +123,14 @@ def test_a_spatial_arm_starts_from_its_forward_kinematics_and_refuses_a_planar_g
     np.testing.assert_allclose(first.points[0].positions, X, atol=1e-12)
     goal = PointStamped()
     goal.header.frame_id = "world"
-    goal.point.x, goal.point.y = 0.5, 0.2
+    goal.point.x, goal.point.y, goal.point.z = 3.0, 0.2, 0.3
     traj._on_goal(goal)  # as its subscription would call it
-    assert traj.goals_taken == 0
+    assert traj.goals_taken == 0  # out of reach
+    goal.point.x, goal.point.y, goal.point.z = 0.45, 0.15, 0.35
+    traj._on_goal(goal)
+    assert traj.goals_taken == 1
+    planned = traj.schedule.generator.trajectory
+    end = planned.sample(planned.tf).position
+    np.testing.assert_allclose(end[:3], [0.45, 0.15, 0.35], atol=1e-12)
+    np.testing.assert_allclose(end[3:], X[3:], atol=1e-9)  # the orientation held
     assert traj.schedule.started

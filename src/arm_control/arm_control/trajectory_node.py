@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from arm_control.goals import GoalError, plan_to_goal
+from arm_control.goals import GoalError, plan_to_goal, plan_to_point
 from arm_control.trajectory_params import TRAJECTORY
 from arm_msgs_py import names, qos
 from arm_msgs_py.cdr import header_stamp_ns
@@ -123,36 +123,38 @@ class TrajectoryNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_goal(self, msg: PointStamped) -> None:
-        """Re-plan x, y to the point from the last setpoint published
-        (:func:`arm_control.goals.plan_to_goal`); a goal that cannot be taken is logged
-        with the reason and changes nothing."""
-        x, y = float(msg.point.x), float(msg.point.y)
-        schedule = self.schedule
+        """Re-plan to the point from the last setpoint published: a planar arm's x, y
+        (:func:`arm_control.goals.plan_to_goal`), a spatial arm's hand x, y, z with its
+        orientation held (:func:`arm_control.goals.plan_to_point`); a goal that cannot be
+        taken is logged with the reason and changes nothing."""
+        arm, world, speed = self.setup.arm, self.setup.world, self.params.goal_speed
+        planar = isinstance(arm, PlanarArm)
+        point = (msg.point.x, msg.point.y) if planar else (msg.point.x, msg.point.y, msg.point.z)
+        shown = ", ".join(f"{float(v):.3f}" for v in point)
         try:
             if msg.header.frame_id not in ("", names.WORLD_FRAME):
                 raise GoalError(
                     f"frame {msg.header.frame_id!r}: goals are points in {names.WORLD_FRAME!r}"
                 )
-            if not isinstance(self.setup.arm, PlanarArm):
-                raise GoalError(
-                    "goals on /arm/goal re-plan a planar arm's x, y; this arm "
-                    f"({self.setup.arm!r}) is spatial: give its pose path as waypoints"
-                )
-            speed, lengths, world = (
-                self.params.goal_speed,
-                self.setup.arm.link_lengths,
-                self.setup.world,
-            )
-            t, new = schedule.replan(
-                lambda trajectory, t: plan_to_goal(trajectory, t, (x, y), speed, lengths, world)
-            )
+            if planar:
+                lengths = arm.link_lengths
+
+                def plan(trajectory, t):
+                    return plan_to_goal(trajectory, t, point, speed, lengths, world)
+            else:
+                sphere = arm.reach_sphere()
+
+                def plan(trajectory, t):
+                    return plan_to_point(trajectory, t, point, speed, sphere, world)
+
+            t, new = self.schedule.replan(plan)
         except GoalError as exc:
-            self.get_logger().warning(f"goal ({x:.3f}, {y:.3f}) rejected: {exc}")
+            self.get_logger().warning(f"goal ({shown}) rejected: {exc}")
             return
         self.goals_taken += 1
+        what = "x, y" if planar else "x, y, z (the orientation held)"
         self.get_logger().info(
-            f"goal ({x:.3f}, {y:.3f}) m: x, y re-planned from t = {t:.3f} s, "
-            f"there at t = {new.tf:.3f} s"
+            f"goal ({shown}) m: {what} re-planned from t = {t:.3f} s, there at t = {new.tf:.3f} s"
         )
 
     def _warm_up(self, setup) -> None:

@@ -314,6 +314,13 @@ class SpatialArm(RobotModel):
         a = pin.getFrameClassicalAcceleration(self.model, self.data, self._fid, _LWA)
         return np.concatenate([a.linear, a.angular])
 
+    def reach_sphere(self) -> tuple[np.ndarray, float]:
+        """A sphere the controlled frame never leaves: centred on the first joint's origin,
+        its radius the sum of the distances between consecutive joint origins and to the
+        frame (at q = 0; they are fixed in the links, whatever q)."""
+        p = self.joint_positions(np.zeros(self.n))
+        return p[0].copy(), float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
     # -------------------------------------------------------- collision geometry
     @property
     def link_capsules(
