@@ -415,9 +415,11 @@ class SpatialArm(RobotModel):
 
     # ------------------------------------------------------------- all at once
     def new_terms(self) -> ArmTerms:
+        """The arrays :meth:`terms` fills; ``com_positions`` stays NaN (no task of the
+        tick reads the bodies' centres of mass: :meth:`com_positions` gives them)."""
         n = self.n
         return ArmTerms(
-            np.zeros(n), np.zeros(n), np.zeros((n + 1, 3)), np.zeros((n, 3)), np.zeros(6),
+            np.zeros(n), np.zeros(n), np.zeros((n + 1, 3)), np.full((n, 3), np.nan), np.zeros(6),
             np.zeros(6), np.zeros((6, n)), np.zeros(6), np.zeros((n, n)), np.zeros(n),
             np.zeros(n),
         )  # fmt: skip
@@ -439,7 +441,6 @@ class SpatialArm(RobotModel):
         for j in range(1, m.njoints):
             t.joint_positions[j - 1] = d.oMi[j].translation
         t.joint_positions[self.n] = d.oMf[self._fid].translation
-        t.com_positions[:] = self._coms()
         t.A[:] = self._mass(qc)
         t.b[:] = pin.nonLinearEffects(m, d, qc, qd_)
         t.gravity[:] = pin.computeGeneralizedGravity(m, d, qc)

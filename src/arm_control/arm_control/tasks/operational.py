@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from arm_control.kernels.layout import ACC, ERR, JDQ, H
 from arm_control.rotation_path import ROTATION
 from arm_control.so3 import orientation_error
 from arm_control.state import ControlState
@@ -150,4 +151,12 @@ class FrameTask(OperationalTask):
             e[self._rot] = orientation_error(ref.position[self._rot], X[self._frame_rot])
         return e
 
-    fill = Task.fill  # the generic rows, with this error
+    def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
+        """The generic rows (:meth:`Task.fill`), with this error computed once."""
+        n, t, rows = state.n, state.terms, self._rows
+        e = self.error(state, ref)
+        out[:, :n] = t.J[rows]
+        out[:, n + JDQ] = t.Jdot_qd[rows]
+        out[:, n + ACC] = ref.acceleration + self.kp * e + self.kd * (ref.velocity - t.Xd[rows])
+        out[:, n + ERR] = e
+        out[:, n + H] = 1.0
