@@ -38,6 +38,7 @@ from arm_sim.world import Obstacles
 __all__ = [
     "GAIN_MAX",
     "BarrierTask",
+    "CompiledBarrierTask",
     "Reference",
     "Task",
     "TaskTerms",
@@ -246,3 +247,26 @@ class BarrierTask(Task):
     def __init__(self, kp: float, kd: float) -> None:
         super().__init__(kp, kd)
         self.rates = barrier_rates(self.kp, self.kd, self.name)
+
+
+class CompiledBarrierTask(BarrierTask):
+    """A barrier task whose compiled :meth:`fill` is its one implementation: the value,
+    Jacobian, drift and least acceleration are read from the rows it fills at its fixed
+    reference (the barrier distance)."""
+
+    def value(self, state: ControlState) -> np.ndarray:
+        """The distance of each pair [m]."""
+        ref = self.fixed_reference
+        return ref.position - self.evaluate(state, ref).error
+
+    def jacobian(self, state: ControlState) -> np.ndarray:
+        return self.evaluate(state, self.fixed_reference).J
+
+    def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
+        return self.evaluate(state, self.fixed_reference).Jdot_qd
+
+    def acceleration_reference(
+        self, state: ControlState, ref: Reference, J: np.ndarray
+    ) -> np.ndarray:
+        """The least ``d-ddot`` each row allows: ``-kd d-dot - kp (d - d_b)``."""
+        return self.evaluate(state, ref).acceleration

@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from arm_control.state import ControlState
-from arm_control.tasks.base import BarrierTask, Reference, barrier_rates
+from arm_control.tasks.base import BarrierTask, CompiledBarrierTask, Reference, barrier_rates
 from arm_control.tasks.obstacle_rows import obstacle_rows
 from arm_msgs_py.names import OPERATIONAL
 from arm_msgs_py.paramspec import ParamError, ParamSpec
@@ -69,7 +69,7 @@ from arm_sim.world import Obstacles
 __all__ = ["ObstacleAvoidanceTask", "barrier_rates"]  # barrier_rates: from base, as before
 
 
-class ObstacleAvoidanceTask(BarrierTask):
+class ObstacleAvoidanceTask(CompiledBarrierTask):
     """Barrier rows: the end effector, then every link, against every obstacle segment."""
 
     name = "obstacle"
@@ -160,20 +160,3 @@ class ObstacleAvoidanceTask(BarrierTask):
             self.segments, self.infinite_lines, self.whole_arm, self.barrier_distance,
             state.terms.joint_positions, state.qd, self.kp, self.kd, out,
         )  # fmt: skip
-
-    def value(self, state: ControlState) -> np.ndarray:
-        """The distance of each pair [m]."""
-        ref = self.fixed_reference
-        return ref.position - self.evaluate(state, ref).error
-
-    def jacobian(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self.fixed_reference).J
-
-    def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self.fixed_reference).Jdot_qd
-
-    def acceleration_reference(
-        self, state: ControlState, ref: Reference, J: np.ndarray
-    ) -> np.ndarray:
-        """The least ``d-ddot`` each row allows: ``-kd d-dot - kp (d - d_b)``."""
-        return self.evaluate(state, ref).acceleration

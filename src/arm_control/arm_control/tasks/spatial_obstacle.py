@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from arm_control.state import ControlState
-from arm_control.tasks.base import BarrierTask, Reference
+from arm_control.tasks.base import CompiledBarrierTask, Reference
 from arm_control.tasks.spatial_obstacle_rows import spatial_obstacle_rows
 from arm_msgs_py.paramspec import ParamError
 from arm_sim.world import Obstacles
@@ -22,7 +22,7 @@ from arm_sim.world import Obstacles
 __all__ = ["SpatialObstacleTask"]
 
 
-class SpatialObstacleTask(BarrierTask):
+class SpatialObstacleTask(CompiledBarrierTask):
     """Barrier rows: each link capsule (``whole_arm``: all; else those the last joint
     carries, the hand) against each 3D obstacle."""
 
@@ -65,20 +65,3 @@ class SpatialObstacleTask(BarrierTask):
             self.boxes, self.floor,
             self.floor_z, self.barrier_distance, self.kp, self.kd, state.qd, out,
         )  # fmt: skip
-
-    def value(self, state: ControlState) -> np.ndarray:
-        """The clearance of each pair [m]."""
-        ref = self.fixed_reference
-        return ref.position - self.evaluate(state, ref).error
-
-    def jacobian(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self.fixed_reference).J
-
-    def jacobian_dot_qdot(self, state: ControlState) -> np.ndarray:
-        return self.evaluate(state, self.fixed_reference).Jdot_qd
-
-    def acceleration_reference(
-        self, state: ControlState, ref: Reference, J: np.ndarray
-    ) -> np.ndarray:
-        """The least clearance acceleration each row allows: ``-kd d-dot - kp (d - d_b)``."""
-        return self.evaluate(state, ref).acceleration
