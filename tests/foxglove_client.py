@@ -12,7 +12,7 @@ from typing import Any
 from websockets.sync.client import connect
 
 SUBPROTOCOL = "foxglove.sdk.v1"
-MESSAGE_DATA, TIME = 0x01, 0x02  # server -> client binary opcodes
+MESSAGE_DATA, TIME, FETCH_ASSET_RESPONSE = 0x01, 0x02, 0x04  # server -> client binary opcodes
 CLIENT_MESSAGE_DATA = 0x01  # client -> server binary opcode
 
 
@@ -27,6 +27,7 @@ class FoxgloveClient:
         self.statuses: list[dict[str, Any]] = []
         self.parameters: dict[str, Any] = {}
         self.parameter_replies: dict[str, list[dict[str, Any]]] = {}
+        self.assets: dict[int, tuple[int, str, bytes]] = {}  # request: (status, error, data)
         self._next_id = 1
 
     def close(self) -> None:
@@ -67,6 +68,10 @@ class FoxgloveClient:
                 self.messages.append((sub, t, frame[13:]))
             elif op == TIME:
                 self.times.append(struct.unpack_from("<Q", frame, 1)[0])
+            elif op == FETCH_ASSET_RESPONSE:
+                request, status, n = struct.unpack_from("<IBI", frame, 1)
+                error = frame[10 : 10 + n].decode()
+                self.assets[request] = (status, error, frame[10 + n :])
             return
         msg = json.loads(frame)
         op = msg.get("op")
@@ -89,6 +94,14 @@ class FoxgloveClient:
     def _id(self) -> int:
         self._next_id += 1
         return self._next_id
+
+    def fetch_asset(self, uri: str) -> tuple[int, str, bytes] | None:
+        """Fetch ``uri`` (the URDF layer's request): ``(status, error, data)``, status 0
+        for success; None if no answer came."""
+        request = self._id()
+        self.ws.send(json.dumps({"op": "fetchAsset", "uri": uri, "requestId": request}))
+        self.wait_for(lambda: request in self.assets)
+        return self.assets.get(request)
 
     def subscribe(self, topic: str) -> int:
         sub = self._id()

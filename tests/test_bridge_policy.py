@@ -77,3 +77,21 @@ def test_a_new_channels_messages_wait_for_its_first_ros_subscriber():
     hb.offer(gone, b"x", matched=False, now=300.0)
     hb.forget(gone)
     assert hb.waiting() == []
+
+
+def test_a_client_may_fetch_exactly_the_meshes_the_robot_description_names():
+    from arm_sim.bridge_policy import AssetPolicy
+
+    assets = AssetPolicy()
+    assert "no robot description" in assets.refusal("package://a/b.stl")
+    urdf = """<robot name="r"><link name="a"><visual><geometry>
+      <mesh filename="package://pkg/meshes/a.dae"/></geometry></visual><collision><geometry>
+      <mesh filename="package://pkg/meshes/a.stl" scale="1 1 1"/></geometry></collision>
+      </link></robot>"""
+    assert assets.describe(urdf) == 2
+    assert assets.refusal("package://pkg/meshes/a.dae") is None
+    assert assets.refusal("package://pkg/meshes/a.stl") is None
+    assert "not a mesh" in assets.refusal("package://pkg/urdf/r.urdf")
+    assert "not a mesh" in assets.refusal("file:///etc/passwd")
+    assert assets.describe("not xml") == 0  # a broken description allows nothing
+    assert assets.refusal("package://pkg/meshes/a.dae") is not None

@@ -327,3 +327,40 @@ def test_a_read_only_bridge_publishes_nothing_into_ros_and_sets_nothing(tmp_path
         if client is not None:
             client.close()
         stop_all(bridge, sim)
+
+
+def test_the_bridge_serves_the_meshes_the_robot_description_names_and_nothing_else(tmp_path):
+    """A spatial arm's URDF on /robot_description names its meshes by package:// URI; a
+    client's URDF layer fetches them through the bridge (fetchAsset), byte for byte the
+    files ROS resolves; a file the description does not name is refused."""
+    from arm_sim.robot_files import resolve
+
+    port = free_port()
+    panda = ROOT / "config" / "scenarios" / "panda_reach.yaml"
+    sim = Proc(
+        "ros2", "run", "arm_sim", "simulator", "--ros-args", "--params-file", str(panda),
+        "-p", "mode:=realtime", "-p", "wait_for_subscribers:=0", log=tmp_path / "simulator.log",
+    )  # fmt: skip
+    bridge = Proc(
+        "ros2", "run", "arm_sim", "foxglove_bridge", "--ros-args", "-p", f"port:={port}",
+        log=tmp_path / "bridge.log",
+    )  # fmt: skip
+    client = None
+    mesh = "package://example-robot-data/robots/panda_description/meshes/collision/link3.stl"
+    try:
+        client = connect(f"ws://127.0.0.1:{port}", bridge)
+        assert client.wait_for(lambda: client.server_info is not None, 10.0)
+        assert "assets" in client.server_info.get("capabilities", []), client.server_info
+        assert bridge.wait_for("mesh file(s) a client may fetch", timeout=60), bridge.text()
+        status, error, data = client.fetch_asset(mesh)
+        assert status == 0, error
+        assert data == resolve(mesh).read_bytes()
+        urdf = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+        for uri in (urdf, "file:///etc/passwd"):
+            status, error, data = client.fetch_asset(uri)
+            assert status == 1 and data == b"", (uri, status, error)
+        assert bridge.wait_for("asset refused", timeout=10), bridge.text()
+    finally:
+        if client is not None:
+            client.close()
+        stop_all(bridge, sim)

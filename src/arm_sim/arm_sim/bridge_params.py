@@ -14,7 +14,7 @@ __all__ = [
 ]
 
 # what a Foxglove client may do through the bridge (its capabilities parameter)
-BRIDGE_CAPABILITIES = ("client_publish", "parameters", "time")
+BRIDGE_CAPABILITIES = ("assets", "client_publish", "parameters", "time")
 
 
 def _check_bridge(p: Mapping[str, Any]) -> Any:
@@ -96,8 +96,9 @@ FOXGLOVE_BRIDGE = NodeParameters(
             "capabilities",
             "string_array",
             list(BRIDGE_CAPABILITIES),
-            "what a client may do: client_publish, parameters (get and set), time; [time] is "
-            "a read-only viewer",
+            "what a client may do: assets (fetch the mesh files the robot's URDF on "
+            "/robot_description names), client_publish, parameters (get and set), time; "
+            "[time] is a read-only viewer",
             read_only=True,
         ),
         ParamSpec(

@@ -8,10 +8,42 @@ from __future__ import annotations
 import fnmatch
 from collections.abc import Iterable
 
-__all__ = ["ClientPolicy", "HoldBack"]
+__all__ = ["AssetPolicy", "ClientPolicy", "HoldBack"]
 
 HOLD_S = 5.0  # [s] how long a new channel's messages wait for a ROS subscriber
 HOLD_DEPTH = 10  # messages kept per channel meanwhile (the ROS publisher's depth)
+
+
+class AssetPolicy:
+    """The files a client may fetch (Foxglove's ``fetchAsset``: the URDF layer loads the
+    meshes the robot's description names): exactly the ``filename`` of every ``<mesh>``
+    in the newest ``/robot_description``, by the URI written there; nothing else on the
+    host."""
+
+    def __init__(self) -> None:
+        self.allowed: frozenset[str] = frozenset()
+
+    def describe(self, urdf: str) -> int:
+        """Take a new robot description; how many files it names."""
+        import xml.etree.ElementTree as ET
+
+        try:
+            root = ET.fromstring(urdf)
+        except ET.ParseError:
+            self.allowed = frozenset()
+            return 0
+        self.allowed = frozenset(
+            m.get("filename") for m in root.iter("mesh") if m.get("filename")
+        )  # replaced whole: the SDK's threads read it
+        return len(self.allowed)
+
+    def refusal(self, uri: str) -> str | None:
+        """Why ``uri`` is not served (None: it is)."""
+        if uri in self.allowed:
+            return None
+        if not self.allowed:
+            return f"{uri}: no robot description with meshes has been heard"
+        return f"{uri}: not a mesh the robot description names"
 
 
 class HoldBack:

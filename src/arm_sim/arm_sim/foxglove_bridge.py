@@ -22,6 +22,9 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
   name) becomes a ROS publisher on its topic; its messages are published as
   they arrive.  The 3D panel's clicked points on ``/arm/goal`` are goals for
   the trajectory node.
+* **Assets.**  The meshes the robot's description (``/robot_description``) names are
+  served to a client's URDF layer (``fetchAsset``: ``package://`` resolved as ROS
+  resolves it), and nothing else (:class:`arm_sim.bridge_policy.AssetPolicy`).
 * **Parameters.**  Every node's ROS parameters appear as ``<node>.<param>``
   (foxglove_bridge's convention), read through the nodes' parameter services and
   kept current from ``/parameter_events``; a set goes through the node's
@@ -55,12 +58,15 @@ from rosbags.typesys import Stores, get_typestore
 from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.parse import MessageError
+from arm_msgs_py.qos import TOPIC_QOS
 from arm_msgs_py.ros_params import declare_specs
+from arm_msgs_py.ros_qos import profile
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bridge_parameters import ParameterProxy
 from arm_sim.bridge_params import FOXGLOVE_BRIDGE
-from arm_sim.bridge_policy import ClientPolicy, HoldBack
+from arm_sim.bridge_policy import AssetPolicy, ClientPolicy, HoldBack
 from arm_sim.msgtypes import message_class, starts_with_stamp
+from arm_sim.robot_files import resolve
 
 __all__ = ["FoxgloveBridge", "main"]
 
@@ -160,6 +166,7 @@ class FoxgloveBridge(Node):
             ],
             server_listener=self._listener,
             supported_encodings=["cdr"],
+            asset_handler=self._fetch_asset if "assets" in self.policy.caps else None,
         )
         self.port = self.server.port
         self.parameters.server = self.server
@@ -177,6 +184,16 @@ class FoxgloveBridge(Node):
         self.create_subscription(
             ParameterEvent, "/parameter_events", self.parameters.on_parameter_event, 100
         )
+        # the meshes the robot's description names, for a client's URDF layer
+        self.assets = AssetPolicy()
+        self.assets_served = 0
+        if "assets" in self.policy.caps:
+            self.create_subscription(
+                message_class("std_msgs/msg/String"),
+                names.ROBOT_DESCRIPTION,
+                self._on_description,
+                profile(TOPIC_QOS[names.ROBOT_DESCRIPTION]),
+            )
         self.create_timer(p.discovery_period, self._discover, clock=wall)
         self._discover()
         self.get_logger().info(
@@ -283,6 +300,27 @@ class FoxgloveBridge(Node):
             return
         self.last_clock_ns = t
         self.server.broadcast_time(t)  # a client that subscribes /clock gets it relayed
+
+    # ------------------------------------------------------------------ assets
+    def _on_description(self, msg) -> None:
+        count = self.assets.describe(msg.data)
+        self.get_logger().info(f"robot description: {count} mesh file(s) a client may fetch")
+
+    def _fetch_asset(self, uri: str) -> bytes | None:
+        """The SDK's asset handler (its own thread): the bytes of a mesh the robot
+        description names, resolved as ROS resolves ``package://``; None (the client is
+        told the asset was not found) for anything else."""
+        why = self.assets.refusal(uri)
+        if why is None:
+            try:
+                data = resolve(uri).read_bytes()
+            except (OSError, ValueError) as exc:
+                why = f"{uri}: {exc}"
+            else:
+                self.assets_served += 1
+                return data
+        self.submit(lambda: self.get_logger().warning(f"asset refused: {why}"))
+        return None
 
     # ---------------------------------------------------------- client publish
     def client_advertised(self, key: tuple[int, int], topic: str, schema: str) -> None:
