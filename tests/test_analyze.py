@@ -144,7 +144,10 @@ def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_pat
 
     scen = FIXTURES / "q4_task_hierarchy.yaml"
     bag = tmp_path / "bag"
-    rec = recorder(tmp_path, bag, None)  # every topic, no scenario_files: as the README does
+    # every topic, no scenario_files, the loop's topics waited for: as the README does
+    rec = recorder(
+        tmp_path, bag, None, wait_for="[/arm/joint_commands, /arm/task_errors, /arm/setpoint]"
+    )
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen)
     traj = scenario_node("arm_control", "trajectory", tmp_path, scen)
     sim = scenario_node(
