@@ -121,6 +121,9 @@ def test_a_spatial_arm_starts_from_its_forward_kinematics_and_takes_a_3d_goal(gr
     assert list(first.joint_names) == ["x", "y", "z", "rx", "ry", "rz"]
     X = traj.setup.arm.forward_kinematics(np.array(q))
     np.testing.assert_allclose(first.points[0].positions, X, atol=1e-12)
+    msg.header.stamp.nanosec = 1_000_000  # a second state: the period is known
+    pub.publish(msg)
+    assert _spin_until(ex, lambda: traj.schedule.dt_ns is not None)
     goal = PointStamped()
     goal.header.frame_id = "world"
     goal.point.x, goal.point.y, goal.point.z = 3.0, 0.2, 0.3
@@ -132,5 +135,6 @@ def test_a_spatial_arm_starts_from_its_forward_kinematics_and_takes_a_3d_goal(gr
     planned = traj.schedule.generator.trajectory
     end = planned.sample(planned.tf).position
     np.testing.assert_allclose(end[:3], [0.45, 0.15, 0.35], atol=1e-12)
-    np.testing.assert_allclose(end[3:], X[3:], atol=1e-9)  # the orientation held
+    held = planned.sample(planned.t0).position[3:]  # where the re-plan left the old path
+    np.testing.assert_allclose(end[3:], held, atol=1e-9)  # the orientation held
     assert traj.schedule.started
