@@ -35,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from arm_sim.kernels import place_segments
 from arm_sim.model import ArmTerms, check_vector
 from arm_sim.robot_files import resolve
 from arm_sim.robot_model import RobotModel
@@ -377,10 +378,11 @@ class SpatialArm(RobotModel):
         """The capsules' axes at the placements the last kinematics left in ``data``."""
         _, _, a_loc, b_loc, _ = self.link_capsules
         carriers, which = self._carriers
-        d = self.data
-        R = np.array([d.oMi[j].rotation for j in carriers])[which]
-        t = np.array([d.oMi[j].translation for j in carriers])[which]
-        return np.einsum("kij,kj->ki", R, a_loc) + t, np.einsum("kij,kj->ki", R, b_loc) + t
+        oMi = self.data.oMi
+        H = np.array([oMi[j].homogeneous for j in carriers])  # one copy per joint
+        a, b = np.empty_like(a_loc), np.empty_like(b_loc)
+        place_segments(H, which, a_loc, b_loc, a, b)
+        return a, b
 
     # ---------------------------------------------------------------- dynamics
     def mass_matrix(self, q) -> np.ndarray:
@@ -438,9 +440,10 @@ class SpatialArm(RobotModel):
         a = pin.getFrameClassicalAcceleration(m, d, self._fid, _LWA)
         t.Jdot_qd[:3], t.Jdot_qd[3:] = a.linear, a.angular
         np.dot(t.J, qd_, out=t.Xd)
+        oMi = d.oMi
         for j in range(1, m.njoints):
-            t.joint_positions[j - 1] = d.oMi[j].translation
-        t.joint_positions[self.n] = d.oMf[self._fid].translation
+            t.joint_positions[j - 1] = oMi[j].translation
+        t.joint_positions[self.n] = p
         t.A[:] = self._mass(qc)
         t.b[:] = pin.nonLinearEffects(m, d, qc, qd_)
         t.gravity[:] = pin.computeGeneralizedGravity(m, d, qc)

@@ -10,12 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from arm_control.kernels.layout import ACC, ERR, JDQ, H
 from arm_control.rotation_path import ROTATION
 from arm_control.so3 import orientation_error
 from arm_control.state import ControlState
 from arm_control.tasks.base import Reference, Task
-from arm_control.tasks.operational_rows import operational_rows
+from arm_control.tasks.operational_rows import frame_rows, operational_rows
 from arm_msgs_py.names import OPERATIONAL as OPERATIONAL_COORDINATES
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_sim.robot_model import RobotModel
@@ -143,6 +142,9 @@ class FrameTask(OperationalTask):
         self._rows = np.array([known.index(c) for c in coords], dtype=np.int64)
         self._rot = [coords.index(c) for c in ROTATION] if rot else None
         self._frame_rot = [known.index(c) for c in ROTATION] if rot else None
+        none = np.full(3, -1, dtype=np.int64)
+        self._rot_rows = np.array(self._rot, dtype=np.int64) if rot else none
+        self._frame_rot_rows = np.array(self._frame_rot, dtype=np.int64) if rot else none
 
     def error(self, state: ControlState, ref: Reference) -> np.ndarray:
         X = state.terms.X
@@ -152,11 +154,10 @@ class FrameTask(OperationalTask):
         return e
 
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
-        """The generic rows (:meth:`Task.fill`), with this error computed once."""
-        n, t, rows = state.n, state.terms, self._rows
-        e = self.error(state, ref)
-        out[:, :n] = t.J[rows]
-        out[:, n + JDQ] = t.Jdot_qd[rows]
-        out[:, n + ACC] = ref.acceleration + self.kp * e + self.kd * (ref.velocity - t.Xd[rows])
-        out[:, n + ERR] = e
-        out[:, n + H] = 1.0
+        """The rows of :meth:`Task.fill` with :meth:`error`, compiled
+        (:func:`arm_control.tasks.operational_rows.frame_rows`)."""
+        t = state.terms
+        frame_rows(
+            self._rows, self._rot_rows, self._frame_rot_rows, t.X, t.Xd, t.J, t.Jdot_qd,
+            ref.position, ref.velocity, ref.acceleration, self.kp, self.kd, out,
+        )  # fmt: skip

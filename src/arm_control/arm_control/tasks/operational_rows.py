@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from arm_control.kernels.layout import ACC, ERR, JDQ, H
+from arm_control.kernels.rotations import orientation_error_into
 from arm_sim import jit
 from arm_sim.jit import njit
 
@@ -23,3 +26,27 @@ def operational_rows(idx, X, Xd, J, Jdq, pos, vel, acc, kp, kd, out):
         out[r, n + ACC] = acc[r] + kp * e + kd * (vel[r] - Xd[k])
         out[r, n + ERR] = e
         out[r, n + H] = 1.0
+
+
+@njit
+def frame_rows(idx, rot, frame_rot, X, Xd, J, Jdq, pos, vel, acc, kp, kd, out):
+    """The rows of a spatial arm's frame task: as :func:`operational_rows`, except that
+    the orientation's three rows (at ``rot`` among the task's rows, ``frame_rot`` among
+    the frame's coordinates; ``rot[0] < 0``: none) take the error on SO(3),
+    ``log(exp(r_des) exp(r)^T)``, never a difference of rotation vectors."""
+    operational_rows(idx, X, Xd, J, Jdq, pos, vel, acc, kp, kd, out)
+    if rot[0] < 0:
+        return
+    n = J.shape[1]
+    r_des = np.empty(3)
+    r_now = np.empty(3)
+    e = np.empty(3)
+    for i in range(3):
+        r_des[i] = pos[rot[i]]
+        r_now[i] = X[frame_rot[i]]
+    orientation_error_into(r_des, r_now, e)
+    for i in range(3):
+        r = rot[i]
+        k = idx[r]
+        out[r, n + ACC] = acc[r] + kp * e[i] + kd * (vel[r] - Xd[k])
+        out[r, n + ERR] = e[i]

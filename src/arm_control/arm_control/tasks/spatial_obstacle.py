@@ -44,6 +44,7 @@ class SpatialObstacleTask(CompiledBarrierTask):
         if not keep.any():
             raise ParamError(f"tasks.obstacle: {arm!r} has no link with collision geometry")
         self._keep = np.flatnonzero(keep)
+        self._all = bool(keep.all())
         self.links = tuple(names[i] for i in self._keep)
         self.margin = float(margin)
         self.safety_distance = world.safety_distance
@@ -60,8 +61,13 @@ class SpatialObstacleTask(CompiledBarrierTask):
     def fill(self, state: ControlState, ref: Reference, out: np.ndarray) -> None:
         m = self.arm.link_motion(state.q, state.qd)
         k = self._keep
+        a, b, radius, joint = (
+            (m.a, m.b, m.radius, m.joint)
+            if self._all
+            else (m.a[k], m.b[k], m.radius[k], m.joint[k])
+        )
         spatial_obstacle_rows(
-            m.a[k], m.b[k], m.radius[k], m.joint[k], m.S, m.dS, self.spheres, self.capsules,
+            a, b, radius, joint, m.S, m.dS, self.spheres, self.capsules,
             self.boxes, self.floor,
             self.floor_z, self.barrier_distance, self.kp, self.kd, state.qd, out,
         )  # fmt: skip

@@ -30,7 +30,7 @@ from arm_sim.kernels.dynamics import (
     kinematics,
     kinetic_gradient,
 )
-from arm_sim.kernels.geometry import closest_point, segment_parameter
+from arm_sim.kernels.geometry import closest_point, place_segments, segment_parameter
 from arm_sim.kernels.integrator import (
     forward_dynamics,
     friction_torques,
@@ -62,6 +62,7 @@ __all__ = [
     "njit",
     "rk4_step",
     "saturate",
+    "place_segments",
     "segment_parameter",
     "solve_factored",
     "spd_inverse",

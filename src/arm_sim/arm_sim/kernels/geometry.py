@@ -31,3 +31,17 @@ def closest_point(px, py, seg, infinite):
     if s <= 0.0:
         return seg[0], seg[1], True
     return seg[2], seg[3], True
+
+
+@njit
+def place_segments(H, which, a_loc, b_loc, a, b):
+    """Segments fixed in bodies, into the world: ``a[k] = R p + t`` with ``(R, t)`` the
+    homogeneous placement ``H[which[k]]`` (4, 4) of the body that carries segment ``k``
+    (its end points ``a_loc[k]``, ``b_loc[k]`` in that body's frame)."""
+    for k in range(a_loc.shape[0]):
+        h = which[k]
+        for i in range(3):
+            a[k, i] = (H[h, i, 0] * a_loc[k, 0] + H[h, i, 1] * a_loc[k, 1]
+                       + H[h, i, 2] * a_loc[k, 2] + H[h, i, 3])  # fmt: skip
+            b[k, i] = (H[h, i, 0] * b_loc[k, 0] + H[h, i, 1] * b_loc[k, 1]
+                       + H[h, i, 2] * b_loc[k, 2] + H[h, i, 3])  # fmt: skip
