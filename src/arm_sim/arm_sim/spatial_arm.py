@@ -417,11 +417,15 @@ class SpatialArm(RobotModel):
 
     # ------------------------------------------------------------- all at once
     def new_terms(self) -> ArmTerms:
-        """The arrays :meth:`terms` fills; ``com_positions`` stays NaN (no task of the
-        tick reads the bodies' centres of mass: :meth:`com_positions` gives them)."""
+        """The arrays :meth:`terms` fills; ``joint_positions`` and ``com_positions`` stay
+        NaN: no task of a spatial arm's tick reads them (its obstacle rows place the link
+        capsules themselves), and copying each joint's placement out of Pinocchio costs
+        more than the rest of the terms (:meth:`joint_positions` and :meth:`com_positions`
+        give them)."""
         n = self.n
         return ArmTerms(
-            np.zeros(n), np.zeros(n), np.zeros((n + 1, 3)), np.full((n, 3), np.nan), np.zeros(6),
+            np.zeros(n), np.zeros(n), np.full((n + 1, 3), np.nan), np.full((n, 3), np.nan),
+            np.zeros(6),
             np.zeros(6), np.zeros((6, n)), np.zeros(6), np.zeros((n, n)), np.zeros(n),
             np.zeros(n),
         )  # fmt: skip
@@ -440,10 +444,6 @@ class SpatialArm(RobotModel):
         a = pin.getFrameClassicalAcceleration(m, d, self._fid, _LWA)
         t.Jdot_qd[:3], t.Jdot_qd[3:] = a.linear, a.angular
         np.dot(t.J, qd_, out=t.Xd)
-        oMi = d.oMi
-        for j in range(1, m.njoints):
-            t.joint_positions[j - 1] = oMi[j].translation
-        t.joint_positions[self.n] = p
         t.A[:] = self._mass(qc)
         t.b[:] = pin.nonLinearEffects(m, d, qc, qd_)
         t.gravity[:] = pin.computeGeneralizedGravity(m, d, qc)
