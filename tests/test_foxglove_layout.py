@@ -55,7 +55,7 @@ def test_each_scenario_has_a_layout_whose_plots_follow_its_coordinates():
     from arm_sim.scenario import check_scenario, load_scenario
 
     layouts = shipped()
-    assert len(layouts) == 7
+    assert len(layouts) == 8
     for path, layout in layouts.items():
         assert json.loads(path.read_text()) == layout, (
             f"{path.name}: run tools/foxglove_layout.py --all"

@@ -75,6 +75,7 @@ def test_the_world_takes_solids_and_refuses_what_is_wrong():
         ({"obstacles.spheres": [0, 0, 0, -1]}, "radius must be > 0"),
         ({"obstacles.boxes": [0, 0, 0, 1, 0, 1]}, "sizes must be > 0"),
         ({"obstacles.capsules": [0, 0, 0, 1, 1, 1, float("nan")]}, "finite"),
+        ({"obstacles.capsules": [1, 1, 1, 1, 1, 1, 0.1]}, "declare a sphere"),
         (
             {"obstacles.segments": [0, 0, 1, 1], "obstacles.floor": True},
             "declare the ones of your arm",
@@ -333,3 +334,38 @@ def test_the_mujoco_engine_collides_the_links_with_the_solids():
             assert plant.data.ncon > 0  # resting on the table
     assert lowest["mujoco"] > 0.3 - 0.01, lowest  # the fingers' meshes stop at the top
     assert lowest["native"] < 0.2, lowest
+
+
+def test_the_solids_are_drawn_where_they_are_with_their_safety_distance():
+    """/arm/markers of a spatial world: a sphere, a capsule (a cylinder along its axis
+    and two end spheres), a box and the table, each again grown by beta (translucent)."""
+    from visualization_msgs.msg import Marker
+
+    from arm_msgs_py.convert import MarkersFiller
+
+    w = Obstacles.from_params(
+        {
+            "obstacles.spheres": [0.5, 0.0, 0.8, 0.05],
+            "obstacles.capsules": [0.3, 0.3, 0.0, 0.3, 0.6, 0.4, 0.03],
+            "obstacles.boxes": [0.6, 0.0, 0.1, 0.2, 0.3, 0.2],
+            "obstacles.floor": True,
+            "obstacles.safety_distance": 0.04,
+        }
+    )
+    msg = MarkersFiller(solids=w.primitives()).fill(0, np.zeros((2, 3)))
+    drawn = [m for m in msg.markers if m.ns in ("obstacles", "safety_band")]
+    assert len(drawn) == 2 * (1 + 3 + 1 + 1)
+    cyl = next(m for m in drawn if m.type == Marker.CYLINDER and m.ns == "obstacles")
+    axis = np.array([0.0, 0.3, 0.4]) / 0.5
+    o = cyl.pose.orientation
+    import pinocchio as pin
+
+    R = pin.Quaternion(o.w, o.x, o.y, o.z).toRotationMatrix()
+    np.testing.assert_allclose(R[:, 2], axis, atol=1e-12)  # the cylinder's z is the axis
+    assert cyl.scale.z == pytest.approx(0.5) and cyl.scale.x == pytest.approx(0.06)
+    band = next(m for m in drawn if m.type == Marker.SPHERE and m.ns == "safety_band"
+                and m.pose.position.z == pytest.approx(0.8))  # fmt: skip
+    assert band.scale.x == pytest.approx(2 * (0.05 + 0.04)) and band.color.a < 0.5
+    box = next(m for m in drawn if m.type == Marker.CUBE and m.ns == "obstacles"
+               and m.pose.position.x == pytest.approx(0.6))  # fmt: skip
+    assert (box.scale.x, box.scale.y, box.scale.z) == pytest.approx((0.2, 0.3, 0.2))

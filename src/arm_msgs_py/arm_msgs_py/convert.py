@@ -24,11 +24,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from arm_msgs_py.diagnostics import status_name
+from arm_msgs_py.markers import color as _color
+from arm_msgs_py.markers import marker as _marker
+from arm_msgs_py.markers import solid_markers
 from arm_msgs_py.names import WORLD_FRAME, task_error_label
 from arm_msgs_py.reference import Reference
 
@@ -223,24 +225,6 @@ def task_errors_msg(t: float, levels) -> JointState:
     )
 
 
-def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
-    return ColorRGBA(r=r, g=g, b=b, a=a)
-
-
-def _marker(t: float, ns: str, mid: int, kind: int, scale: float, color: ColorRGBA) -> Marker:
-    m = Marker()
-    m.header.stamp = seconds_to_time(t)
-    m.header.frame_id = WORLD_FRAME
-    m.ns = ns
-    m.id = mid
-    m.type = kind
-    m.action = Marker.ADD
-    m.pose.orientation.w = 1.0
-    m.scale.x = m.scale.y = m.scale.z = scale
-    m.color = color
-    return m
-
-
 CONTACT_ARROW_SCALE = 0.02  # [m/N]: a 20 N contact force is drawn 0.4 m long
 
 
@@ -257,25 +241,21 @@ class MarkersFiller:
         path_length: int = 200,
         solids: Sequence[tuple] = (),
     ) -> None:
-        self.links = _marker(0.0, "links", 0, Marker.LINE_STRIP, 0.04, _color(0.2, 0.45, 0.85))
-        self.joints = _marker(0.0, "joints", 1, Marker.SPHERE_LIST, 0.08, _color(0.15, 0.15, 0.15))
-        self.ee = _marker(0.0, "end_effector", 2, Marker.SPHERE, 0.07, _color(0.9, 0.5, 0.1))
-        self.trail = _marker(0.0, "path", 3, Marker.LINE_STRIP, 0.01, _color(0.9, 0.5, 0.1, 0.6))
+        self.links = _marker("links", 0, Marker.LINE_STRIP, 0.04, _color(0.2, 0.45, 0.85))
+        self.joints = _marker("joints", 1, Marker.SPHERE_LIST, 0.08, _color(0.15, 0.15, 0.15))
+        self.ee = _marker("end_effector", 2, Marker.SPHERE, 0.07, _color(0.9, 0.5, 0.1))
+        self.trail = _marker("path", 3, Marker.LINE_STRIP, 0.01, _color(0.9, 0.5, 0.1, 0.6))
         self.path: deque[Point] = deque(maxlen=max(0, int(path_length)))
-        self.contacts = _marker(
-            0.0, "contacts", 6, Marker.SPHERE_LIST, 0.05, _color(0.95, 0.1, 0.6)
-        )
+        self.contacts = _marker("contacts", 6, Marker.SPHERE_LIST, 0.05, _color(0.95, 0.1, 0.6))
         self.arrows: list[Marker] = []
         self._arrows_drawn = 0
         self.static = []
         if obstacle_lines is not None and len(obstacle_lines):
-            walls = _marker(0.0, "obstacles", 4, Marker.LINE_LIST, 0.03, _color(0.8, 0.1, 0.1))
+            walls = _marker("obstacles", 4, Marker.LINE_LIST, 0.03, _color(0.8, 0.1, 0.1))
             walls.points = _line_points(obstacle_lines)
             self.static.append(walls)
         if band_lines is not None and len(band_lines):
-            band = _marker(
-                0.0, "safety_band", 5, Marker.LINE_LIST, 0.01, _color(0.8, 0.1, 0.1, 0.5)
-            )
+            band = _marker("safety_band", 5, Marker.LINE_LIST, 0.01, _color(0.8, 0.1, 0.1, 0.5))
             band.points = _line_points(band_lines)
             self.static.append(band)
         self.static += solid_markers(solids)
@@ -293,7 +273,7 @@ class MarkersFiller:
         self.contacts.points = [Point(x=x, y=y) for x, y in pts]
         arrows = []
         for k, ((x, y), (fx, fy)) in enumerate(zip(pts, fs)):
-            a = _marker(0.0, "contact_forces", 10 + k, Marker.ARROW, 0.0, _color(0.95, 0.1, 0.6))
+            a = _marker("contact_forces", 10 + k, Marker.ARROW, 0.0, _color(0.95, 0.1, 0.6))
             a.scale.x, a.scale.y, a.scale.z = 0.02, 0.05, 0.06  # shaft, head diameter, head
             a.points = [
                 Point(x=x, y=y),
@@ -301,7 +281,7 @@ class MarkersFiller:
             ]
             arrows.append(a)
         for k in range(len(arrows), self._arrows_drawn):
-            gone = _marker(0.0, "contact_forces", 10 + k, Marker.ARROW, 0.0, _color(0, 0, 0))
+            gone = _marker("contact_forces", 10 + k, Marker.ARROW, 0.0, _color(0, 0, 0))
             gone.action = Marker.DELETE
             arrows.append(gone)
         self._arrows_drawn = len(pts)
@@ -339,61 +319,6 @@ def markers_msg(
     for x, y in path:
         filler.add_path_point(x, y)
     return filler.fill(_ns(t), joint_positions)
-
-
-def _axis_quaternion(d: np.ndarray) -> tuple[float, float, float, float]:
-    """The rotation ``(x, y, z, w)`` taking the z axis onto the unit vector ``d``."""
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, d))
-    if c < -1.0 + 1e-12:
-        return 1.0, 0.0, 0.0, 0.0
-    axis = np.cross(z, d)
-    w = 1.0 + c
-    norm = math.sqrt(w * w + float(axis @ axis))
-    return axis[0] / norm, axis[1] / norm, axis[2] / norm, w / norm
-
-
-def solid_markers(solids: Sequence[tuple]) -> list[Marker]:
-    """3D obstacles as markers (namespace ``obstacles``, and ``safety_band`` for the same
-    shapes grown by the safety distance, translucent): ``("sphere", centre, radius)``,
-    ``("capsule", p1, p2, radius)`` (a cylinder and two spheres), ``("box", centre, sizes)``,
-    each with a last element ``band`` (True: the band's)."""
-    out = []
-    for k, (kind, *geo, band) in enumerate(solids):
-        ns, color = (
-            ("safety_band", _color(0.8, 0.1, 0.1, 0.15))
-            if band
-            else ("obstacles", _color(0.8, 0.1, 0.1, 0.8))
-        )
-        base = 100 + 4 * k
-        if kind == "sphere":
-            m = _marker(0.0, ns, base, Marker.SPHERE, 2.0 * geo[1], color)
-            m.pose.position = Point(x=geo[0][0], y=geo[0][1], z=geo[0][2])
-            out.append(m)
-        elif kind == "capsule":
-            p1, p2, r = np.asarray(geo[0], float), np.asarray(geo[1], float), float(geo[2])
-            axis = p2 - p1
-            length = float(np.linalg.norm(axis))
-            m = _marker(0.0, ns, base, Marker.CYLINDER, 2.0 * r, color)
-            m.scale.z = length
-            mid = 0.5 * (p1 + p2)
-            m.pose.position = Point(x=mid[0], y=mid[1], z=mid[2])
-            qx, qy, qz, qw = _axis_quaternion(axis / length)
-            m.pose.orientation.x, m.pose.orientation.y = qx, qy
-            m.pose.orientation.z, m.pose.orientation.w = qz, qw
-            out.append(m)
-            for e, p in enumerate((p1, p2)):
-                cap = _marker(0.0, ns, base + 1 + e, Marker.SPHERE, 2.0 * r, color)
-                cap.pose.position = Point(x=p[0], y=p[1], z=p[2])
-                out.append(cap)
-        elif kind == "box":
-            m = _marker(0.0, ns, base, Marker.CUBE, 1.0, color)
-            m.pose.position = Point(x=geo[0][0], y=geo[0][1], z=geo[0][2])
-            m.scale.x, m.scale.y, m.scale.z = (float(v) for v in geo[1])
-            out.append(m)
-        else:
-            raise ValueError(f"solid_markers: unknown shape {kind!r}")
-    return out
 
 
 def _line_points(lines: np.ndarray) -> list[Point]:

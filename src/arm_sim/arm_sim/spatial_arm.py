@@ -27,7 +27,6 @@ planar arms').
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -39,11 +38,13 @@ from arm_sim.kernels import place_segments
 from arm_sim.model import ArmTerms, check_vector
 from arm_sim.robot_files import resolve
 from arm_sim.robot_model import RobotModel
+from arm_sim.urdf_chain import UrdfChainError, chain, child_link, is_ancestor, urdf_joints
 
 __all__ = ["SPATIAL_COORDINATES", "LinkMotion", "SpatialArm", "UrdfChainError", "urdf_joints"]
 
+# the URDF's chain: checked, and walked (arm_sim.urdf_chain)
+
 SPATIAL_COORDINATES = ("x", "y", "z", "rx", "ry", "rz")
-MOVABLE = ("revolute", "continuous", "prismatic")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -61,64 +62,6 @@ class LinkMotion(NamedTuple):
     joint: np.ndarray
     S: np.ndarray
     dS: np.ndarray
-
-
-class UrdfChainError(ValueError):
-    """A URDF this model cannot take, or names that are not in it; the message says why."""
-
-
-def urdf_joints(text: str) -> list[dict]:
-    """The joints of a URDF document (name, type, parent, child, mimic), checked for a
-    fixed-base tree (UrdfChainError with the reason)."""
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise UrdfChainError(f"not a URDF document: {exc}") from exc
-    if root.tag != "robot":
-        raise UrdfChainError(f"not a URDF document: the root element is <{root.tag}>, not <robot>")
-    links = [link.get("name") for link in root.findall("link")]
-    joints = []
-    for j in root.findall("joint"):
-        mimic = j.find("mimic")
-        joints.append(
-            {
-                "name": j.get("name"),
-                "type": j.get("type"),
-                "parent": j.find("parent").get("link") if j.find("parent") is not None else None,
-                "child": j.find("child").get("link") if j.find("child") is not None else None,
-                "mimic": mimic.get("joint") if mimic is not None else None,
-            }
-        )
-    floating = [j["name"] for j in joints if j["type"] in ("floating", "planar")]
-    if floating:
-        raise UrdfChainError(
-            f"joints {floating} are floating or planar: a floating base is not a fixed-base "
-            "arm (fix the base to the world, or leave those joints out)"
-        )
-    unknown = [j["name"] for j in joints if j["type"] not in (*MOVABLE, "fixed")]
-    if unknown:
-        raise UrdfChainError(f"joints {unknown}: unknown joint type(s)")
-    undeclared = [
-        f"{j['name']}: {end} link {j[end]!r}"
-        for j in joints
-        for end in ("parent", "child")
-        if j[end] not in links
-    ]
-    if undeclared:
-        raise UrdfChainError(f"links not declared: {undeclared}")
-    children: dict[str, list[str]] = {}
-    for j in joints:
-        children.setdefault(j["child"], []).append(j["name"])
-    loops = {link: js for link, js in children.items() if len(js) > 1}
-    if loops:
-        raise UrdfChainError(
-            f"a closed loop: links {sorted(loops)} are each the child of several joints "
-            f"({loops}); a serial arm is a tree"
-        )
-    roots = [link for link in links if link not in children]
-    if len(roots) != 1:
-        raise UrdfChainError(f"expected one root link, found {roots}")
-    return joints
 
 
 class SpatialArm(RobotModel):
@@ -148,7 +91,7 @@ class SpatialArm(RobotModel):
                     f"arm.end_effector: no frame {end_effector!r} in {path.name}; frames: {frames}"
                 )
             parent = full.frames[full.getFrameId(end_effector)].parentJoint
-            controlled = [full.names[j] for j in _chain(full, parent)]
+            controlled = [full.names[j] for j in chain(full, parent)]
         else:
             controlled = [n for n in movable if n not in mimics]
         if not controlled:
@@ -168,12 +111,12 @@ class SpatialArm(RobotModel):
             )
         ids = [full.getJointId(n) for n in controlled]
         for a, b in zip(ids, ids[1:]):
-            if not _is_ancestor(full, a, b):
-                chain = [full.names[i] for i in _chain(full, ids[-1])]
+            if not is_ancestor(full, a, b):
+                path = [full.names[i] for i in chain(full, ids[-1])]
                 raise UrdfChainError(
                     f"arm.joints: {controlled} are not one chain from base to tip, in order "
                     f"({full.names[a]} is not before {full.names[b]} on a path); the chain to "
-                    f"{controlled[-1]} is {chain}"
+                    f"{controlled[-1]} is {path}"
                 )
         locked_values = {}
         q_full = pin.neutral(full)
@@ -211,7 +154,7 @@ class SpatialArm(RobotModel):
             raise UrdfChainError(f"internal: reduced joints {self._names} != {controlled}")
         self._continuous = model.nq != model.nv
         self._neutral = pin.neutral(model)
-        frame = end_effector or _child_link(declared, controlled[-1])
+        frame = end_effector or child_link(declared, controlled[-1])
         if not model.existFrame(frame):
             frames = sorted({f.name for f in model.frames})
             raise UrdfChainError(
@@ -451,28 +394,3 @@ class SpatialArm(RobotModel):
             for arr in t:
                 arr.flags.writeable = False
         return t
-
-
-def _is_ancestor(model, a: int, b: int) -> bool:
-    """Whether joint ``a`` is on the path from the root to joint ``b`` (and not ``b``)."""
-    j = model.parents[b]
-    while j > 0:
-        if j == a:
-            return True
-        j = model.parents[j]
-    return False
-
-
-def _chain(model, j: int) -> list[int]:
-    out = []
-    while j > 0:
-        out.append(j)
-        j = model.parents[j]
-    return out[::-1]
-
-
-def _child_link(joints: list[dict], name: str) -> str:
-    for j in joints:
-        if j["name"] == name:
-            return j["child"]
-    raise UrdfChainError(f"no joint {name!r}")

@@ -29,6 +29,13 @@ import numpy as np
 
 from arm_msgs_py.paramspec import ParamError, ParamSpec, check_params
 from arm_sim import kernels
+from arm_sim.solids import (
+    SPATIAL_SHAPES,
+    capsule_clearances,
+    parse_shapes,
+    point_segment_distance,
+    primitives,
+)
 
 __all__ = [
     "SPATIAL_SHAPES",
@@ -116,39 +123,6 @@ WORLD_PARAMS = (
 WORLD_NAMES = frozenset(s.name for s in WORLD_PARAMS)
 
 
-# the 3D shapes: parameter, numbers per shape, their meaning
-SPATIAL_SHAPES = {
-    "spheres": (4, "x y z r"),
-    "capsules": (7, "x1 y1 z1 x2 y2 z2 r"),
-    "boxes": (6, "cx cy cz sx sy sz"),
-}
-
-
-def parse_shapes(kind: str, flat: Sequence[float]) -> np.ndarray:
-    """``(k, width)`` shapes of ``obstacles.<kind>`` (spheres, capsules, boxes), checked:
-    ParamError with the reason."""
-    width, fields = SPATIAL_SHAPES[kind]
-    name = f"obstacles.{kind}"
-    arr = np.asarray(list(flat), dtype=float)
-    if arr.ndim != 1 or arr.size % width != 0:
-        raise ParamError(
-            f"{name}: expected a flat list of {width} numbers per shape ({fields}), got "
-            f"{arr.size} numbers"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise ParamError(f"{name}: values must be finite")
-    shapes = arr.reshape(-1, width)
-    if kind == "boxes":
-        bad = np.flatnonzero(np.any(shapes[:, 3:] <= 0.0, axis=1))
-        what = "sizes must be > 0"
-    else:
-        bad = np.flatnonzero(shapes[:, -1] <= 0.0)
-        what = "radius must be > 0"
-    if bad.size:
-        raise ParamError(f"{name}: shape(s) {bad.tolist()}: {what} [m]")
-    return shapes
-
-
 def parse_segments(flat: Sequence[float]) -> np.ndarray:
     """``(k, 4)`` segments from the flat parameter ``obstacles.segments`` (x1 y1 x2 y2 ...)."""
     arr = np.asarray(list(flat), dtype=float)
@@ -204,34 +178,6 @@ def safety_band_outline(
         out.append(tuple(p1 + beta * np.array([math.cos(ang), math.sin(ang)])))
     out.append(out[0])
     return out
-
-
-def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance of points p to segments a-b (broadcast over leading axes)."""
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.sum(ab * ab, axis=-1), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
-
-
-def _point_box(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Distance of points p to an axis-aligned box (0 inside)."""
-    return np.linalg.norm(p - np.clip(p, lo, hi), axis=-1)
-
-
-def _min_along(a: np.ndarray, b: np.ndarray, dist, iters: int = 80) -> np.ndarray:
-    """The least ``dist(a + t (b - a))`` over ``t`` in [0, 1], for a distance convex in
-    the point (to a convex set): a golden-section search on every segment at once."""
-    g = 0.5 * (math.sqrt(5.0) - 1.0)
-    lo, hi = np.zeros(a.shape[:-1]), np.ones(a.shape[:-1])
-    for _ in range(iters):
-        t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        f1 = dist(a + t1[..., None] * (b - a))
-        f2 = dist(a + t2[..., None] * (b - a))
-        left = f1 <= f2
-        hi = np.where(left, t2, hi)
-        lo = np.where(left, lo, t1)
-    ends = np.minimum(dist(a), dist(b))
-    return np.minimum(dist(a + (0.5 * (lo + hi))[..., None] * (b - a)), ends)
 
 
 def _crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -320,42 +266,14 @@ class Obstacles:
         )
 
     def primitives(self, floor_size: float = 2.0) -> list[tuple]:
-        """The 3D obstacles as drawn (:func:`arm_msgs_py.convert.solid_markers`): each
-        shape, then each grown by the safety distance (its band); the floor as a thin
-        slab of ``floor_size`` [m] square under its plane."""
-        out = []
-        for band in (False, True):
-            g = self.safety_distance if band else 0.0
-            out += [("sphere", s[:3], s[3] + g, band) for s in self.spheres]
-            out += [("capsule", c[:3], c[3:6], c[6] + g, band) for c in self.capsules]
-            out += [("box", b[:3], b[3:] + 2.0 * g, band) for b in self.boxes]
-            if self.floor:
-                top = self.floor_z + g
-                out.append(("box", (0.0, 0.0, top - 0.005), (floor_size, floor_size, 0.01), band))
-        return out
+        """The 3D obstacles as drawn, with their bands (:func:`arm_sim.solids.primitives`)."""
+        return primitives(self, floor_size)
 
     def capsule_distances(self, a: np.ndarray, b: np.ndarray, radius: np.ndarray) -> np.ndarray:
-        """``(K, m, k)``: the clearance between each of ``m`` capsules (axis ``a -> b``,
-        ``(K, m, 3)``, radii ``(m,)``) and each 3D obstacle (:meth:`solid_names`' order),
-        surface to surface [m], negative where they overlap.  Plain numpy, by a method of
-        its own (a golden-section search along the axis), independent of the controller's
-        closed-form kernel."""
-        a = np.asarray(a, dtype=float).reshape(-1, np.shape(a)[-2], 3)
-        b = np.asarray(b, dtype=float).reshape(a.shape)
-        rad = np.asarray(radius, dtype=float).reshape(1, -1)
-        cols = []
-        for c in self.spheres:
-            cols.append(_min_along(a, b, lambda p, c=c: np.linalg.norm(p - c[:3], axis=-1)) - c[3])
-        for c in self.capsules:
-            cols.append(_min_along(a, b, lambda p, c=c: _point_segment(p, c[:3], c[3:6])) - c[6])
-        for c in self.boxes:
-            lo, hi = c[:3] - 0.5 * c[3:], c[:3] + 0.5 * c[3:]
-            cols.append(_min_along(a, b, lambda p, lo=lo, hi=hi: _point_box(p, lo, hi)))
-        if self.floor:
-            cols.append(np.minimum(a[..., 2], b[..., 2]) - self.floor_z)
-        if not cols:
-            return np.zeros((*a.shape[:2], 0))
-        return np.stack(cols, axis=-1) - rad[..., None]
+        """``(K, m, k)``: the clearance of each of ``m`` capsules (axes ``a -> b`` ``(K, m,
+        3)``, radii ``(m,)``) to each 3D obstacle, surface to surface [m]
+        (:func:`arm_sim.solids.capsule_clearances`, independent of the controller's)."""
+        return capsule_clearances(self, a, b, radius)
 
     def distances(self, points: np.ndarray) -> np.ndarray:
         """(K, k) distance of each point (K, 2) to each obstacle [m]."""
@@ -389,10 +307,10 @@ class Obstacles:
             else:
                 d = np.minimum.reduce(
                     [
-                        _point_segment(a, c, e),
-                        _point_segment(b, c, e),
-                        _point_segment(c, a, b),
-                        _point_segment(e, a, b),
+                        point_segment_distance(a, c, e),
+                        point_segment_distance(b, c, e),
+                        point_segment_distance(c, a, b),
+                        point_segment_distance(e, a, b),
                     ]
                 )
                 d[_crossing(a, b, c, e)] = 0.0
