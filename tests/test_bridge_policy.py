@@ -93,5 +93,7 @@ def test_a_client_may_fetch_exactly_the_meshes_the_robot_description_names():
     assert assets.refusal("package://pkg/meshes/a.stl") is None
     assert "not a mesh" in assets.refusal("package://pkg/urdf/r.urdf")
     assert "not a mesh" in assets.refusal("file:///etc/passwd")
-    assert assets.describe("not xml") == 0  # a broken description allows nothing
-    assert assets.refusal("package://pkg/meshes/a.dae") is not None
+    assert assets.describe("not xml") == 0  # a broken description names nothing more
+    # a second robot's description (another simulator on the graph) adds its own
+    assert assets.describe('<robot name="p"><link name="l"/></robot>') == 0
+    assert assets.refusal("package://pkg/meshes/a.dae") is None

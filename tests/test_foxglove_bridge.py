@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 import socket
 import subprocess
 import threading
@@ -351,7 +352,14 @@ def test_the_bridge_serves_the_meshes_the_robot_description_names_and_nothing_el
         client = connect(f"ws://127.0.0.1:{port}", bridge)
         assert client.wait_for(lambda: client.server_info is not None, 10.0)
         assert "assets" in client.server_info.get("capabilities", []), client.server_info
-        assert bridge.wait_for("mesh file(s) a client may fetch", timeout=60), bridge.text()
+        # the Panda's description heard (another graph's planar arm, with no meshes, may
+        # be on this domain too: this module's live q5)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not re.search(
+            r"[1-9]\d* mesh file\(s\) named", bridge.text()
+        ):
+            time.sleep(0.1)
+        assert re.search(r"[1-9]\d* mesh file\(s\) named", bridge.text()), bridge.text()
         status, error, data = client.fetch_asset(mesh)
         assert status == 0, error
         assert data == resolve(mesh).read_bytes()

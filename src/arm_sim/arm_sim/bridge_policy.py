@@ -17,25 +17,24 @@ HOLD_DEPTH = 10  # messages kept per channel meanwhile (the ROS publisher's dept
 class AssetPolicy:
     """The files a client may fetch (Foxglove's ``fetchAsset``: the URDF layer loads the
     meshes the robot's description names): exactly the ``filename`` of every ``<mesh>``
-    in the newest ``/robot_description``, by the URI written there; nothing else on the
-    host."""
+    in a ``/robot_description`` heard (every robot of the graph: each simulator
+    publishes its own), by the URI written there; nothing else on the host."""
 
     def __init__(self) -> None:
         self.allowed: frozenset[str] = frozenset()
 
     def describe(self, urdf: str) -> int:
-        """Take a new robot description; how many files it names."""
+        """Take a robot description (one that is not a URDF names nothing); how many
+        files it names."""
         import xml.etree.ElementTree as ET
 
         try:
             root = ET.fromstring(urdf)
         except ET.ParseError:
-            self.allowed = frozenset()
             return 0
-        self.allowed = frozenset(
-            m.get("filename") for m in root.iter("mesh") if m.get("filename")
-        )  # replaced whole: the SDK's threads read it
-        return len(self.allowed)
+        named = {m.get("filename") for m in root.iter("mesh") if m.get("filename")}
+        self.allowed = self.allowed | named  # replaced whole: the SDK's threads read it
+        return len(named)
 
     def refusal(self, uri: str) -> str | None:
         """Why ``uri`` is not served (None: it is)."""

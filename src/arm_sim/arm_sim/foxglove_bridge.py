@@ -304,7 +304,10 @@ class FoxgloveBridge(Node):
     # ------------------------------------------------------------------ assets
     def _on_description(self, msg) -> None:
         count = self.assets.describe(msg.data)
-        self.get_logger().info(f"robot description: {count} mesh file(s) a client may fetch")
+        self.get_logger().info(
+            f"robot description: {count} mesh file(s) named, {len(self.assets.allowed)} a "
+            "client may fetch"
+        )
 
     def _fetch_asset(self, uri: str) -> bytes | None:
         """The SDK's asset handler (its own thread): the bytes of a mesh the robot
