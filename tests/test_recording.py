@@ -237,8 +237,10 @@ def test_recorder_killed_leaves_finished_chunks_that_recover(tmp_path):
     bag = tmp_path / "bag"
     ctrl, sim, rec = _realtime_graph(tmp_path, bag)
     try:
-        # markers every tick: well over the 1 MiB chunk size in a few seconds
-        deadline = time.monotonic() + 30
+        # markers every tick: well over the 1 MiB chunk size in a few seconds of an idle
+        # machine; on one core shared with a busy loop the real-time graph and the
+        # recorder get half of it (2.5 MiB in 30 s): the wait ends on the size, bounded
+        deadline = time.monotonic() + 120
         mcap = bag / "bag.mcap"
         while time.monotonic() < deadline and (
             not mcap.exists() or mcap.stat().st_size < 3 * 2**20
