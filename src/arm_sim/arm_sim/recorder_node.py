@@ -33,7 +33,6 @@ from pathlib import Path
 import yaml
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.typesys import Stores, get_typestore
@@ -67,6 +66,7 @@ RECORD_LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+MATCH_POLL_S = 0.02  # how often the start rule reads the readers' matched writers [s]
 WAIT_LOG_S = 10.0  # say once what the start is still waiting for, after this long [s]
 DRAIN_QUIET_S = 0.3  # no message for this long [s]: everything queued has been taken
 
@@ -102,7 +102,6 @@ class RecorderNode(Node):
         self.failed = ""  # why the recording stopped ("": it did not)
         self.last_message_wall = time.monotonic()
         self.cpu_start: float | None = None  # the process's CPU time at the first message
-        self.lost = dict.fromkeys(topics, 0)  # what the DDS readers reported lost, by topic
         for topic in topics:
             self.connections[topic] = self.writer.add_connection(
                 topic,
@@ -115,16 +114,17 @@ class RecorderNode(Node):
         for topic in topics:
             if topic != names.JOINT_STATES or self.start.open:
                 self._subscribe(topic)
-        for topic, sub in list(self.subs.items()):  # matched before the event was heard
-            self._on_matched(topic, sub.get_publisher_count())
         held = "" if self.start.open else f"; {names.JOINT_STATES} once {self.start.describe()} "
         self.get_logger().info(
             f"recording {len(topics)} topics to {self.path}"
             + (held + "have a publisher" if held else "")
         )
-        self.wait_logged = False
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.wait_timer = self.create_timer(WAIT_LOG_S, self._say_waiting, clock=wall)
+        # the readers' matched writers, polled until the start is open (then never again:
+        # no per-message cost, as event handlers on every reader would add)
+        self.match_timer = self.create_timer(MATCH_POLL_S, self._poll_matches, clock=wall)
+        self._poll_matches()
 
     def _subscribe(self, topic: str) -> None:
         msgtype = names.TOPIC_TYPES[topic]
@@ -135,19 +135,22 @@ class RecorderNode(Node):
             lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
             RECORD_LATCHED_QOS if _offers_history(topic) else RECORD_QOS,
             raw=True,
-            event_callbacks=SubscriptionEventCallbacks(
-                matched=lambda status, topic=topic: self._on_matched(topic, status.current_count),
-                message_lost=lambda status, topic=topic: self._on_lost(topic, status),
-            ),
         )
 
-    def _on_matched(self, topic: str, publishers: int) -> None:
-        if self.start.matched(topic, publishers) and names.JOINT_STATES in self.connections:
-            self._subscribe(names.JOINT_STATES)
-            self.get_logger().info(
-                f"every topic of wait_for_publishers has a publisher: recording "
-                f"{names.JOINT_STATES} (the simulator may start)"
-            )
+    def _poll_matches(self) -> None:
+        if self.start.open:
+            self.match_timer.cancel()
+            return
+        for topic in sorted(self.start.waiting):
+            if self.start.matched(topic, self.subs[topic].get_publisher_count()):
+                self.match_timer.cancel()
+                if names.JOINT_STATES in self.connections:
+                    self._subscribe(names.JOINT_STATES)
+                    self.get_logger().info(
+                        f"every topic of wait_for_publishers has a publisher: recording "
+                        f"{names.JOINT_STATES} (the simulator may start)"
+                    )
+                return
 
     def _say_waiting(self) -> None:
         self.wait_timer.cancel()
@@ -157,14 +160,6 @@ class RecorderNode(Node):
                 f"{names.JOINT_STATES} is not subscribed to, so a simulator waiting for this "
                 "recorder does not start; is every node of the graph running?"
             )
-
-    def _on_lost(self, topic: str, status) -> None:
-        self.lost[topic] += status.total_count_change
-        self.get_logger().warning(
-            f"{topic}: {status.total_count_change} message(s) lost before the recorder took "
-            f"them ({status.total_count} in all): the bag misses them",
-            throttle_duration_sec=5.0,
-        )
 
     def drain_pending(self) -> bool:
         """Messages are still coming (taken within the last DRAIN_QUIET_S): when the graph
@@ -229,11 +224,9 @@ class RecorderNode(Node):
             total = sum(self.counts.values())
             cpu = time.process_time() - (self.cpu_start or time.process_time())
             size = sum(f.stat().st_size for f in self.path.glob("*.mcap"))
-            lost = {t: n for t, n in self.lost.items() if n}
             self.get_logger().info(
                 f"wrote {total} messages to {self.path}: {size / 2**20:.2f} MiB, "
                 f"{cpu:.2f} s of CPU while recording"
-                + (f"; LOST (reported by DDS) {lost}" if lost else "")
             )
 
     def destroy_node(self) -> None:

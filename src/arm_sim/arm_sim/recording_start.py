@@ -7,7 +7,8 @@ recorder may discover the controller's writers seconds after the simulator start
 bag would lack the run's first commands.  So a recorder told which topics must be
 recorded from their first message (``wait_for_publishers``; bringup names the control
 topics of the nodes it starts, :data:`arm_msgs_py.names.LOOP_TOPICS`) subscribes to
-``/joint_states`` only once each of them has a matched publisher: the start then waits
+``/joint_states`` only once each of them has a matched publisher (it polls its readers'
+matched counts until then): the start then waits
 for the recording, whatever the machine's speed.
 """
 
