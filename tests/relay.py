@@ -14,6 +14,7 @@ import heapq
 import os
 import random
 import select
+import signal
 import socket
 import sys
 import time
@@ -25,8 +26,15 @@ def clear_udp_checksum(frame: bytes) -> bytes:
     """An IPv4/UDP frame with its UDP checksum set to 0 ("none", valid over IPv4).  A
     veth hands a packet socket its frames before the checksum is filled in (the offload
     is left to hardware that is not there), so a frame sent on as captured would be
-    dropped by the receiver for a bad checksum."""
+    dropped by the receiver for a bad checksum.
+
+    Only a datagram's first fragment carries the UDP header: the others are payload from
+    their first byte on and pass as they are (clearing "the checksum" of one would
+    overwrite two bytes of the datagram: a large RTPS message, such as a discovery
+    announcement, would arrive corrupted and be dropped)."""
     if len(frame) < 42 or frame[12:14] != b"\x08\x00" or frame[23] != 17:
+        return frame
+    if ((frame[20] & 0x1F) << 8 | frame[21]) != 0:  # a fragment offset: not the first
         return frame
     ihl = (frame[14] & 0x0F) * 4
     at = 14 + ihl + 6
@@ -58,11 +66,13 @@ def main(argv=None) -> int:
     queue: list[tuple[float, int, socket.socket, bytes]] = []
     seq = 0
     end = time.monotonic() + args.duration
-    counts = {"forwarded": 0, "dropped": 0}
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    counts = {"forwarded": 0, "dropped": 0, "fragments": 0}
     print(f"relay {args.a} <-> {args.b}: delay {args.delay_ms} ms, loss {args.loss}", flush=True)
     while True:
         now = time.monotonic()
-        if now >= end:
+        if now >= end or stop:
             break
         while queue and queue[0][0] <= now:
             _, _, out, frame = heapq.heappop(queue)
@@ -89,6 +99,8 @@ def main(argv=None) -> int:
                     counts["dropped"] += 1
                     continue
                 seq += 1
+                if frame[12:14] == b"\x08\x00" and frame[20:22] not in (b"\x00\x00", b"\x40\x00"):
+                    counts["fragments"] += 1  # a piece of a datagram larger than the MTU
                 out = other[s.fileno()]
                 heapq.heappush(
                     queue, (time.monotonic() + delay, seq, out, clear_udp_checksum(frame))

@@ -85,7 +85,9 @@ def graph(hosts, placement, tag, duration, realtime=False, during=None, timeout=
         if during is not None:
             assert sim.wait_for("starting:", 60.0), sim.text()[-2000:]
             during(procs)
-        assert sim.wait_for("reached after", timeout), sim.text()[-3000:]
+        assert sim.wait_for("reached after", timeout), (
+            sim.text()[-3000:] + "\n--- controller ---\n" + procs["controller"].text()[-3000:]
+        )
     finally:
         for name in ("simulator", "controller", "trajectory", "recorder"):
             procs[name].stop()
@@ -240,7 +242,10 @@ def test_real_time_across_hosts_with_delay(hosts, delay_ms):
     s = summary(procs["simulator"].text())
     # the simulator stepped on through the link without a fault (how many of its ticks were
     # late depends on the machine and the relay's CPU: make multihost prints the figures)
-    assert s["ticks"] > 0 and "applying the safe torque" not in procs["simulator"].text(), s
+    assert s["ticks"] > 0 and "applying the safe torque" not in procs["simulator"].text(), (
+        s,
+        procs["controller"].text()[-3000:],
+    )
     FIGURES[f"real time three hosts, {delay_ms:g} ms each way"] = s
 
 

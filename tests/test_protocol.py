@@ -601,6 +601,23 @@ def test_the_simulator_is_reported_lost_and_back():
     assert not loop.simulator_lost and out.logs[-1] == ("info", "states are back: commanding again")
 
 
+def test_a_simulator_that_sends_its_state_again_is_not_lost():
+    """A lockstep simulator waiting for its answer sends the same state once a second: it
+    is there (no "simulator lost"), and a lost one that sends it again is back."""
+    loop, out, clock = make_loop()  # a setpoint expected: the state waits for it
+    loop.state(0, Q0, QD, clock_ns=0)
+    for _ in range(5):
+        clock.now += 0.9
+        loop.state(0, Q0, QD, clock_ns=0)
+        loop.watch()
+    assert not loop.simulator_lost and not any(level == "error" for level, _ in out.logs)
+    clock.now += 1.5
+    loop.watch()
+    assert loop.simulator_lost
+    loop.state(0, Q0, QD, clock_ns=0)
+    assert not loop.simulator_lost and out.logs[-1] == ("info", "states are back: commanding again")
+
+
 def test_a_stale_clock_does_not_stop_the_states_that_follow_the_last_one():
     """After a stall the controller's /clock lags: the next states are still answered (a
     lockstep simulator publishes no /clock while it waits for that answer)."""

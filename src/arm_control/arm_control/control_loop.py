@@ -108,7 +108,9 @@ class ControlLoop:
         t = stamp_ns / 1e9
         if stamp_ns == self.last_state_ns:
             # the simulator sent it again (a state or the answer lost on the way): the
-            # same answer again, or, still waiting for its setpoint, nothing yet
+            # same answer again, or, still waiting for its setpoint, nothing yet; the
+            # simulator is there all the same
+            self._heard()
             if self.pending is None and self._answer is not None and self._answer[0] == stamp_ns:
                 self.out.resend(stamp_ns, self._answer[1])
             return None
@@ -123,16 +125,20 @@ class ControlLoop:
                 f"stamp {t:.9f} s is from the future (clock at {clock_ns / 1e9:.9f} s)",
             )
         self.last_state_ns = stamp_ns
-        now = self.clock()
-        self.last_state_wall = now
-        if self.simulator_lost:
-            self.simulator_lost = False
-            self.out.log("info", "states are back: commanding again")
+        now = self._heard()
         if self.pending is not None:  # a newer state replaces one still waiting
             self._process(give_up=True)
         self.pending = (stamp_ns, t, q, qd, now)
         self._process()
         return None
+
+    def _heard(self) -> float:
+        """A state came (new, or the last one again): the simulator is there."""
+        now = self.last_state_wall = self.clock()
+        if self.simulator_lost:
+            self.simulator_lost = False
+            self.out.log("info", "states are back: commanding again")
+        return now
 
     def setpoint(self, stamp_ns: int, ref: Reference) -> None:
         """A parsed setpoint for the state stamped ``stamp_ns``."""
