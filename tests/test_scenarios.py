@@ -127,7 +127,7 @@ def test_offline_command_line_rejects_a_bad_scenario(tmp_path, capsys):
         ("trajectory", "num_joints", 4, "disagree on the arm's number of joints"),
         ("trajectory", "arm.link_lengths", [1.0, 1.0, 0.5], "its arm puts the end effector"),
         ("planner", "speed", 1.0, "unknown section"),
-        ("controller", "arm.link_lengths", [1.0, 1.0], "expected 2 values"),
+        ("controller", "arm.link_lengths", [1.0, 1.0], r"arm.link_lengths has 2 entries"),
         ("trajectory", "coordinates", ["joint1", "z"], "unknown"),
         ("trajectory", "waypoints", [0.0, 1.0, 2.0], "waypoints"),
         ("trajectory", "times", [0.0, 0.0], "times"),
@@ -166,7 +166,47 @@ def test_every_problem_of_a_scenario_is_reported_at_once_with_the_fix():
 def test_friction_of_the_wrong_length_names_its_full_parameter():
     scen = copy.deepcopy(scenario("q4_task_hierarchy"))
     scen.common["friction.viscous"] = [0.1, 0.1]
-    with pytest.raises(ParamError, match=r"friction\.viscous: expected 3 values"):
+    with pytest.raises(ParamError, match=r"needs 3 values .*: friction\.viscous has 2$"):
+        check_scenario(scen)
+
+
+def test_a_joint_count_change_lists_every_array_of_another_length_in_one_run():
+    """Four link lengths and nothing else: one run names the source of the number (the
+    link lengths) and every per-joint array that still has three values, defaults
+    flagged, in each node's terms; a bad value elsewhere is reported in the same run."""
+    scen = copy.deepcopy(scenario("q4_task_hierarchy"))
+    scen.common["arm.link_lengths"] = [1.0, 1.0, 1.0, 0.5]
+    scen.sections["controller"]["tasks.posture.target"] = [0.1, 0.2]
+    scen.sections["controller"]["tasks.joint.kp"] = -1.0
+    with pytest.raises(ParamError) as err:
+        check_scenario(scen)
+    lines = str(err.value).splitlines()
+    sim = next(line for line in lines if line.startswith("simulator: the arm has 4 joints"))
+    assert "(arm.link_lengths has 4 entries)" in sim
+    for field in ("arm.link_masses", "arm.com_fractions", "arm.link_inertias",
+                  "friction.viscous", "friction.coulomb", "initial_positions"):  # fmt: skip
+        assert f"{field} has 3" in sim, (field, sim)
+    assert "torque_limits" not in sim or "torque_limits has 3" in sim
+    ctl = next(line for line in lines if line.startswith("controller: the arm has 4 joints"))
+    assert "tasks.posture.target has 2" in ctl and "arm.link_masses has 3" in ctl
+    assert any(line.startswith("controller: tasks.joint.kp: must be >=") for line in lines)
+    # fixed as the line says, every node agrees
+    four = {"arm.link_masses": [1.0] * 4, "arm.com_fractions": [0.5] * 4,
+            "arm.link_inertias": [0.08] * 4, "initial_positions": [0.1] * 4}  # fmt: skip
+    for name in ("friction.viscous", "friction.coulomb", "friction.static", "torque_limits"):
+        if scen.common.get(name):
+            four[name] = [scen.common[name][0]] * 4
+    scen.common.update(four)
+    scen.sections["controller"]["tasks.posture.target"] = []
+    scen.sections["controller"]["tasks.joint.kp"] = 10.0
+    built = check_scenario(scen)
+    assert built["simulator"].physics.arm.n == built["controller"].controller.arm.n == 4
+
+
+def test_a_default_of_another_length_is_said_to_be_the_default():
+    scen = Scenario()
+    scen.common["arm.link_lengths"] = [1.0, 1.0]
+    with pytest.raises(ParamError, match=r"arm\.link_masses has 3 \(its default\)"):
         check_scenario(scen)
 
 

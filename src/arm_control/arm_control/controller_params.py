@@ -13,7 +13,7 @@ from arm_control.controller import CONTROL_LAW_PARAMS, Controller
 from arm_control.setpoint_buffer import WAITS, SetpointBuffer
 from arm_msgs_py.paramspec import NodeParameters, ParamSpec
 from arm_msgs_py.paramtypes import as_flat
-from arm_sim.arm_params import arm_joints
+from arm_sim.arm_params import arm_joints, per_joint_problems
 
 __all__ = [
     "CONTROLLER",
@@ -132,4 +132,5 @@ CONTROLLER = NodeParameters(
     (*CONTROL_LAW_PARAMS, *CONTROLLER_NODE_OPTIONS),
     _build_controller,
     arm_joints,
+    per_joint_problems,
 )

@@ -11,7 +11,7 @@ from arm_control.schedule import ScheduleOutputs, SetpointSchedule
 from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_control.trajectories import KINDS, Trajectory
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
-from arm_sim.arm_params import ARM_PARAMS, arm_from_params, arm_joints
+from arm_sim.arm_params import ARM_PARAMS, arm_from_params, arm_joints, per_joint_problems
 from arm_sim.robot_model import RobotModel
 from arm_sim.world import WORLD_PARAMS, Obstacles
 
@@ -167,4 +167,6 @@ def trajectory_joints(p: Mapping[str, Any]) -> int:
     return int(p["num_joints"]) or arm_joints(p)
 
 
-TRAJECTORY = NodeParameters("trajectory", TRAJECTORY_PARAMS, _build_trajectory, trajectory_joints)
+TRAJECTORY = NodeParameters(
+    "trajectory", TRAJECTORY_PARAMS, _build_trajectory, trajectory_joints, per_joint_problems
+)

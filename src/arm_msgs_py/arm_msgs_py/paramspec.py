@@ -74,6 +74,13 @@ class ParamSpec:
     high: float | None = None
     choices: tuple[str, ...] | None = None
     read_only: bool = False
+    # an array of one value per joint of the arm: "each" (exactly that many), or
+    # "each_or_none" (that many, or [] for the description's meaning of none)
+    per_joint: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.per_joint not in (None, "each", "each_or_none"):
+            raise ValueError(f"{self.name}: per_joint must be 'each' or 'each_or_none'")
 
     def check(self, value: Any) -> Any:
         """The value converted to this type, or ParamError naming the parameter."""
@@ -150,8 +157,20 @@ def check_params(
     in a scenario file must not be silently ignored).  Every problem is reported at
     once, one per line: each unknown name with a "did you mean", each bad value.
     """
+    out, problems, _ = _checked(specs, values, strict)
+    if problems:
+        raise ParamError("\n".join(problems))
+    return out
+
+
+def _checked(
+    specs: tuple[ParamSpec, ...], values: Mapping[str, Any], strict: bool
+) -> tuple[dict[str, Any], list[str], frozenset[str]]:
+    """(the values that passed over the defaults, every problem, the names of the bad
+    values)."""
     by_name = {s.name: s for s in specs}
     problems = []
+    bad: set[str] = set()
     if strict:
         for k in sorted(k for k in values if k not in by_name and k not in ROS_PARAMETERS):
             problems.append(f"unknown parameter {k!r}{did_you_mean(k, by_name)}")
@@ -162,9 +181,8 @@ def check_params(
                 out[k] = by_name[k].check(v)
             except ParamError as exc:
                 problems.append(str(exc))
-    if problems:
-        raise ParamError("\n".join(problems))
-    return out
+                bad.add(k)
+    return out, problems, frozenset(bad)
 
 
 @dataclass(frozen=True)
@@ -175,13 +193,17 @@ class NodeParameters:
     raises ParamError where values do not fit together (an arm whose arrays
     differ in length, a task that needs an obstacle, ...); ``joints(values)``
     says how many arm joints the node is configured for (None: it does not
-    care), so a scenario can check that its nodes agree.
+    care), so a scenario can check that its nodes agree.  ``cross_check(specs,
+    values, given)`` lists the problems of values that must fit together (every
+    one, before ``build`` stops at the first): ``given``, the names set (not defaulted);
+    ``bad``, those whose values failed (left out of ``values``: their defaults there).
     """
 
     node: str
     specs: tuple[ParamSpec, ...]
     build: Callable[[Mapping[str, Any]], Any] | None = None
     joints: Callable[[Mapping[str, Any]], int] | None = None
+    cross_check: Callable[..., list[str]] | None = None
     names: frozenset[str] = field(init=False)
     Values: type = field(init=False, repr=False)  # the typed, frozen values (paramtypes)
 
@@ -200,13 +222,14 @@ class NodeParameters:
 
     def check(self, values: Mapping[str, Any], strict: bool = True) -> dict[str, Any]:
         """Defaults overridden by ``values``, each checked (see :func:`check_params`);
-        every problem on its own line, prefixed with the node's name."""
-        try:
-            return check_params(self.specs, values, strict)
-        except ParamError as exc:
-            raise ParamError(
-                "\n".join(f"{self.node}: {line}" for line in str(exc).splitlines())
-            ) from exc
+        every problem on its own line, prefixed with the node's name, the
+        :attr:`cross_check` ones among them."""
+        out, problems, bad = _checked(self.specs, values, strict)
+        if self.cross_check is not None:
+            problems += self.cross_check(self.specs, out, frozenset(values), bad)
+        if problems:
+            raise ParamError("\n".join(f"{self.node}: {line}" for line in problems))
+        return out
 
     def validate(self, values: Mapping[str, Any], strict: bool = True) -> Any:
         """Check every value, then build the core objects (ParamError with the reason)."""

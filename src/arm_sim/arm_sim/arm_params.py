@@ -30,6 +30,7 @@ __all__ = [
     "arm_joints",
     "arm_values",
     "joint_limits",
+    "per_joint_problems",
 ]
 
 # The seed's arm: three 1 m uniform rods of 1 kg (I = m l^2 / 12 about the centre).
@@ -49,6 +50,7 @@ ARM_PARAMS = (
         "link masses m_i [kg], > 0",
         low=1e-9,
         read_only=True,
+        per_joint="each",
     ),
     ParamSpec(
         "arm.com_fractions",
@@ -58,6 +60,7 @@ ARM_PARAMS = (
         low=0.0,
         high=1.0,
         read_only=True,
+        per_joint="each",
     ),
     ParamSpec(
         "arm.link_inertias",
@@ -66,6 +69,7 @@ ARM_PARAMS = (
         "rotational inertia of link i about its centre of mass [kg m^2], >= 0",
         low=0.0,
         read_only=True,
+        per_joint="each",
     ),
     ParamSpec(
         "arm.gravity",
@@ -83,6 +87,7 @@ ARM_PARAMS = (
         [],
         "lower position limit of each joint [rad]; [] = none",
         read_only=True,
+        per_joint="each_or_none",
     ),
     ParamSpec(
         "arm.joint_upper_limits",
@@ -90,6 +95,7 @@ ARM_PARAMS = (
         [],
         "upper position limit of each joint [rad]; [] = none",
         read_only=True,
+        per_joint="each_or_none",
     ),
     ParamSpec(
         "arm.link_radius",
@@ -238,6 +244,7 @@ TORQUE_LIMITS = ParamSpec(
     "(where it states them all), else unlimited (the controller: the lowest-priority "
     "levels give way first when the stack asks for more)",
     low=1e-9,
+    per_joint="each_or_none",
 )
 
 
@@ -257,3 +264,38 @@ def torque_limits(p: Mapping[str, Any], n: int, arm: RobotModel | None = None) -
             f"got {values}"
         )
     return np.asarray(values, dtype=float)
+
+
+# what sets the number of joints (a problem in one of them: the number is not known)
+_JOINT_SOURCES = frozenset({"arm.link_lengths", "arm.urdf", "arm.joints", "arm.end_effector"})
+
+
+def per_joint_problems(specs, v: Mapping[str, Any], given, bad) -> list[str]:
+    """The arrays of one value per joint (``ParamSpec.per_joint``) with another number of
+    values than the arm has joints, all in one line that says where the number comes
+    from (a NodeParameters ``cross_check``; ``given``: the names set, ``bad``: those whose
+    values failed, left out)."""
+    if bad & _JOINT_SOURCES:
+        return []
+    try:
+        n = arm_joints(v)
+    except ParamError:
+        return []  # the arm itself is the problem: build says which
+    urdf = bool(v.get("arm.urdf"))
+    wrong = []
+    for spec in specs:
+        if spec.per_joint is None or spec.name in bad or spec.name not in v:
+            continue
+        if urdf and spec.name in LINK_NAMES:
+            continue  # the URDF's own
+        k = len(v[spec.name])
+        if k == n or (k == 0 and spec.per_joint == "each_or_none"):
+            continue
+        wrong.append(f"{spec.name} has {k}" + ("" if spec.name in given else " (its default)"))
+    if not wrong:
+        return []
+    source = f"the chain of arm.urdf has {n}" if urdf else f"arm.link_lengths has {n} entries"
+    return [
+        f"the arm has {n} joints ({source}), and every per-joint array needs {n} values "
+        f"(or [] where its description allows none): {'; '.join(wrong)}"
+    ]

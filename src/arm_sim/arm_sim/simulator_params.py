@@ -18,6 +18,7 @@ from arm_sim.arm_params import (
     arm_from_params,
     arm_joints,
     joint_limits,
+    per_joint_problems,
     torque_limits,
 )
 from arm_sim.model import PlanarArm
@@ -39,6 +40,7 @@ _PHYSICS_PARAMS = (
         "viscous friction F_v per joint [N m s/rad]; [] = none",
         low=0.0,
         read_only=True,
+        per_joint="each_or_none",
     ),
     ParamSpec(
         "friction.coulomb",
@@ -47,6 +49,7 @@ _PHYSICS_PARAMS = (
         "Coulomb friction F_c per joint [N m]; [] = none",
         low=0.0,
         read_only=True,
+        per_joint="each_or_none",
     ),
     ParamSpec(
         "friction.static",
@@ -55,6 +58,7 @@ _PHYSICS_PARAMS = (
         "static (break-away) friction F_s >= F_c per joint [N m]; [] = coulomb",
         low=0.0,
         read_only=True,
+        per_joint="each_or_none",
     ),
     ParamSpec(
         "friction.stribeck_velocity",
@@ -74,10 +78,20 @@ _PHYSICS_PARAMS = (
     ),
     dataclasses.replace(TORQUE_LIMITS, read_only=True),  # the actuators the simulator has
     ParamSpec(
-        "initial_positions", "double_array", [0.0, 0.0, 0.0], "q at t = 0 [rad]", read_only=True
+        "initial_positions",
+        "double_array",
+        [0.0, 0.0, 0.0],
+        "q at t = 0 [rad]",
+        read_only=True,
+        per_joint="each",
     ),
     ParamSpec(
-        "initial_velocities", "double_array", [], "qd at t = 0 [rad/s]; [] = zeros", read_only=True
+        "initial_velocities",
+        "double_array",
+        [],
+        "qd at t = 0 [rad/s]; [] = zeros",
+        read_only=True,
+        per_joint="each_or_none",
     ),
     ParamSpec(
         "control_period",
@@ -302,5 +316,9 @@ SIMULATOR_PARAMS = (
     ),
 )
 SIMULATOR = NodeParameters(
-    "simulator", (*SIMULATOR_PARAMS, *WORLD_PARAMS), _build_simulator, arm_joints
+    "simulator",
+    (*SIMULATOR_PARAMS, *WORLD_PARAMS),
+    _build_simulator,
+    arm_joints,
+    per_joint_problems,
 )

@@ -32,6 +32,7 @@ class JointPostureTask(JointTask):
                 "double_array",
                 [],
                 "posture target per joint [rad]; [] = zeros",
+                per_joint="each_or_none",
             ),
         )
 
