@@ -138,3 +138,33 @@ def test_a_spatial_arm_starts_from_its_forward_kinematics_and_takes_a_3d_goal(gr
     held = planned.sample(planned.t0).position[3:]  # where the re-plan left the old path
     np.testing.assert_allclose(end[3:], held, atol=1e-9)  # the orientation held
     assert traj.schedule.started
+
+
+def test_a_set_through_the_parameter_service_names_a_typo_and_a_non_finite_value(graph):
+    """What ``ros2 param set /trajectory lookahed 5`` and ``... stop_time nan`` get back:
+    the name with the closest declared one, and "must be finite" (a YAML ``nan`` is text)."""
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    traj, probe, ex = graph
+    client = probe.create_client(SetParameters, "/trajectory/set_parameters")
+    assert _spin_until(ex, client.service_is_ready)
+
+    def set_one(name, value):
+        if isinstance(value, str):
+            v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        else:
+            v = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+        future = client.call_async(
+            SetParameters.Request(parameters=[ParameterMsg(name=name, value=v)])
+        )
+        assert _spin_until(ex, future.done)
+        return future.result().results[0]
+
+    typo = set_one("lookahed", 5)
+    assert not typo.successful
+    assert typo.reason == "/trajectory has no parameter 'lookahed'; did you mean 'lookahead'?"
+    nan = set_one("stop_time", "nan")
+    assert not nan.successful and nan.reason == "stop_time: must be finite, got 'nan'"
+    assert set_one("lookahead", 5).successful

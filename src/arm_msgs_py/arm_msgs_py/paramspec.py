@@ -48,6 +48,9 @@ TYPES = (
     "string_array",
 )
 
+# the spellings of a non-finite number that YAML reads as text (nan, inf, -infinity, ...)
+NOT_FINITE = frozenset({"nan", "inf", "infinity"})
+
 # the parameters rclpy itself declares on every node
 ROS_PARAMETERS = frozenset({"use_sim_time"})
 
@@ -106,6 +109,9 @@ class ParamSpec:
             if self.choices is not None and v not in self.choices:
                 raise ParamError(f"{name}: must be one of {list(self.choices)}, got {v!r}")
             return v
+        if isinstance(v, str) and v.strip().lower().lstrip("+-.") in NOT_FINITE:
+            # what `-p kp:=nan` or `ros2 param set ... kp inf` give: YAML reads them as text
+            raise ParamError(f"{name}: must be finite, got {v!r}")
         if isinstance(v, (bool, np.bool_)) or not isinstance(
             v, (int, float, np.integer, np.floating)
         ):

@@ -20,6 +20,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -28,7 +29,14 @@ from arm_msgs_py.configuration import configuration_text
 from arm_msgs_py.paramspec import ROS_PARAMETERS, ParamError, ParamSpec, did_you_mean
 from arm_msgs_py.ros_qos import profile
 
-__all__ = ["ConfigurationPublisher", "declare_specs", "descriptor", "plain", "unknown_parameters"]
+__all__ = [
+    "ConfigurationPublisher",
+    "UndeclaredParameter",
+    "declare_specs",
+    "descriptor",
+    "plain",
+    "unknown_parameters",
+]
 
 _STATIC_TYPES = {
     "bool": ParameterType.PARAMETER_BOOL,
@@ -166,12 +174,16 @@ def declare_specs(
         return SetParametersResult(successful=True, reason="")
 
     def coerce(params):
-        """Keep declared doubles doubles when set with an integer (``kp 100``)."""
+        """Keep declared doubles doubles when set with an integer (``kp 100``); refuse a
+        name the node does not have, by name, with the closest one (rclpy's own refusal
+        names none)."""
         from rclpy.parameter import Parameter
 
         out = []
         for p in params:
             spec = by_name.get(p.name)
+            if spec is None and not node.has_parameter(p.name):
+                raise UndeclaredParameter(node.get_name(), p.name, by_name)
             v = p.value
             if (
                 spec is not None
@@ -192,6 +204,18 @@ def declare_specs(
     node.add_pre_set_parameters_callback(coerce)
     node.add_on_set_parameters_callback(on_set)
     return values
+
+
+class UndeclaredParameter(ParameterNotDeclaredException):
+    """A set of a name the node does not declare: the reason a caller (``ros2 param set``,
+    a Foxglove panel) gets back names it and the closest declared name."""
+
+    def __init__(self, node: str, name: str, known: Collection[str]) -> None:
+        super().__init__([name])
+        self.text = f"/{node} has no parameter {name!r}{did_you_mean(name, known)}"
+
+    def __str__(self) -> str:
+        return self.text
 
 
 def _empty_array_type(spec: ParamSpec):

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from arm_msgs_py.realtime import ProcessPolicy, configure_process
+from arm_msgs_py.ros_args import params_file_problems
 
 __all__ = [
     "CallbackGuard",
@@ -113,6 +114,11 @@ def run_nodes(
     process-wide setting, so it is the process's ``main`` that asks for it, never a node.
     """
     args = list(args) if args is not None else list(sys.argv)
+    problems = params_file_problems(args)
+    if problems:  # before rcl, which would say "Couldn't parse params file" and no more
+        for line in problems:
+            print(f"error: {line}", file=sys.stderr)
+        return 2
     if policy is not None:
         for problem in configure_process(policy(args)):
             print(f"warning: {problem}", file=sys.stderr)
