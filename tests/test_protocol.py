@@ -601,6 +601,28 @@ def test_the_simulator_is_reported_lost_and_back():
     assert not loop.simulator_lost and out.logs[-1] == ("info", "states are back: commanding again")
 
 
+def test_a_simulator_holding_at_its_stop_time_is_said_at_info_never_lost():
+    """The simulator said it holds at 2 ms (its configuration's stop_time): no state after
+    its state of 2 ms is a planned end, said once at INFO; before it, silence is a loss."""
+    loop, out, clock = make_loop(expected=False)
+    loop.simulator_stops_at(0.002)
+    loop.state(0, Q0, QD)
+    clock.now += 1.5
+    loop.watch()
+    assert loop.simulator_lost and out.logs[-1][0] == "error"  # stopped early: lost
+    loop.state(MS, Q0, QD)
+    loop.state(2 * MS, Q0, QD)
+    clock.now += 1.5
+    loop.watch()
+    loop.watch()
+    held = [m for level, m in out.logs if "holding at stop_time 0.002 s" in m]
+    assert len(held) == 1 and out.logs[-1] == ("info", held[0])
+    assert sum(level == "error" for level, _ in out.logs) == 1
+    loop.simulator_stops_at(0.0)  # no stop time (or a later one): it steps on
+    loop.state(3 * MS, Q0, QD)
+    assert not loop.simulator_lost and not loop.simulator_holding
+
+
 def test_a_simulator_that_sends_its_state_again_is_not_lost():
     """A lockstep simulator waiting for its answer sends the same state once a second: it
     is there (no "simulator lost"), and a lost one that sends it again is back."""

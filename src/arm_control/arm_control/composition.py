@@ -129,6 +129,7 @@ class InSimulatorLoop(StatePath):
 
     def watch(self) -> None:
         if self.c.loop is not None:
+            self.loop.simulator_stops_at(self.c.simulator.core.stop_time)  # (a parameter)
             self.c.loop.loop_watch()
             self.c.publish_pending()
 

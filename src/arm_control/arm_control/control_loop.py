@@ -24,7 +24,9 @@ transport:
   :meth:`LoopOutputs.command`; the loop counts ticks, fallbacks, torque-limited
   ticks and barrier ticks for the diagnostics.
 * No state for ``state_timeout``: the simulator is *lost* (reported once, and
-  again when states come back).
+  again when states come back), unless its last state was at the time it said it
+  holds at (:meth:`ControlLoop.simulator_stops_at`, its ``stop_time``): then it is
+  *holding*, said once at INFO (a run that ended as planned is no fault).
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class ControlLoop:
         self.last_state_ns = -1
         self.last_state_wall: float | None = None
         self.simulator_lost = False
+        self.stop_ns: int | None = None  # the simulator holds at this sim time [ns]
+        self._step_ns = 0  # the last step between two states [ns]
         self.counts = {
             diag.TICKS: 0,
             diag.REJECTED_STATES: 0,
@@ -124,6 +128,8 @@ class ControlLoop:
                 diag.REJECTED_STATES,
                 f"stamp {t:.9f} s is from the future (clock at {clock_ns / 1e9:.9f} s)",
             )
+        if self.last_state_ns >= 0:
+            self._step_ns = stamp_ns - self.last_state_ns
         self.last_state_ns = stamp_ns
         now = self._heard()
         if self.pending is not None:  # a newer state replaces one still waiting
@@ -131,6 +137,17 @@ class ControlLoop:
         self.pending = (stamp_ns, t, q, qd, now)
         self._process()
         return None
+
+    def simulator_stops_at(self, stop_time: float) -> None:
+        """The simulator holds once its sim time reaches ``stop_time`` [s] (0: never), as its
+        configuration or its own parameters say."""
+        self.stop_ns = int(round(stop_time * 1e9)) if stop_time > 0.0 else None
+
+    @property
+    def simulator_holding(self) -> bool:
+        """The last state was the one the simulator holds at (its stop time)."""
+        stop = self.stop_ns
+        return stop is not None and self.last_state_ns + self._step_ns // 2 >= stop
 
     def _heard(self) -> float:
         """A state came (new, or the last one again): the simulator is there."""
@@ -162,6 +179,13 @@ class ControlLoop:
             and self.clock() - self.last_state_wall > self.state_timeout
         ):
             self.simulator_lost = True
+            if self.simulator_holding:
+                self.out.log(
+                    "info",
+                    f"simulator holding at stop_time {self.stop_ns / 1e9:g} s (its last state "
+                    "answered): nothing to command until it steps on",
+                )
+                return
             self.out.log(
                 "error",
                 f"no state for {self.state_timeout:g} s: simulator lost, not commanding until it is back",

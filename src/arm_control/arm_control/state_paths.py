@@ -15,14 +15,17 @@ The node owns its parameters and topics; it never asks which path it has.
 from __future__ import annotations
 
 import contextlib
+import math
 
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
 from arm_msgs_py.cdr import read_joint_state
+from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.parse import MessageError, parse_joint_state, time_to_ns
-from arm_msgs_py.qos import QosSpec
+from arm_msgs_py.qos import CONFIGURATION_READER, QosSpec
 from arm_msgs_py.ros_qos import LATEST_QOS, profile
 from arm_msgs_py.sources import SinglePublisher
 from arm_msgs_py.spin import log_at
@@ -95,6 +98,21 @@ class DdsStates(StatePath):
         # for its subscribers never starts before commands and setpoints can flow
         self.sub = None
         self.simulators = SinglePublisher(names.JOINT_STATES, "the simulator")
+        # the simulator's configuration: its stop_time (a hold there is no lost simulator)
+        node.create_subscription(
+            String, names.CONFIGURATION, self._on_configuration, profile(CONFIGURATION_READER)
+        )
+
+    def _on_configuration(self, msg: String) -> None:
+        try:
+            config = parse_configuration(msg.data)
+        except MessageError:
+            return  # not ours to judge: the recorder keeps it, analyze reports it
+        stop = config.parameters.get("stop_time")
+        if config.node == diag.SIMULATOR and isinstance(stop, (int, float)):
+            if math.isfinite(stop):
+                with self.lock():
+                    self.loop.simulator_stops_at(float(stop))
 
     def watch(self) -> None:
         node = self.node

@@ -42,8 +42,6 @@ from arm_sim.registry import all_parameter_names
 
 __all__ = ["TrajectoryNode", "main"]
 
-CONFIGURATION_READER = qos.QosSpec("keep_last", 20, "reliable", "transient_local")
-
 
 class TrajectoryNode(Node):
     """The ROS adapter of :class:`~arm_control.schedule.SetpointSchedule`: states
@@ -63,7 +61,7 @@ class TrajectoryNode(Node):
         # start publishes the whole lookahead at once (the states still confirm it)
         # (deeper than the writers' one sample: every node's newest arrives at once on joining)
         self.config_sub = self.create_subscription(
-            String, names.CONFIGURATION, self._on_configuration, profile(CONFIGURATION_READER)
+            String, names.CONFIGURATION, self._on_configuration, profile(qos.CONFIGURATION_READER)
         )
         self.goals_taken = 0
         self.rejected = 0

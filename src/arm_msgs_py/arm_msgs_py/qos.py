@@ -18,6 +18,7 @@ from arm_msgs_py import names
 __all__ = [
     "CLOCK",
     "CONFIGURATION",
+    "CONFIGURATION_READER",
     "DESCRIPTION",
     "CONTROL",
     "CONTROL_WRITER",
@@ -56,6 +57,8 @@ VIEW = QosSpec("keep_last", 10)
 # nodes), as robot_state_publisher latches its URDF, and deep enough that a recorder a
 # moment behind (a busy machine) still gets every change, not only the newest
 CONFIGURATION = QosSpec("keep_last", 100, "reliable", "transient_local")
+# a node's reader of the configurations: each node's newest ones, kept for it if it joins late
+CONFIGURATION_READER = QosSpec("keep_last", 20, "reliable", "transient_local")
 # the robot's description: the newest one only
 DESCRIPTION = QosSpec("keep_last", 1, "reliable", "transient_local")
 
