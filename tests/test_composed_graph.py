@@ -9,6 +9,7 @@ processes it started."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -20,6 +21,7 @@ from arm_control.bagdata import read_bag
 from arm_control.metrics import clearances, run_joint_positions
 from arm_control.offline import run_scenario
 from arm_msgs_py import diagnostics as diag
+from arm_sim.realtime_verdict import RealTimeFigures, verdict
 from arm_sim.scenario import load_scenario
 from arm_sim.world import Obstacles
 
@@ -190,3 +192,40 @@ def test_real_time_q5_at_speed_with_the_other_core_busy_keeps_the_barrier(tmp_pa
     held = np.isfinite(graph.ee[:, 1]).nonzero()[0]
     assert held.size > 100, held.size
     np.testing.assert_allclose(graph.ee[held, 1:], tip[held], atol=1e-9)
+
+
+def _verdict_of(out: str) -> tuple[str, RealTimeFigures]:
+    """The summary's verdict line and the figures it printed (parsed back)."""
+    late = re.search(
+        r"late ticks +(\d+) of (\d+) \(\S+ %\); the worst started (\S+) ms late, at t = (\S+) s",
+        out,
+    )
+    lat = re.search(r"state to command p50 (\S+) ms, p99 (\S+) ms", out)
+    answered = re.search(r"answered +(\S+) % of the states", out)
+    verdict = re.search(r"verdict +(.*) \(the goals: docs/realtime.md\)", out)
+    assert late and lat and answered and verdict, out[-3000:]
+    figures = RealTimeFigures(
+        ticks=int(late.group(2)), late=int(late.group(1)), p50_us=1e3 * float(lat.group(1)),
+        p99_us=1e3 * float(lat.group(2)), answered=float(answered.group(1)) / 100,
+        worst_us=1e3 * float(late.group(3)), worst_at_s=float(late.group(4)), period_s=0.001,
+    )  # fmt: skip
+    return verdict.group(1), figures
+
+
+def test_the_summary_says_whether_real_time_held_and_a_run_that_cannot_says_why(tmp_path):
+    """A composed real-time run: the summary's verdict is the one its own figures give (held
+    or not: the machine decides).  The same run at 50 kHz, which Python cannot step: it
+    says real time did not hold, naming the late ticks."""
+    res = bringup("q4_task_hierarchy", "--composed", "--realtime", "--duration", "2.0")
+    assert res.returncode == 0, res.stdout + res.stderr
+    said, figures = _verdict_of(res.stdout)
+    held, _ = verdict(figures)
+    assert said.startswith("real time held" if held else "real time did not hold: "), said
+    fast = tmp_path / "fast.yaml"
+    fast.write_text("simulator:\n  ros__parameters:\n    control_period: 0.00002\n")
+    res = bringup(
+        "q4_task_hierarchy", "--composed", "--realtime", "--duration", "0.2", "--params", str(fast)
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    said = re.search(r"verdict +(.*)", res.stdout).group(1)
+    assert re.match(r"real time did not hold: \d+ late ticks \(\S+ %, goal <= 0.5 %\)", said), said

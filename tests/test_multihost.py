@@ -136,7 +136,7 @@ def test_real_time_steps_on_time_when_the_hosts_own_nic_goes_down(hosts, mode):
         stop_all(run, rec)
     text = run.text()
     s = summary(text)
-    m = re.search(r"worst lateness (\d+) us \(at monotonic (\S+) s\)", text)
+    m = re.search(r"worst lateness (\d+) us \(at t = \S+ s, monotonic (\S+) s\)", text)
     worst, at = float(m.group(1)), float(m.group(2))
     FIGURES[f"own NIC down 2 s, real time, {mode}"] = {
         **s,

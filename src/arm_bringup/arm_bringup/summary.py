@@ -5,7 +5,33 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
-__all__ = ["summary"]
+from arm_msgs_py import diagnostics as diag
+from arm_sim.realtime_verdict import RealTimeFigures, figure_lines, verdict_text
+
+__all__ = ["realtime_figures", "summary"]
+
+
+def realtime_figures(values: dict[str, str], period: float) -> RealTimeFigures | None:
+    """The simulator's real-time figures from its /diagnostics values (None: none yet)."""
+
+    def number(key: str) -> float:
+        try:
+            return float(values[key])
+        except (KeyError, ValueError):
+            return float("nan")
+
+    if diag.TICKS not in values:
+        return None
+    return RealTimeFigures(
+        ticks=int(number(diag.TICKS)),
+        late=int(number(diag.LATE_TICKS) if diag.LATE_TICKS in values else 0),
+        p50_us=number(diag.LATENCY_P50_US),
+        p99_us=number(diag.LATENCY_P99_US),
+        answered=number(diag.ANSWERED),
+        worst_us=number(diag.MAX_LATENESS_US),
+        worst_at_s=number(diag.WORST_TICK_S),
+        period_s=period,
+    )
 
 
 def summary(run, watcher, wall: float, statuses: dict[str, int | None], reached: bool) -> None:
@@ -19,6 +45,14 @@ def summary(run, watcher, wall: float, statuses: dict[str, int | None], reached:
     print(
         f"  rate       {watcher.rate:.0f} ticks/s once running, {watcher.rate * run.dt:.2f}x real time"
     )
+    if run.realtime:
+        figures = realtime_figures(watcher.simulator_values, run.dt)
+        if figures is None:
+            print("  verdict    unknown: the simulator's figures never came (/diagnostics)")
+        else:
+            for label, text in figure_lines(figures):
+                print(f"  {label:<11}{text}")
+            print(f"  verdict    {verdict_text(figures)} (the goals: docs/realtime.md)")
     print(
         f"  waits      {watcher.faults} command timeout(s) (safe torque), "
         f"{watcher.setpoint_timeouts} setpoint wait(s) timed out"

@@ -38,6 +38,7 @@ class Watcher:
         self.stopped = False
         self.faults = 0  # the simulator's command timeouts
         self.setpoint_timeouts = 0  # the controller's setpoint waits that timed out
+        self.simulator_values: dict[str, str] = {}  # its newest /diagnostics values
         self.node.create_subscription(
             DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, VIEW_QOS
         )
@@ -152,6 +153,7 @@ class Watcher:
         if status is None:
             return
         self.faults = int(status.number(diag.COMMAND_FAULTS, self.faults))
+        self.simulator_values = status.values  # the newest: the figures of the summary
         self.sim_time = max(self.sim_time, status.number(diag.SIM_TIME, 0.0))
         if self.hold and status.message == diag.HOLDING and self._pending is None:
             self.held_at = status.number(diag.SIM_TIME, 0.0)  # (a stale report: let go again)

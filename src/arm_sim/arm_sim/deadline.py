@@ -26,7 +26,8 @@ class DeadlineLoop:
     """Calls ``fn()`` every ``period`` seconds while started (see the module doc).
 
     :meth:`stop` returns once no call is running and none will start; it may be
-    called from ``fn`` itself.  :meth:`close` ends the thread.
+    called from ``fn`` itself.  :meth:`close` ends the thread.  ``stamp()``, if given,
+    is read at each new worst lateness (:attr:`max_lateness_stamp`: where in the run).
     """
 
     def __init__(
@@ -36,6 +37,7 @@ class DeadlineLoop:
         name: str = "deadline-loop",
         priority: int = 0,
         on_priority_error: Callable[[str], None] | None = None,
+        stamp: Callable[[], float] | None = None,
     ) -> None:
         if not period > 0.0:
             raise ValueError(f"period: must be > 0 [s], got {period!r}")
@@ -47,6 +49,8 @@ class DeadlineLoop:
         self.skipped = 0  # whole periods skipped after falling behind
         self.max_lateness = 0.0  # [s] the worst start after a deadline
         self.max_lateness_at = 0.0  # [s] when it was (time.monotonic: system-wide)
+        self.max_lateness_stamp = 0.0  # stamp() then (the simulator's: its sim time [s])
+        self._stamp = stamp
         self._go = threading.Event()
         self._closed = False
         self._lock = threading.RLock()  # held while fn runs
@@ -100,6 +104,8 @@ class DeadlineLoop:
                 behind = now - deadline
                 if behind > self.max_lateness:
                     self.max_lateness, self.max_lateness_at = behind, now
+                    if self._stamp is not None:
+                        self.max_lateness_stamp = self._stamp()
                 if behind > period:
                     self.late += 1
                     skip = int(behind / period)

@@ -63,6 +63,7 @@ from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.arm_params import joint_limits
 from arm_sim.command_paths import CommandPath, DdsCommands
 from arm_sim.deadline import DeadlineLoop
+from arm_sim.realtime_verdict import RealTimeFigures, verdict_text
 from arm_sim.registry import all_parameter_names
 from arm_sim.simulator_params import SIMULATOR
 from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
@@ -155,6 +156,7 @@ class SimulatorNode(Node):
             "simulator-steps",
             priority=priority("stepping", base),
             on_priority_error=self.get_logger().warning,
+            stamp=lambda: self.physics.t,  # the sim time of the worst tick
         )
         self.path.open(self)
         # the robot, as robot_state_publisher publishes it (latched: for Foxglove and bags)
@@ -318,6 +320,20 @@ class SimulatorNode(Node):
         """Real-time steps that started more than one period after their deadline."""
         return self.stepper.late
 
+    def realtime_figures(self, latencies=None) -> RealTimeFigures:
+        """The run's real-time figures (``latencies``: a snapshot taken under the lock)."""
+        core, stepper = self.core, self.stepper
+        return RealTimeFigures(
+            ticks=core.stats.ticks,
+            late=stepper.late,
+            p50_us=core.latency(50, latencies),
+            p99_us=core.latency(99, latencies),
+            answered=core.answered(),
+            worst_us=stepper.max_lateness * 1e6,
+            worst_at_s=stepper.max_lateness_stamp,
+            period_s=self.physics.dt,
+        )
+
     def quiesce(self) -> None:
         """No step after this, and everything stepped is published (before the graph's
         messages are flushed to the recorder at a stop)."""
@@ -334,7 +350,8 @@ class SimulatorNode(Node):
             f"state-to-command latency p50 {core.latency(50):.0f} us, p99 {core.latency(99):.0f} us, "
             f"answered {100.0 * core.answered():.2f} %, "
             f"worst lateness {self.stepper.max_lateness * 1e6:.0f} us "
-            f"(at monotonic {self.stepper.max_lateness_at:.3f} s)"
+            f"(at t = {self.stepper.max_lateness_stamp:.3f} s, monotonic "
+            f"{self.stepper.max_lateness_at:.3f} s)"
             f", publish batches dropped {self.handoff.dropped}, publish errors {self.handoff.errors}"
             + (f" (last: {self.handoff.last_error})" if self.handoff.errors else "")
         )
@@ -365,8 +382,12 @@ class SimulatorNode(Node):
                 diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
             }
             t = self.physics.t
-        values[diag.LATENCY_P50_US] = f"{core.latency(50, latencies):.0f}"
-        values[diag.LATENCY_P99_US] = f"{core.latency(99, latencies):.0f}"
+        figures = self.realtime_figures(latencies)
+        values[diag.LATENCY_P50_US] = f"{figures.p50_us:.0f}"
+        values[diag.LATENCY_P99_US] = f"{figures.p99_us:.0f}"
+        values[diag.WORST_TICK_S] = f"{figures.worst_at_s:.6f}"
+        if not self.lockstep:
+            values[diag.REAL_TIME] = verdict_text(figures)
         message = {
             "stopped": diag.STOPPED,
             "fault": "no command: safe torque applied",
