@@ -73,7 +73,11 @@ def parse_args(argv):
     parser.add_argument(
         "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
     )
-    parser.add_argument("--quiet", action="store_true", help="do not show the nodes' log output")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="show none of the nodes' logs but their errors (the summary stays)",
+    )
     args = parser.parse_args(argv)
     if args.composed and args.in_process:
         parser.error(

@@ -138,6 +138,8 @@ class Run:
         self.ros_args = ["--ros-args"]
         for f in [*files, self.override_file]:
             self.ros_args += ["--params-file", str(f.resolve())]
+        if args.quiet:  # the nodes' logs but their errors (rclpy logs to stderr)
+            self.ros_args += ["--log-level", "error"]
 
     @property
     def mode(self) -> str:

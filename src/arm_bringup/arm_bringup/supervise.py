@@ -70,8 +70,9 @@ def run_graph(run) -> int:
     for problem in configure_process(run.policy):
         print(f"bringup: {problem}", file=sys.stderr)
     flag = StopFlag()
+    quiet = ["--log-level", "error"] if run.args.quiet else []
     rclpy.init(
-        args=run.ros_args if run.local else ["--ros-args"],
+        args=run.ros_args if run.local else ["--ros-args", *quiet],
         signal_handler_options=SignalHandlerOptions.NO,
     )
     local = []
