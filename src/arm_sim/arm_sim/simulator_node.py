@@ -43,7 +43,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from arm_msgs_py import diagnostics as diag
 from arm_msgs_py import names
 from arm_msgs_py.cdr import marker_array_bytes
 from arm_msgs_py.convert import (
@@ -63,9 +62,9 @@ from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.arm_params import joint_limits
 from arm_sim.command_paths import CommandPath, DdsCommands
 from arm_sim.deadline import DeadlineLoop
-from arm_sim.realtime_verdict import RealTimeFigures, verdict_text
 from arm_sim.registry import all_parameter_names
 from arm_sim.simulator_params import SIMULATOR
+from arm_sim.simulator_report import diagnostics, stop_line
 from arm_sim.stepping import PROTOCOL_PARAMS, SteppingCore
 from arm_sim.urdf import arm_urdf
 
@@ -320,20 +319,6 @@ class SimulatorNode(Node):
         """Real-time steps that started more than one period after their deadline."""
         return self.stepper.late
 
-    def realtime_figures(self, latencies=None) -> RealTimeFigures:
-        """The run's real-time figures (``latencies``: a snapshot taken under the lock)."""
-        core, stepper = self.core, self.stepper
-        return RealTimeFigures(
-            ticks=core.stats.ticks,
-            late=stepper.late,
-            p50_us=core.latency(50, latencies),
-            p99_us=core.latency(99, latencies),
-            answered=core.answered(),
-            worst_us=stepper.max_lateness * 1e6,
-            worst_at_s=stepper.max_lateness_stamp,
-            period_s=self.physics.dt,
-        )
-
     def quiesce(self) -> None:
         """No step after this, and everything stepped is published (before the graph's
         messages are flushed to the recorder at a stop)."""
@@ -344,58 +329,11 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self.quiesce()  # no step (and no publish) after this
-        core = self.core
-        self.get_logger().info(
-            f"stopping after {core.stats.ticks} ticks: {core.rate():.0f} ticks/s, late ticks {self.late_ticks}, "
-            f"state-to-command latency p50 {core.latency(50):.0f} us, p99 {core.latency(99):.0f} us, "
-            f"answered {100.0 * core.answered():.2f} %, "
-            f"worst lateness {self.stepper.max_lateness * 1e6:.0f} us "
-            f"(at t = {self.stepper.max_lateness_stamp:.3f} s, monotonic "
-            f"{self.stepper.max_lateness_at:.3f} s)"
-            f", publish batches dropped {self.handoff.dropped}, publish errors {self.handoff.errors}"
-            + (f" (last: {self.handoff.last_error})" if self.handoff.errors else "")
-        )
+        self.get_logger().info(stop_line(self))
         super().destroy_node()
 
     def _publish_diagnostics(self) -> None:
-        core = self.core
-        with core.lock:  # one consistent snapshot of the core (the percentiles after it)
-            status = core.status()
-            s = core.stats
-            latencies = s.latencies.values()
-            values = {
-                diag.SIM_TIME: f"{self.physics.t:.6f}",
-                diag.TICKS: s.ticks,
-                diag.TICKS_PER_S: f"{core.rate():.1f}",
-                diag.LATE_TICKS: self.late_ticks,
-                diag.MAX_LATENESS_US: f"{self.stepper.max_lateness * 1e6:.0f}",
-                diag.REJECTED_COMMANDS: s.rejected,
-                diag.STALE_COMMANDS: s.stale,
-                diag.COMMAND_FAULTS: s.faults,
-                diag.SATURATED: self.physics.saturated.tolist(),
-                diag.ANSWERED: f"{core.answered():.5f}",
-                diag.ENGINE: self.physics.engine,
-                **self.path.diagnostics(),
-                diag.PUBLISH_DROPPED: self.handoff.dropped,
-                diag.PUBLISH_ERRORS: self.handoff.errors,
-                diag.CONTACT_TICKS: self.contact_ticks,
-                diag.PEAK_CONTACT_FORCE: f"{self.peak_contact_force:.3f}",
-            }
-            t = self.physics.t
-        figures = self.realtime_figures(latencies)
-        values[diag.LATENCY_P50_US] = f"{figures.p50_us:.0f}"
-        values[diag.LATENCY_P99_US] = f"{figures.p99_us:.0f}"
-        values[diag.WORST_TICK_S] = f"{figures.worst_at_s:.6f}"
-        if not self.lockstep:
-            values[diag.REAL_TIME] = verdict_text(figures)
-        message = {
-            "stopped": diag.STOPPED,
-            "fault": "no command: safe torque applied",
-        }.get(status, status)
-        level = diag.ERROR if status == "fault" else diag.OK
-        refusing = self.path.fault_reason
-        if refusing is not None:
-            level, message = diag.ERROR, refusing
+        t, level, message, values = diagnostics(self)
         self.pub_diag.publish(diagnostics_msg(t, self.get_name(), level, message, values))
 
 
