@@ -24,6 +24,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from arm_control.goals import GoalError, plan_to_goal, plan_to_point
+from arm_control.trajectory_input import parse_trajectory_input, plan_through_points
 from arm_control.trajectory_params import TRAJECTORY
 from arm_msgs_py import names, qos
 from arm_msgs_py.cdr import header_stamp_ns
@@ -57,6 +58,12 @@ class TrajectoryNode(Node):
         self.state_sub = None
         self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
         self.create_subscription(PointStamped, names.GOAL, self._on_goal, TOPIC_QOS[names.GOAL])
+        self.create_subscription(
+            JointTrajectory,
+            names.JOINT_TRAJECTORY,
+            self._on_joint_trajectory,
+            TOPIC_QOS[names.JOINT_TRAJECTORY],
+        )
         # the simulator's control period, from its configuration (latched): with it the
         # start publishes the whole lookahead at once (the states still confirm it)
         # (deeper than the writers' one sample: every node's newest arrives at once on joining)
@@ -64,6 +71,7 @@ class TrajectoryNode(Node):
             String, names.CONFIGURATION, self._on_configuration, profile(qos.CONFIGURATION_READER)
         )
         self.goals_taken = 0
+        self.trajectories_taken = 0
         self.rejected = 0
         self._configure(TRAJECTORY.validate(self.p))
         # it listens to states (and so starts) only once its setpoint publisher has matched
@@ -153,6 +161,27 @@ class TrajectoryNode(Node):
         what = "x, y" if planar else "x, y, z (the orientation held)"
         self.get_logger().info(
             f"goal ({shown}) m: {what} re-planned from t = {t:.3f} s, there at t = {new.tf:.3f} s"
+        )
+
+    def _on_joint_trajectory(self, msg: JointTrajectory) -> None:
+        """Re-plan through a whole trajectory's points from the last setpoint published
+        (:mod:`arm_control.trajectory_input`); one that cannot be taken is logged with the
+        reason and changes nothing."""
+        arm = self.setup.arm
+        try:
+            inp = parse_trajectory_input(msg)
+            t, new = self.schedule.replan(
+                lambda trajectory, t: plan_through_points(
+                    trajectory, t, inp, arm.joint_names, arm.coordinates
+                )
+            )
+        except (MessageError, GoalError) as exc:
+            self.get_logger().warning(f"{names.JOINT_TRAJECTORY} rejected: {exc}")
+            return
+        self.trajectories_taken += 1
+        self.get_logger().info(
+            f"{names.JOINT_TRAJECTORY}: {inp.times.size} point(s) of {list(inp.names)} taken: "
+            f"re-planned from t = {t:.6f} s, the last point at t = {new.tf:.6f} s"
         )
 
     def _warm_up(self, setup) -> None:

@@ -9,6 +9,7 @@ __all__ = [
     "DIAGNOSTICS",
     "EE_POSE",
     "GOAL",
+    "JOINT_TRAJECTORY",
     "BAG_COMPRESSIONS",
     "CONFIGURATION",
     "EVENT_TOPICS",
@@ -37,6 +38,9 @@ COMMANDS = "/arm/joint_commands"
 MARKERS = "/arm/markers"
 EE_POSE = "/arm/ee_pose"
 GOAL = "/arm/goal"  # a clicked point: the trajectory re-plans x, y to it
+# a whole trajectory (many points, time_from_start), as joint_trajectory_controller takes
+# one: the trajectory node re-plans through its points
+JOINT_TRAJECTORY = "/arm/joint_trajectory"
 TASK_ERRORS = "/arm/task_errors"
 DIAGNOSTICS = "/diagnostics"
 # the net force the obstacles exert on the arm (the MuJoCo engine's contacts), in world:
@@ -58,6 +62,7 @@ TOPIC_TYPES = {
     MARKERS: "visualization_msgs/msg/MarkerArray",
     EE_POSE: "geometry_msgs/msg/PoseStamped",
     GOAL: "geometry_msgs/msg/PointStamped",
+    JOINT_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
     TASK_ERRORS: "sensor_msgs/msg/JointState",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CONTACT_FORCE: "geometry_msgs/msg/WrenchStamped",
@@ -75,8 +80,8 @@ LOOP_TOPICS = {"controller": (COMMANDS, TASK_ERRORS), "trajectory": (SETPOINT,)}
 # Foxglove reads it natively), or none
 BAG_COMPRESSIONS = ("zstd", "none")
 
-# topics the graph reads from outside it (a user's goals): a run may have none
-INPUT_TOPICS = frozenset({GOAL})
+# topics the graph reads from outside it (a user's goals and trajectories): a run may have none
+INPUT_TOPICS = frozenset({GOAL, JOINT_TRAJECTORY})
 # topics published when something happens (a contact, in the MuJoCo engine): a run may have none
 EVENT_TOPICS = frozenset({CONTACT_FORCE})
 

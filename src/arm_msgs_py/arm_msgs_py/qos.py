@@ -77,6 +77,7 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.CONTACT_FORCE: CONTROL_WRITER,
     names.DIAGNOSTICS: VIEW,
     names.GOAL: GOAL,
+    names.JOINT_TRAJECTORY: GOAL,
     names.CONFIGURATION: CONFIGURATION,
     names.ROBOT_DESCRIPTION: DESCRIPTION,  # latched, as robot_state_publisher does
 }

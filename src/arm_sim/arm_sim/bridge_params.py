@@ -80,7 +80,7 @@ FOXGLOVE_BRIDGE = NodeParameters(
         ParamSpec(
             "client_topics",
             "string_array",
-            ["/arm/goal"],
+            ["/arm/goal", "/arm/joint_trajectory"],
             "the topics a client may publish into ROS (anything else it advertises is refused: "
             "a client must not command torques or fake states)",
             read_only=True,
