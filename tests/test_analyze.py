@@ -12,6 +12,7 @@ from arm_control.analyze import plot_run
 from arm_control.offline import run_scenario
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"  # the tests' own scenarios
+SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
 
 @pytest.mark.ros
@@ -187,7 +188,15 @@ def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_pat
     assert first["task_stack"] == ["orientation", "posture"] and second["task_stack"] == ["posture"]
     assert set(first["tasks"]) == {"orientation", "posture"} and set(second["tasks"]) == {"posture"}
     assert second["start_s"] == pytest.approx(switch, abs=1e-9)
-    posture = np.array([np.linalg.norm(e) for t, tasks, e in rows if t >= switch - 1e-12])
+    # over the states the bag holds (on a loaded machine the recorder can miss a few)
+    held = {int(round(t * 1e9)) for t in data.t}
+    posture = np.array(
+        [
+            np.linalg.norm(e)
+            for t, _, e in rows
+            if t >= switch - 1e-12 and int(round(t * 1e9)) in held
+        ]
+    )
     assert second["tasks"]["posture"]["rms_error"] == pytest.approx(
         float(np.sqrt(np.mean(posture**2))), rel=1e-9
     )
@@ -195,3 +204,130 @@ def test_a_hand_recorded_run_with_a_stack_switch_is_analysed_per_segment(tmp_pat
     # the plots of a bringup bag, from the bag alone
     paths = plot_run(data, tmp_path / "plots")
     assert {p.stem for p in paths} == {"torques", "task_errors", "orientation", "hierarchy"}
+
+
+def _drawn(monkeypatch):
+    """Every figure plot_run saves, by name, before it is closed."""
+    from arm_control import plots as figures
+
+    figs = {}
+    save = figures._save
+
+    def spy(fig, path):
+        fig.canvas.draw()
+        figs[path.stem] = {
+            "titles": [ax.get_title() for ax in fig.axes],
+            "texts": [t.get_text() for ax in fig.axes for t in ax.texts],
+            "lines": [{ln.get_label(): ln for ln in ax.get_lines()} for ax in fig.axes],
+            "ylabels": [ax.get_ylabel() for ax in fig.axes],
+        }
+        return save(fig, path)
+
+    monkeypatch.setattr(figures, "_save", spy)
+    return figs
+
+
+def test_after_a_switch_each_level_names_the_task_of_each_stretch(tmp_path, monkeypatch):
+    """A stack switched at 0.5 s: each panel of hierarchy.png names what its level held
+    in each stretch, draws each task only where it ran, and the switch line carries the
+    new stack."""
+    import numpy as np
+
+    from arm_control.rundata import Segment
+
+    figs = _drawn(monkeypatch)
+    data = run_scenario(FIXTURES / "q4_task_hierarchy.yaml", duration=1.0)
+    first = data.params["controller"]
+    second = {**first, "task_stack": ["posture", "orientation"]}
+    data.segments = [
+        Segment(0.0, ("orientation", "posture"), first),
+        Segment(0.5, ("posture", "orientation"), second),
+    ]
+    plot_run(data, tmp_path)
+    h = figs["hierarchy"]
+    assert h["titles"] == [
+        "level 1: orientation to 0.5 s, posture from 0.5 s (dashed: reference)",
+        "level 2: posture to 0.5 s, orientation from 0.5 s (dashed: reference)",
+    ]
+    assert "posture > orientation" in h["texts"]  # the switch line, labelled
+    theta = h["lines"][0]["orientation: theta"].get_ydata()
+    after = data.t >= 0.5 - 1e-12
+    assert np.isnan(theta[after]).all() and np.isfinite(theta[~after]).all()
+    assert h["ylabels"] == ["[deg]", "[deg]"]
+
+
+def test_angle_errors_are_in_degrees_in_the_table_as_in_the_plots(tmp_path, monkeypatch):
+    """One angle unit for a reader: the table's posture row is in deg, the degrees of
+    the JSON's rad, as task_errors.png draws it; a mixed task gets a row per unit."""
+    import math
+
+    import numpy as np
+
+    from arm_control.metrics import compute_metrics, format_table
+
+    figs = _drawn(monkeypatch)
+    data = run_scenario(FIXTURES / "q4_task_hierarchy.yaml", duration=1.0)
+    plot_run(data, tmp_path)
+    m = compute_metrics(data)["tasks"]["posture"]
+    assert m["unit"] == "rad" and m["parts"]["deg"]["final_error"] == pytest.approx(
+        math.degrees(m["final_error"]), rel=1e-12
+    )
+    row = next(
+        ln for ln in format_table(compute_metrics(data)).splitlines() if ln.startswith("posture ")
+    )
+    assert row.split()[1] == "deg" and float(row.split()[4]) == pytest.approx(
+        math.degrees(m["final_error"]), rel=1e-3
+    )
+    k = figs["task_errors"]["titles"].index("posture: X_des - X")
+    assert figs["task_errors"]["ylabels"][k] == "error [deg]"
+    drawn = np.array([ln.get_ydata()[-1] for ln in figs["task_errors"]["lines"][k].values()])
+    assert np.linalg.norm(drawn) == pytest.approx(m["parts"]["deg"]["final_error"], rel=1e-9)
+    q3 = compute_metrics(run_scenario(FIXTURES / "q3_operational_space.yaml", duration=0.3))
+    parts = q3["tasks"]["operational"]["parts"]  # theta, x, y
+    assert set(parts) == {"m", "deg"}
+    table = format_table(q3).splitlines()
+    i = next(k for k, ln in enumerate(table) if ln.startswith("operational "))
+    assert table[i].split()[1] == "m" and table[i + 1].split()[0] == "deg"
+
+
+def test_no_label_leaves_the_image(tmp_path, monkeypatch):
+    """Every title, label and legend of every plot of a four-link run past an obstacle is
+    inside its PNG (the path plot's legend beside the plane once pushed its y label off),
+    and each level of its hierarchy is drawn in its own unit."""
+    import struct
+
+    import yaml
+
+    from arm_control import plots as figures
+
+    needed, ylabels, save = {}, {}, figures._save
+
+    def spy(fig, path):
+        fig.tight_layout()
+        fig.set_dpi(figures.DPI)
+        box = fig.get_tightbbox(fig.canvas.get_renderer())  # every artist, in inches
+        needed[path.stem] = (box.width * figures.DPI, box.height * figures.DPI)
+        ylabels[path.stem] = [ax.get_ylabel() for ax in fig.axes]
+        return save(fig, path)
+
+    monkeypatch.setattr(figures, "_save", spy)
+    doc = yaml.safe_load((SCENARIOS / "q5_obstacle_avoidance.yaml").read_text())
+    common = doc["/**"]["ros__parameters"]
+    common["arm"] = {
+        "link_lengths": [0.8, 0.8, 0.7, 0.7], "link_masses": [1.0, 0.8, 0.6, 0.4],
+        "com_fractions": [0.5] * 4, "link_inertias": [0.05, 0.04, 0.025, 0.016], "gravity": 9.81,
+    }  # fmt: skip
+    for name in ("viscous", "coulomb", "static"):
+        common["friction"][name] = common["friction"][name] + [common["friction"][name][-1]]
+    common["torque_limits"] = [150.0, 80.0, 40.0, 20.0]
+    common["initial_positions"] = [-0.7, 1.0, 0.5, 0.3]
+    scen = tmp_path / "four.yaml"
+    scen.write_text(yaml.safe_dump(doc))
+    paths = plot_run(run_scenario(scen, duration=0.5), tmp_path / "plots")
+    assert "path" in {p.stem for p in paths}
+    # the barrier's level is its distances [m], the posture's the joint angles [deg]
+    assert ylabels["hierarchy"] == ["[m]", "[m]", "[deg]"]
+    for p in paths:
+        width, height = struct.unpack(">II", p.read_bytes()[16:24])  # the PNG's IHDR
+        w, h = needed[p.stem]
+        assert width >= w - 1 and height >= h - 1, (p.stem, (width, height), (w, h))

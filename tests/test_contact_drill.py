@@ -27,8 +27,41 @@ DRILL = ROOT / "config" / "drills" / "q5_lose_barrier.yaml"
 FOXGLOVE = ROOT / "tools" / "foxglove-check"
 
 
+def _path_titles(data, out, monkeypatch) -> list[str]:
+    """The title of path.png of a run, as plot_run draws it."""
+    from arm_control import plots
+
+    titles, save = [], plots._save
+
+    def spy(fig, path):
+        if path.stem == "path":
+            titles.extend(ax.get_title() for ax in fig.axes)
+        return save(fig, path)
+
+    monkeypatch.setattr(plots, "_save", spy)
+    plots.plot_run(data, out)
+    return titles
+
+
+def test_the_path_plot_says_whether_the_arm_kept_out_of_the_band(tmp_path, monkeypatch):
+    """Offline (no contact forces), the drill's path is titled with the time it entered
+    the safety band, and Q5's with how close it came while it kept out."""
+    drill = run_scenario(FIXTURES / "q5_obstacle_avoidance.yaml", params=[DRILL], duration=3.0)
+    ee, links = clearances(drill, run_obstacles(drill))
+    closest = np.minimum(ee, links.min(axis=1))
+    entered = drill.t[np.flatnonzero(closest < 0.1)[0]]
+    assert entered > 1.5
+    titles = _path_titles(drill, tmp_path / "drill", monkeypatch)
+    assert titles == [f"end-effector path: inside the safety band from {entered:.2f} s"]
+    q5 = run_scenario(FIXTURES / "q5_obstacle_avoidance.yaml")
+    ee, links = clearances(q5, run_obstacles(q5))
+    assert _path_titles(q5, tmp_path / "q5", monkeypatch) == [
+        f"end-effector path around the obstacle (closest {np.minimum(ee, links.min(axis=1)).min():.3f} m)"
+    ]
+
+
 @pytest.mark.ros
-def test_the_drill_hits_the_wall_stops_and_leans_on_it(tmp_path):
+def test_the_drill_hits_the_wall_stops_and_leans_on_it(tmp_path, monkeypatch):
     bag = tmp_path / "drill"
     res = bringup("q5_obstacle_avoidance", "--params", str(DRILL), "--record", str(bag))
     assert res.returncode == 0, res.stdout + res.stderr
@@ -58,6 +91,9 @@ def test_the_drill_hits_the_wall_stops_and_leans_on_it(tmp_path):
     assert links.min() >= 0.04 + 0.01 - 5e-3, links.min()
     m = compute_metrics(run)["obstacles"]["contact"]
     assert m["first_contact_s"] > segs[1].start and m["peak_force_N"] > 5.0
+    # the path plot says what happened: the first contact, at its time
+    titles = _path_titles(run, tmp_path / "plots", monkeypatch)
+    assert titles == [f"end-effector path: contact at {m['first_contact_s']:.2f} s"]
     # the markers drew the contacts, and /diagnostics counted them
     namespaces, contact_ticks = set(), 0
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:

@@ -3,7 +3,9 @@
     ros2 run arm_control analyze bags/demo [--out DIR]
 
 Reads the bag with rosbags, prints a metrics table, writes ``metrics.json``
-and PNG plots into ``DIR`` (default: ``<bag>/analysis``):
+and PNG plots into ``DIR`` (default: ``<bag>/analysis``). Angles are in degrees
+in the table and the plots (a task of positions and angles gets a row of each);
+``metrics.json`` keeps SI units, rad and m, with each task's parts in m and deg:
 
 * every run: ``torques.png`` (applied joint torques) and ``task_errors.png``
   (the tracking errors of the tasks that report one);
@@ -12,9 +14,12 @@ and PNG plots into ``DIR`` (default: ``<bag>/analysis``):
   ``operational.png``; Q4: ``orientation.png``);
 * a stack of more than one level (Q4, Q5): ``hierarchy.png``, one panel per
   level from the highest, its coordinates and their reference (Q4: the
-  end-effector angle reaching 90 degrees above the joints settling);
+  end-effector angle reaching 90 degrees above the joints settling); after a
+  stack switch each panel draws, and names in its title, the task its level held
+  in each stretch, and the switch line carries the new stack;
 * with obstacles in the world (Q5): ``path.png``, the end-effector path in the
-  plane with the obstacle and its safety band, and ``clearance.png``, the
+  plane with the obstacle and its safety band, titled with what happened (the
+  first contact, the entry into the band, or the closest it came), and ``clearance.png``, the
   distance of the end effector and of each link to the obstacles, and how many
   barrier rows the hierarchy held, over time;
 * with the MuJoCo engine (contacts): ``contact.png``, the force of the obstacles on

@@ -147,12 +147,33 @@ def _task_metrics(data: RunData, names, mask: np.ndarray) -> dict[str, Any]:
         t, n = data.t[ok], norm[ok]
         tasks[name] = {
             "unit": _unit(data.task_coordinates.get(name, ())),
-            "rms_error": float(np.sqrt(np.mean(n**2))),
-            "max_error": float(n.max()),
-            "final_error": float(n[-1]),
+            **_error_figures(n),
             "settle_time_s": settle_time(t, settle[ok]),
+            "parts": _parts(data.task_coordinates.get(name, ()), err[ok]),
         }
     return tasks
+
+
+def _error_figures(norm: np.ndarray) -> dict[str, float]:
+    return {
+        "rms_error": float(np.sqrt(np.mean(norm**2))),
+        "max_error": float(norm.max()),
+        "final_error": float(norm[-1]),
+    }
+
+
+def _parts(coords, err: np.ndarray) -> dict[str, dict[str, float]]:
+    """The error norm of a task's positions [m] and of its angles [deg], apart: the
+    units a reader sees in the figures (empty where the coordinates are not known)."""
+    if len(coords) != err.shape[1]:
+        return {}
+    angle = np.array([is_angle(c) for c in coords])
+    parts = {}
+    if (~angle).any():
+        parts["m"] = _error_figures(np.linalg.norm(err[:, ~angle], axis=1))
+    if angle.any():
+        parts["deg"] = _error_figures(np.degrees(np.linalg.norm(err[:, angle], axis=1)))
+    return parts
 
 
 def compute_metrics(data: RunData) -> dict[str, Any]:
@@ -178,7 +199,8 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
             continue
         out["segments"].append(
             {
-                "start_s": float(data.t[mask][0]),
+                # where its configuration took over (a recording may lack the first states)
+                "start_s": max(float(seg.start), float(data.t[0])),
                 "end_s": float(data.t[mask][-1]),
                 "task_stack": list(seg.task_stack),
                 "tasks": _task_metrics(data, seg.task_stack, mask),
@@ -213,15 +235,19 @@ def compute_metrics(data: RunData) -> dict[str, Any]:
 
 
 def _task_lines(tasks: dict[str, Any]) -> list[str]:
+    """A row per task and unit: positions in m, angles in deg (as the figures draw them);
+    the settle time, of the whole task, on its first row."""
     lines = [
         f"{'task':<12} {'unit':>8} {'rms error':>12} {'max error':>12} {'final error':>12} {'settle [s]':>11}"
     ]
     for name, m in tasks.items():
         settle = "never" if m["settle_time_s"] is None else f"{m['settle_time_s']:.3f}"
-        lines.append(
-            f"{name:<12} {m['unit']:>8} {m['rms_error']:>12.3e} {m['max_error']:>12.3e} "
-            f"{m['final_error']:>12.3e} {settle:>11}"
-        )
+        rows = list(m.get("parts", {}).items()) or [(m["unit"], m)]
+        for k, (unit, f) in enumerate(rows):
+            lines.append(
+                f"{name if k == 0 else '':<12} {unit:>8} {f['rms_error']:>12.3e} "
+                f"{f['max_error']:>12.3e} {f['final_error']:>12.3e} {settle if k == 0 else '':>11}"
+            )
     return lines
 
 

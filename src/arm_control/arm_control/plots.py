@@ -13,9 +13,6 @@ import numpy as np
 
 from arm_control.controller import Controller
 from arm_control.metrics import (
-    barrier_tasks,
-    clearances,
-    run_joint_positions,
     run_obstacles,
     tracking_tasks,
 )
@@ -25,7 +22,6 @@ from arm_control.tasks import Task
 from arm_msgs_py.names import is_angle
 from arm_msgs_py.paramspec import ParamError
 from arm_sim.arm_params import joint_limits
-from arm_sim.world import safety_band_outline
 
 __all__ = ["plot_comparison", "plot_run"]
 
@@ -39,9 +35,14 @@ def _plt():
     return plt
 
 
+DPI = 90
+
+
 def _save(fig, path: Path) -> Path:
+    """The figure as PNG, cut to what it draws: a legend beside an equal-aspect plane (the
+    path plot) can push the y label off a fixed canvas, so the image takes every label."""
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight", pad_inches=0.08)
     _plt().close(fig)
     return path
 
@@ -146,134 +147,68 @@ def _references(data: RunData, task: Task) -> np.ndarray:
     )
 
 
+def _level_title(level: int, entries: list[tuple[float, Task | None]]) -> str:
+    """``level 2: posture``, or with a stack switch the task of each stretch:
+    ``level 2: posture to 3 s, joint_limits from 3 s``."""
+    names = [(start, task.name if task is not None else "none") for start, task in entries]
+    if len({n for _, n in names}) == 1:
+        return f"level {level}: {names[0][1]} (dashed: reference)"
+    parts = []
+    for k, (start, name) in enumerate(names):
+        if k == 0:
+            parts.append(f"{name} to {names[1][0]:g} s")
+        else:
+            parts.append(f"{name} from {start:g} s")
+    return f"level {level}: " + ", ".join(parts) + " (dashed: reference)"
+
+
 def _hierarchy(
-    data: RunData, tasks: tuple[Task, ...], values: dict[str, np.ndarray], out: Path
+    data: RunData,
+    stacks: list[tuple[Task, ...] | None],
+    values: dict[str, np.ndarray],
+    out: Path,
 ) -> Path:
+    """A panel per level of the hierarchy, each segment of the run drawing the task its
+    own stack had at that level (a switch changes what a level holds)."""
     plt = _plt()
-    fig, axes = plt.subplots(
-        len(tasks), 1, figsize=(7, 2.5 * len(tasks)), sharex=True, squeeze=False
-    )
-    for level, (ax, task) in enumerate(zip(axes[:, 0], tasks), start=1):
-        ref = _references(data, task)
-        for i, c in enumerate(task.coordinates):
-            scale = 180.0 / math.pi if is_angle(c) else 1.0
-            (line,) = ax.plot(data.t, values[task.name][:, i] * scale, label=c)
-            ax.plot(data.t, ref[:, i] * scale, "--", color=line.get_color(), lw=1)
-        unit = _unit(task.coordinates)
-        ax.set(ylabel=f"[{unit}]", title=f"level {level}: {task.name} (dashed: reference)")
-        _mark_switches(ax, data)
+    levels = max(len(s) for s in stacks if s is not None)
+    fig, axes = plt.subplots(levels, 1, figsize=(7, 2.5 * levels), sharex=True, squeeze=False)
+    segs = data.stack_segments()
+    for level, ax in enumerate(axes[:, 0], start=1):
+        entries: list[tuple[float, Task | None]] = []
+        for k, stack in enumerate(stacks):
+            task = stack[level - 1] if stack is not None and len(stack) >= level else None
+            name = task.name if task is not None else None
+            if not entries or (entries[-1][1].name if entries[-1][1] else None) != name:
+                entries.append((segs[k].start, task))
+        named = {t.name for _, t in entries if t is not None}
+        colors: dict[str, str] = {}
+        units: set[str] = set()
+        for k, stack in enumerate(stacks):
+            if stack is None or len(stack) < level:
+                continue
+            task, mask = stack[level - 1], data.segment_mask(k)
+            ref = _references(data, task)
+            for i, (c, angle) in enumerate(zip(task.coordinates, task.angles())):
+                scale = 180.0 / math.pi if angle else 1.0
+                label = c if len(named) == 1 else f"{task.name}: {c}"
+                y = np.where(mask, values[task.name][:, i] * scale, np.nan)
+                first = label not in colors
+                (line,) = ax.plot(
+                    data.t, y, color=colors.get(label), label=label if first else None
+                )
+                colors.setdefault(label, line.get_color())
+                ax.plot(data.t, np.where(mask, ref[:, i] * scale, np.nan), "--",
+                        color=colors[label], lw=1)  # fmt: skip
+                units.add("deg" if angle else "m")
+        ax.set(
+            ylabel=f"[{', '.join(sorted(units, reverse=True))}]", title=_level_title(level, entries)
+        )
+        _mark_switches(ax, data, label=level == 1)
         ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=7, ncol=min(4, len(task.coordinates)))
+        ax.legend(loc="best", fontsize=7, ncol=min(4, max(1, len(colors))))
     axes[-1, 0].set_xlabel("time [s]")
     return _save(fig, out / "hierarchy.png")
-
-
-def _obstacle_plots(data: RunData, out: Path) -> list[Path]:
-    world = run_obstacles(data)
-    segs, beta, infinite = world.segments, world.safety_distance, world.infinite_lines
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8.5, 6))
-    for seg in segs:
-        ax.plot(seg[[0, 2]], seg[[1, 3]], color="firebrick", lw=3, label="obstacle")
-        band = np.array(safety_band_outline(seg, beta, infinite))
-        ax.fill(
-            band[:, 0],
-            band[:, 1],
-            color="firebrick",
-            alpha=0.15,
-            label=f"safety band beta = {beta:g} m",
-        )
-    if "x" in data.setpoint and "y" in data.setpoint:
-        ax.plot(
-            data.setpoint["x"][:, 0],
-            data.setpoint["y"][:, 0],
-            "--",
-            color="k",
-            lw=1,
-            label="desired path",
-        )
-    joints = run_joint_positions(data)
-    for i, k in enumerate(np.linspace(0, len(joints) - 1, 9).astype(int)):
-        ax.plot(
-            joints[k, :, 0], joints[k, :, 1], "-o", color="0.55", lw=1, ms=2.5,
-            label="the arm, every 1/8 of the run" if i == 0 else None,
-        )  # fmt: skip
-    ax.plot(data.ee[:, 1], data.ee[:, 2], color="tab:blue", lw=2, label="end effector")
-    ax.plot(*data.ee[0, 1:], "o", color="tab:green", label="start")
-    ax.plot(*data.ee[-1, 1:], "s", color="tab:orange", label="end")
-    ax.plot(0, 0, "k^", label="base")
-    ax.set(
-        xlabel="x [m]",
-        ylabel="y [m]",
-        title="end-effector path around the obstacle",
-        aspect="equal",
-    )
-    ax.grid(alpha=0.3)
-    handles, labels = ax.get_legend_handles_labels()
-    uniq = dict(zip(labels, handles))
-    # beside the plane, never over the arm
-    ax.legend(uniq.values(), uniq.keys(), loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
-    paths = [_save(fig, out / "path.png")]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    ee, links = clearances(data, world)
-    a1.plot(data.t, ee, lw=2, label="end effector")
-    for k in range(links.shape[1]):
-        a1.plot(data.t, links[:, k], lw=1, label=f"link {k + 1}")
-    a1.axhline(beta, color="firebrick", ls="--", label="safety distance beta")
-    a1.set(ylabel="distance [m]", title="obstacle clearance", ylim=(0.0, None))
-    a1.legend(loc="best", fontsize=8, ncol=2)
-    for name in barrier_tasks(data.activation):
-        a2.plot(data.t, np.nansum(data.activation[name], axis=1), color="firebrick")
-    a2.set(
-        xlabel="time [s]",
-        ylabel="rows [count]",
-        title="barrier rows in the hierarchy",
-    )
-    from matplotlib.ticker import MaxNLocator
-
-    a2.yaxis.set_major_locator(MaxNLocator(integer=True))  # whole rows, no fractions
-    for ax in (a1, a2):
-        ax.grid(alpha=0.3)
-    paths.append(_save(fig, out / "clearance.png"))
-    return paths
-
-
-def _contact_plot(data: RunData, out: Path) -> Path:
-    """The contact force of the obstacles on the arm over time, under the link clearance."""
-    plt = _plt()
-    f = data.contact_force
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-    a1.plot(data.t, np.hypot(f[:, 0], f[:, 1]), color="tab:purple", lw=2, label="|F|")
-    a1.plot(data.t, f[:, 0], lw=1, label="F_x")
-    a1.plot(data.t, f[:, 1], lw=1, label="F_y")
-    a1.set(ylabel="force [N]", title="contact force of the obstacles on the arm")
-    norm = np.hypot(f[:, 0], f[:, 1])
-    touching = norm[norm > 0.0]
-    if touching.size and norm.max() > 3.0 * np.percentile(touching, 95):
-        # an impact's spike would flatten the rest: clip the axis, and say where it went
-        top = 1.5 * np.percentile(touching, 95)
-        a1.set_ylim(-top, top)
-        k = int(np.argmax(norm))
-        a1.annotate(
-            f"impact: {norm[k]:.0f} N at {data.t[k]:.3f} s (off the scale)",
-            (data.t[k], top), xytext=(8, -26), textcoords="offset points", fontsize=8,
-        )  # fmt: skip
-    a1.legend(loc="lower right", fontsize=8)
-    _mark_switches(a1, data, label=True)
-    world = run_obstacles(data)
-    ee, links = clearances(data, world)
-    for k in range(links.shape[1]):
-        a2.plot(data.t, links[:, k], lw=1, label=f"link {k + 1}")
-    sim = data.params.get("simulator", {})
-    touch = float(sim.get("arm.link_radius", 0.04)) + world.radius
-    a2.axhline(touch, color="k", ls=":", label="touching (link + obstacle radius)")
-    a2.axhline(world.safety_distance, color="firebrick", ls="--", label="safety distance beta")
-    a2.set(xlabel="time [s]", ylabel="distance [m]", title="link clearance", ylim=(0.0, None))
-    a2.legend(loc="best", fontsize=8, ncol=2)
-    _mark_switches(a2, data)
-    for ax in (a1, a2):
-        ax.grid(alpha=0.3)
-    return _save(fig, out / "contact.png")
 
 
 def _joint_limits_of(data: RunData):
@@ -306,22 +241,23 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
     """Every plot that fits the run's task stack and world, written into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [_torques(data, out)]
-    controllers = []
+    controllers: list[Controller | None] = []  # each segment's, None without its configuration
     for seg in data.stack_segments():
         try:
             controllers.append(Controller.from_params(seg.controller, strict=False))
         except ParamError:
-            pass  # a bag without its configuration: no task plots for it
+            controllers.append(None)  # a bag without its configuration: no task plots for it
+    known = [c for c in controllers if c is not None]
     tasks: dict[str, Task] = {}  # every task that ran, in the order it first did
-    for c in controllers:
+    for c in known:
         for task in c.stack.tasks:
             tasks.setdefault(task.name, task)
     coordinates = {name: tuple(t.coordinates) for name, t in tasks.items()}
     err = _task_errors(data, out, {**coordinates, **data.task_coordinates})
     if err is not None:
         paths.append(err)
-    if controllers:
-        values = _task_values(data, tuple(tasks.values()), controllers[0])
+    if known:
+        values = _task_values(data, tuple(tasks.values()), known[0])
         for task in tasks.values():
             if task.fixed_reference is None:  # it follows the trajectory
                 paths.append(
@@ -334,17 +270,17 @@ def plot_run(data: RunData, out: Path) -> list[Path]:
                         f"{task.name}: desired and actual",
                     )
                 )
-        first = controllers[0].stack.tasks
-        if len(first) > 1:
-            paths.append(_hierarchy(data, first, values, out))
+        stacks = [c.stack.tasks if c is not None else None for c in controllers]
+        if max(len(s) for s in stacks if s is not None) > 1:
+            paths.append(_hierarchy(data, stacks, values, out))
     if data.ee.shape[1] == 6:  # a spatial arm's hand: x, y, z and a rotation vector
         from arm_control.plots_spatial import spatial_plots
 
         paths += spatial_plots(data, out, _plt(), _save)
     elif len(run_obstacles(data)):
-        paths += _obstacle_plots(data, out)
-        if data.contact_force is not None:
-            paths.append(_contact_plot(data, out))
+        from arm_control.plots_planar import planar_world_plots
+
+        paths += planar_world_plots(data, out, _plt(), _save, _mark_switches)
     limits = _joint_limits_of(data)
     if limits is not None:
         paths.append(_joint_limit_plot(data, *limits, out))

@@ -30,6 +30,7 @@ import numpy as np
 from arm_control.errors import InvalidGain
 from arm_control.kernels.layout import ACC, ERR, JDQ, H
 from arm_control.state import ControlState
+from arm_msgs_py.names import is_angle
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 from arm_msgs_py.reference import Reference
 from arm_sim.robot_model import RobotModel
@@ -143,6 +144,10 @@ class Task(ABC):
     def dim(self) -> int:
         return len(self.coordinates)
 
+    def angles(self) -> tuple[bool, ...]:
+        """Whether each coordinate is an angle [rad] (the figures draw those in deg)."""
+        return tuple(is_angle(c) for c in self.coordinates)
+
     @abstractmethod
     def value(self, state: ControlState) -> np.ndarray:
         """Current task coordinates ``X(q)``, (m,)."""
@@ -253,6 +258,9 @@ class CompiledBarrierTask(BarrierTask):
     """A barrier task whose compiled :meth:`fill` is its one implementation: the value,
     Jacobian, drift and least acceleration are read from the rows it fills at its fixed
     reference (the barrier distance)."""
+
+    def angles(self) -> tuple[bool, ...]:
+        return (False,) * self.dim  # distances [m]
 
     def value(self, state: ControlState) -> np.ndarray:
         """The distance of each pair [m]."""
