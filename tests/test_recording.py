@@ -7,6 +7,7 @@ import json
 import signal
 import subprocess
 import time
+from datetime import datetime, timedelta, timezone
 
 import numpy as np
 import pytest
@@ -58,6 +59,11 @@ def test_bag_layout_schemas_and_qos(q5_bag):
         assert md["serialization_format"] == "cdr"
         assert md["offered_qos_profiles"], name
     assert "arm.scenario" in meta["custom_data"]
+    # ros2 bag info's "ROS Distro", and the wall-clock start beside the sim-time log times
+    assert meta["ros_distro"] == "jazzy"
+    recorded = datetime.fromisoformat(meta["custom_data"]["arm.recorded_at"])
+    age = datetime.now(timezone.utc) - recorded
+    assert timedelta(0) <= age < timedelta(hours=2), recorded
     mcaps = list(q5_bag.glob("*.mcap"))
     assert len(mcaps) == 1
     assert mcaps[0].read_bytes()[:8] == b"\x89MCAP0\r\n"
@@ -304,6 +310,7 @@ def test_a_bag_split_by_duration_or_size_reads_back_whole(tmp_path, max_size, ma
     assert not list(bag.glob(".*"))  # no unfinished part left
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert sorted(meta["relative_file_paths"]) == mcaps and meta["message_count"] == 500
+    assert meta["ros_distro"] == "jazzy"
     with AnyReader([bag], default_typestore=ts) as reader:
         got = [t for _, t, _ in reader.messages()]
     assert got == stamps
@@ -328,3 +335,5 @@ def test_a_split_bag_left_unfinished_recovers_every_finished_split(tmp_path):
     with AnyReader([tmp_path / "recovered"], default_typestore=ts) as reader:
         got = [t for _, t, _ in reader.messages()]
     assert got == [k * 10_000_000 for k in range(len(got))]  # in order, none lost between
+    meta = yaml.safe_load((tmp_path / "recovered" / "metadata.yaml").read_text())
+    assert meta["rosbag2_bagfile_information"]["ros_distro"] == "jazzy"

@@ -10,14 +10,18 @@
   <exec_depend>arm_msgs_py</exec_depend>
   <exec_depend>arm_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- a PyPI wheel without a ROS rosdep key: defined in rosdep.yaml at the repository's root
+       (numba, for the compiled kernels, comes with arm_sim) -->
+  <exec_depend>python3-rosbags-pip</exec_depend>          <!-- analyze reads bags -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -80,7 +80,27 @@ def open_writer(path: Path, compression: str = "zstd") -> Writer:
         storage.bio.flush()
 
     storage.close_chunk = close_and_flush
+    close = writer.close
+
+    def close_and_name_the_distro() -> None:
+        close()
+        name_the_distro(Path(path) / "metadata.yaml")
+
+    writer.close = close_and_name_the_distro
     return writer
+
+
+ROS_DISTRO = "jazzy"  # the message definitions the bags are written with (ROS2_JAZZY)
+
+
+def name_the_distro(metadata: Path) -> None:
+    """``ros_distro: jazzy`` in a bag's metadata.yaml, where rosbags writes its own name
+    (``ros2 bag info`` prints it as the bag's ROS Distro)."""
+    import yaml
+
+    doc = yaml.safe_load(metadata.read_text())
+    doc["rosbag2_bagfile_information"]["ros_distro"] = ROS_DISTRO
+    metadata.write_text(yaml.safe_dump(doc, sort_keys=False))
 
 
 class BagWriter:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import sys
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 import yaml
@@ -84,7 +85,8 @@ class RecorderNode(Node):
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        custom = {}
+        # the wall-clock start of the recording (the log times are sim time, from 0)
+        custom = {"arm.recorded_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
         if p.scenario_files:
             scen = load_scenario(*p.scenario_files)
             custom["arm.scenario"] = yaml.safe_dump(scen.document(), sort_keys=True)
