@@ -237,6 +237,20 @@ def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
         assert windows and int(windows[-1].split("window:")[-1]) > 0, hz.stdout
         missing = ros2("topic", "echo", "/nothing_here", "--once", timeout=60)
         assert missing.returncode != 0 and "does not appear to be published" in missing.stdout
+        # a parameter's type, description and range, as ros2 param describe prints them
+        desc = ros2("param", "describe", "/controller", "tasks.posture.kp")
+        assert desc.returncode == 0, desc.stderr
+        lines = desc.stdout.splitlines()
+        assert lines[:2] == ["Parameter name: tasks.posture.kp", "  Type: double"], lines
+        assert "  Constraints:" in lines and any(ln.startswith("    Max value: ") for ln in lines)
+        typo = ros2("param", "describe", "/controller", "tasks.posture.kdd")
+        assert typo.returncode == 1 and "Parameter not declared: tasks.posture.kdd" in typo.stdout
+        # every parameter with its value, nested as ros2 param dump prints them
+        dump = ros2("param", "dump", "/controller")
+        doc = yaml.safe_load(dump.stdout)["/controller"]["ros__parameters"]
+        assert doc["tasks"]["posture"]["kp"] == 25.0 and doc["task_stack"] == [
+            "orientation", "posture"
+        ], doc  # fmt: skip
     finally:
         stop_all(graph)
     info = ros2("bag", "info", str(bag))
@@ -250,6 +264,8 @@ def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
     for topic, count in counts.items():
         assert f"Topic: {topic} | Type: {TOPIC_TYPES[topic]} | Count: {count} |" in info.stdout
     assert "Storage id:        mcap" in info.stdout
+    assert "ROS Distro:        jazzy" in info.stdout
+    assert "Recorded at:       20" in info.stdout  # the wall-clock day; the log times are sim time
 
 
 def test_a_node_warns_about_parameters_it_does_not_declare_and_about_defaults(tmp_path):

@@ -149,9 +149,15 @@ def declare_specs(
         default = spec.default
         if spec.type.endswith("_array") and not default:
             # an empty default has no type; declare it by its type so it can be set
-            value = node.declare_parameter(
-                spec.name, _empty_array_type(spec), descriptor(spec)
-            ).value
+            kind = _empty_array_type(spec)
+            value = node.declare_parameter(spec.name, kind, descriptor(spec)).value
+            if value is None:
+                # not given: the empty array of its type, so that a get (ros2 param get,
+                # dump) answers it; rclpy would leave it uninitialized, and a set of it is
+                # refused where it is read-only, so it goes in as declare_parameter puts it
+                from rclpy.parameter import Parameter
+
+                node._parameters[spec.name] = Parameter(spec.name, kind, [])
         else:
             value = node.declare_parameter(spec.name, default, descriptor(spec)).value
         values[spec.name] = spec.check(plain(value) if value is not None else [])
