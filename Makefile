@@ -56,7 +56,7 @@ install/.built: $(VENV)/.deps $(SOURCES) tools/ros2 Makefile
 		command -v ros2 >/dev/null 2>&1; then \
 		echo "setup: a real ros2 is installed; not installing the stand-in"; rm -f $(VENV)/bin/ros2; \
 	else sed '1s|.*|#!$(ROOT)/$(VPY)|' tools/ros2 > $(VENV)/bin/ros2 && chmod +x $(VENV)/bin/ros2; fi
-	@# compile the numeric core once, into its cache (first run: about a minute)
+	@# compile the numeric core once, into its cache (first run: about 2.5 minutes on 2 vCPUs)
 	@$(VPY) -m arm_control.warm_cache config/scenarios/*.yaml
 	@touch $@
 	@echo "setup: built $(PACKAGES) into install/"
@@ -94,7 +94,8 @@ multihost: setup
 	$(ACTIVATE) && python -m pytest tests/test_multihost.py -v -p no:cacheprovider
 	@$(VPY) -c "import json; d = json.load(open('bags/multihost.json')); [print(f'{k:45s} {v}') for k, v in d.items()]" 2>/dev/null || true
 
-# the peer the benchmarks compare against (MuJoCo), for make bench only
+# the benchmarks' own extra dependencies (bench/requirements.txt; none today: MuJoCo, their
+# peer, is the simulator's second engine and comes with requirements.txt)
 $(VENV)/.bench-deps: bench/requirements.txt $(VENV)/.deps
 	$(VPY) -m pip install --quiet --disable-pip-version-check -r bench/requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
 	@touch $@
@@ -105,7 +106,8 @@ demo: setup
 	@rm -rf bags/demo
 	$(ACTIVATE) && ros2 run arm_bringup bringup $(DEMO_SCENARIO) --record bags/demo --quiet
 	$(ACTIVATE) && ros2 run arm_control analyze bags/demo --out bags/demo/analysis
-	@echo "demo: bag in bags/demo (open it in Foxglove with config/foxglove/arm.json), plots in bags/demo/analysis"
+	@layout=config/foxglove/$(notdir $(basename $(DEMO_SCENARIO))).json; test -f $$layout || layout=config/foxglove/arm.json; \
+		echo "demo: bag in bags/demo (open it in Foxglove with the layout $$layout), plots in bags/demo/analysis"
 
 # the README's figures: every scenario through the graph, recorded and analysed into docs/plots/
 SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance redundant_7link panda_reach panda_obstacles ur5_reach

@@ -18,7 +18,7 @@ def random_arm(rng: np.random.Generator, n: int, gravity: float = 9.81) -> Plana
 
 
 def seed_arm() -> PlanarArm:
-    """The seed's three-link arm as the scenarios use it (1 m, 1 kg uniform rods)."""
+    """The assignment's three-link arm as the scenarios use it (1 m, 1 kg uniform rods)."""
     return PlanarArm([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [0.5, 0.5, 0.5], [1.0 / 12.0] * 3)
 
 

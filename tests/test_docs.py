@@ -115,3 +115,45 @@ def test_the_docs_check_finds_what_is_not_there(tmp_path, monkeypatch):
     for what in ("arm_sim.nowhere", "NoSuchCore", "config/none.yaml", "flying", "make fly"):
         assert what in str(exc.value), what
     assert "SteppingCore'" not in str(exc.value).replace("NoSuchCore'", "")
+
+
+# how the product was made, not what it is: work rounds, tracker issues, the source
+# document by its working name, and paths a clone does not have
+JARGON = re.compile(
+    r"\brounds? \d+|\bissues? #?\d+|\bseed\b|(?<![\w.])\.\./[\w.-]+|/work/|/tmp/\w",
+    re.I,
+)
+# the product's own files besides the guides: comments and docstrings a user reads
+SPOKEN = [
+    *DOCS,
+    *sorted((ROOT / "config").rglob("*.yaml")),
+    *sorted((ROOT / "src").rglob("*.py")),
+    *sorted((ROOT / "src").rglob("package.xml")),
+    ROOT / "Makefile",
+    ROOT / "rosdep.yaml",
+]
+
+
+def _jargon(path: Path) -> list[str]:
+    return [
+        f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name}:{k}: {m.group(0)!r}"
+        for k, line in enumerate(path.read_text().splitlines(), start=1)
+        for m in JARGON.finditer(line)
+    ]
+
+
+def test_the_docs_speak_of_the_product():
+    problems = [p for path in SPOKEN for p in _jargon(path)]
+    assert not problems, "\n".join(problems)
+
+
+def test_the_jargon_check_finds_each_kind(tmp_path):
+    bad = tmp_path / "bad.md"
+    bad.write_text(
+        "Since round 8 it holds (issue 21); the seed's Q4, see ../shared/seed.\n"
+        "The rounded corner and the random seeding are fine; so is docs/control.md.\n"
+    )
+    found = _jargon(bad)
+    assert [f.split(": ", 1)[1] for f in found] == [
+        "'round 8'", "'issue 21'", "'seed'", "'../shared'", "'seed'"
+    ], found  # fmt: skip

@@ -77,7 +77,7 @@ def test_forward_kinematics_matches_independent_points(n, rng):
 
 
 def test_seed_forward_kinematics_formula():
-    """The seed's Q1A formulas for x, y, theta on a three-link arm."""
+    """The assignment's Q1A formulas for x, y, theta on a three-link arm."""
     arm = PlanarArm([0.7, 0.5, 0.3], [1, 1, 1], [0.5] * 3, [0.01] * 3)
     q = np.array([0.3, -0.8, 1.1])
     l1, l2, l3 = 0.7, 0.5, 0.3

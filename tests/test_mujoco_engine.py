@@ -130,7 +130,7 @@ def test_mujoco_joint_ranges_hold_within_the_stated_tolerance():
     ph.reset([0.0, 0.25, -0.15], [0.0, 3.0, -3.0])
     worst = 0.0
     for k in range(3000):
-        # the seed's largest actuator torques, pushing every joint outward after 1 s
+        # the assignment's largest actuator torques, pushing every joint outward after 1 s
         tau = np.zeros(3) if k < 1000 else np.array([150.0, 80.0, -40.0])
         ph.advance(tau)
         worst = max(worst, float(np.max(np.r_[lower - ph.q, ph.q - upper])))

@@ -328,7 +328,7 @@ Q0 = np.array([0.1, 0.2, 0.3])
 
 def test_the_start_is_the_first_states_pose_by_the_arms_kinematics():
     """One message starts it: the first state's joint angles, and the end effector
-    where the seed's three 1 m links put it (written out here, not the model's code)."""
+    where the assignment's three 1 m links put it (written out here, not the model's code)."""
     sch, out = schedule(coords=("theta", "x", "y"))
     sch.state(0, Q0)
     assert sch.started

@@ -1,4 +1,4 @@
-"""The seed's four results, reproduced closed loop offline from the scenario files."""
+"""The assignment's four results, reproduced closed loop offline from the scenario files."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def test_q2_tracks_the_joint_trajectories_with_a_friction_transient_only(runs):
     d0 = run_scenario(frictionless)
     # what is left is the zero-order hold of the torque over each 1 ms period
     assert np.abs(d0.task_errors["joint"]).max() < min(1e-4, err.max() / 50)
-    # the stiction peak shows in the torque at the start of motion (the seed's "dip")
+    # the stiction peak shows in the torque at the start of motion (the assignment's "dip")
     dtau = d.tau - d0.tau
     assert np.abs(dtau[: int(0.3 / 0.001)]).max() > 0.3
 
@@ -210,7 +210,7 @@ def test_a_default_of_another_length_is_said_to_be_the_default():
         check_scenario(scen)
 
 
-def test_a_four_link_variant_of_a_seed_scenario_is_one_block_changed():
+def test_a_four_link_variant_of_an_assignment_scenario_is_one_block_changed(tmp_path):
     """The arm is declared once, under /**: the 4-link Q3 changes that block only (the
     arm, its friction, limits and start), and every node follows, the trajectory's joint
     count included; the end effector still reaches its goal."""
@@ -244,6 +244,28 @@ def test_a_four_link_variant_of_a_seed_scenario_is_one_block_changed():
     # self-motion is not regulated (Q3's stack has no posture level) and meets the friction
     goal = np.array([0.0, 2.0, 1.0])
     assert np.abs(run.ee[-1] - goal).max() < 2e-2, run.ee[-1]
+    # the offset is the plant's friction, which the model does not know (docs/scenarios.md):
+    # it never settles; with the disturbance observer the same arm settles to 1e-4
+    off = compute_metrics(run)["tasks"]["operational"]
+    assert off["settle_time_s"] is None and off["final_error"] > 1e-3, off
+    on = compute_metrics(
+        run_scenario(
+            SCENARIOS / "q3_operational_space.yaml", params=[_four(tmp_path, doc), OBSERVER]
+        )
+    )["tasks"]["operational"]
+    assert on["settle_time_s"] is not None and on["final_error"] < 1e-4, on
+
+
+OBSERVER = SCENARIOS.parent / "observer_on.yaml"
+
+
+def _four(tmp_path, doc) -> Path:
+    """The four-link block as an overlay file, as a user would write it."""
+    import yaml
+
+    path = tmp_path / "four_links.yaml"
+    path.write_text(yaml.safe_dump({"/**": doc["/**"]}))
+    return path
 
 
 def test_every_shipped_scenario_is_valid():

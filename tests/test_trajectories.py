@@ -16,7 +16,7 @@ def poly(c, t, d=0):
 
 
 def test_cubic_meets_the_four_boundary_conditions_in_absolute_time():
-    """The seed's 4x4 system with the corrected right-hand side [q0, qd0, qf, qdf]."""
+    """The assignment's 4x4 system with the corrected right-hand side [q0, qd0, qf, qdf]."""
     t0, tf, q0, qd0, qf, qdf = 1.5, 4.0, 0.3, -0.2, 1.2, 0.5
     c = cubic_coefficients(t0, tf, q0, qd0, qf, qdf)
     assert poly(c, t0) == pytest.approx(q0)

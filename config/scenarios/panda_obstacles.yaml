@@ -1,5 +1,5 @@
 # The Franka Panda on a table, its hand reaching past a post and over a box, with the
-# seed's task hierarchy in 3D:
+# assignment's task hierarchy in 3D:
 #   1. joint_limits: a barrier per joint and side, 0.05 rad inside the URDF's limits;
 #   2. obstacle: a barrier on the clearance of every link capsule (fitted to the URDF's
 #      collision meshes) to every obstacle: the post, the box and the table top;

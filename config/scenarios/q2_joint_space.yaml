@@ -1,8 +1,8 @@
-# Q2: joint-space computed-torque control of the seed's three-link arm.
+# Q2: joint-space computed-torque control of the assignment's three-link arm.
 #   qdd_ref = qdd_des + kp (q_des - q) + kd (qd_des - qd),  tau = A(q) qdd_ref + b(q, qd)
 # The controller's model has no friction: the simulated joint friction (with a
 # stiction peak) is what makes the small tracking transient and the "dip in the
-# torques at initial motion" that the seed describes.
+# torques at initial motion" that the assignment describes.
 /**:
   ros__parameters:
     use_sim_time: true
@@ -38,7 +38,7 @@ simulator:
 trajectory:
   ros__parameters:
     coordinates: [joint1, joint2, joint3]
-    kind: cubic              # the seed's cubic; "quintic" for continuous acceleration
+    kind: cubic              # the assignment's cubic; "quintic" for continuous acceleration
     times: [0.0, 3.0]        # [s]
     waypoints: [-1.0471975511965976, 0.5235987755982988, 0.5235987755982988,
                 0.5235987755982988, 0.7853981633974483, -0.5235987755982988]  # -> [30, 45, -30] deg

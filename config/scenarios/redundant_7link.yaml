@@ -1,4 +1,4 @@
-# The showcase: a redundant seven-link arm (3 m of reach, as the seed's three links)
+# The showcase: a redundant seven-link arm (3 m of reach, as the assignment's three links)
 # threads a passage in a ceiling and folds past a post, with four priority levels:
 #   1. joint_limits: a barrier per joint and side, margin 0.05 rad inside each limit;
 #   2. obstacle: the barrier on the end effector and on every link against every

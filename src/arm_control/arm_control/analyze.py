@@ -1,4 +1,4 @@
-"""analyze: metrics and plots of a recorded run (the seed's lost figures).
+"""analyze: metrics and plots of a recorded run (the assignment's lost figures).
 
     ros2 run arm_control analyze bags/demo [--out DIR]
 

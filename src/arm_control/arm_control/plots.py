@@ -1,4 +1,4 @@
-"""The figures of a recorded run (the seed's lost figures), written by ``analyze``: which
+"""The figures of a recorded run (the assignment's lost figures), written by ``analyze``: which
 figure a run gets is described in :mod:`arm_control.analyze`.  The tasks are rebuilt from
 the run's controller parameters through the task registry, and each task's coordinates
 are evaluated by the task itself, so a new task gets its plots without a change here.

@@ -11,12 +11,12 @@ For levels k = 1..K (highest priority first) with the projector ``N_0 = I``:
 
     tau = sum_k tau_k + b
 
-This is the seed's Q4/Q5 law (``tau = J_1^T F_1 + J_2|1^T F_2|1 + b`` with
+This is the assignment's Q4/Q5 law (``tau = J_1^T F_1 + J_2|1^T F_2|1 + b`` with
 ``M_{p/o} = (J_{p/o} A^-1 J_{p/o}^T)^+``, the text's lower-case ``a`` read as
 ``A``) written as a recursion of any depth.  ``- J_k A^-1 tau_{<k}`` (which the
-seed leaves out) makes a lower level compensate what the higher levels already
+assignment leaves out) makes a lower level compensate what the higher levels already
 do to its acceleration, so each level gets exactly its ``Xdd_ref`` where the
-hierarchy allows.  A one-level joint stack is the seed's Q2 law
+hierarchy allows.  A one-level joint stack is the assignment's Q2 law
 ``tau = A qdd_ref + b``; a one-level [theta, x, y] stack on a three-link arm is
 Q3's ``tau = A J^+ (Xdd_ref - Jdot qd) + b``.
 

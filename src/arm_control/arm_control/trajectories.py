@@ -1,14 +1,14 @@
 r"""Polynomial trajectories for any named coordinate (joints, theta, x, y, z; and an
 orientation rx, ry, rz on SO(3), :mod:`arm_control.rotation_path`).
 
-The seed's Q2 cubic: given ``q0, qd0`` at ``t0`` and ``qf, qdf`` at ``tf``,
+The assignment's Q2 cubic: given ``q0, qd0`` at ``t0`` and ``qf, qdf`` at ``tf``,
 
     [ t0^3    t0^2  t0  1 ] [a]   [q0 ]
     [ 3 t0^2  2 t0  1   0 ] [b] = [qd0]
     [ tf^3    tf^2  tf  1 ] [c]   [qf ]
     [ 3 tf^2  2 tf  1   0 ] [d]   [qdf]
 
-(the seed's right-hand side reads ``[q0, q0, qf, qf]``: a typo, corrected here),
+(the assignment's right-hand side reads ``[q0, q0, qf, qf]``: a typo, corrected here),
 ``q(t) = a t^3 + b t^2 + c t + d``, ``qd = 3a t^2 + 2b t + c``, ``qdd = 6a t + 2b``.
 The quintic adds zero boundary accelerations (continuous acceleration, no jump
 in the feed-forward torque).  Internally each segment is written in the local
@@ -17,7 +17,7 @@ time ``s = t - t0``, which solves the same system better conditioned.
 A :class:`Trajectory` strings segments through waypoints at given times for
 several coordinates at once and holds the end values before the first and
 after the last time.  The generator is agnostic to what a coordinate means,
-as the seed notes.  Samples are :class:`~arm_msgs_py.reference.Reference`\ s, the
+as the assignment notes.  Samples are :class:`~arm_msgs_py.reference.Reference`\ s, the
 type the tasks read.  Sampling is the compiled
 :func:`arm_control.kernels.sample_piecewise`; only numpy and numba are imported.
 """
@@ -46,7 +46,7 @@ def _finite(name: str, value: float) -> float:
 
 
 def cubic_coefficients(t0, tf, q0, qd0, qf, qdf) -> np.ndarray:
-    """``[a, b, c, d]`` of the seed's cubic in absolute time ``t`` (the 4x4 system above)."""
+    """``[a, b, c, d]`` of the assignment's cubic in absolute time ``t`` (the 4x4 system above)."""
     t0, tf = _finite("t0", t0), _finite("tf", tf)
     if not tf > t0:
         raise ValueError(f"tf must be > t0, got t0={t0}, tf={tf}")
@@ -94,7 +94,7 @@ class Trajectory:
     of the ``coordinates`` (m names); ``velocities`` (k+1, m) at the waypoints,
     or None: zero at both ends and, inside, the mean of the neighbouring
     segment slopes where they agree in sign, else zero (Craig's heuristic).
-    ``kind`` is "cubic" (the seed's) or "quintic" (zero boundary accelerations).
+    ``kind`` is "cubic" (the assignment's) or "quintic" (zero boundary accelerations).
     Before ``times[0]`` and after ``times[-1]`` the end position is held with
     zero velocity and acceleration.
     """

@@ -3,7 +3,7 @@
 The kernels are compiled by numba on first use and cached on disk under a key
 of their sources (:mod:`arm_sim.jit`: the tests and the installed nodes share
 it, and an edited kernel is compiled afresh); ``make build`` runs this once so
-that no node and no test pays the compile time.  It builds every seed scenario's simulator
+that no node and no test pays the compile time.  It builds every assignment scenario's simulator
 and controller and runs each one's per-tick path (the nodes' warm-up) and a
 short offline run, then prints how long that took: the first-run compile time
 in a fresh build, a fraction of a second with a warm cache.

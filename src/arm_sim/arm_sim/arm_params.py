@@ -33,7 +33,7 @@ __all__ = [
     "per_joint_problems",
 ]
 
-# The seed's arm: three 1 m uniform rods of 1 kg (I = m l^2 / 12 about the centre).
+# The assignment's arm: three 1 m uniform rods of 1 kg (I = m l^2 / 12 about the centre).
 ARM_PARAMS = (
     ParamSpec(
         "arm.link_lengths",

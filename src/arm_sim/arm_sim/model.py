@@ -1,6 +1,6 @@
 """Kinematics and rigid-body dynamics of an N-link planar serial arm.
 
-Conventions (the seed's Q1, generalised to N links):
+Conventions (the assignment's Q1, generalised to N links):
 
 * joint ``i`` rotates about +z; ``q = [q_1 .. q_N]`` are relative joint angles
   [rad], so the absolute angle of link ``i`` is ``phi_i = q_1 + .. + q_i``;
@@ -9,7 +9,7 @@ Conventions (the seed's Q1, generalised to N links):
   ``I_i`` [kg m^2] about that centre;
 * gravity points along -y with magnitude ``g`` [m/s^2];
 * the operational coordinates are ``X = [theta, x, y]`` with
-  ``theta = sum(q)``: the Jacobian stacks the seed's ``J_R`` (row theta) on
+  ``theta = sum(q)``: the Jacobian stacks the assignment's ``J_R`` (row theta) on
   ``J_p`` (rows x, y).
 
 Everything is computed in one O(N^2) pass by the compiled core
@@ -202,7 +202,7 @@ class PlanarArm(RobotModel):
         return t
 
     def forward_kinematics(self, q) -> np.ndarray:
-        """``[theta, x, y]`` of the end effector (seed Q1A):
+        """``[theta, x, y]`` of the end effector (assignment Q1A):
         ``x = sum_i l_i cos(phi_i)``, ``y = sum_i l_i sin(phi_i)``, ``theta = sum q``."""
         X = np.empty(3)
         kernels.end_effector(self._geom, self._q(q), X)
@@ -237,7 +237,7 @@ class PlanarArm(RobotModel):
 
     def jacobian(self, q) -> np.ndarray:
         """``(3, N)`` Jacobian ``d(theta, x, y)/dq``: ``J_R = [1 .. 1]`` on ``J_p``
-        (seed Q1B/Q1C: column k of ``J_p`` is ``z x (p_ee - P_k)``)."""
+        (assignment Q1B/Q1C: column k of ``J_p`` is ``z x (p_ee - P_k)``)."""
         return self.terms(q, np.zeros(self.n)).J
 
     def jacobian_dot_qdot(self, q, qd) -> np.ndarray:

@@ -22,7 +22,7 @@ Friction: viscous friction ``F_v`` is MuJoCo's joint ``damping`` (evaluated at e
 stage, as the native engine does); the Coulomb and Stribeck part of the native model
 (:func:`arm_sim.kernels.friction_torques` without ``F_v``) is computed from the rate at
 the start of each step and applied as ``qfrc_applied`` over it, so it is held across
-the four stages where the native engine re-evaluates it.  The cost: with the seed's
+the four stages where the native engine re-evaluates it.  The cost: with the assignment's
 friction the engines agree to 3e-6 rad over 5 s of Q2, 2.3e-5 of Q4 and 7.7e-5 of Q5
 (the stiction region ``|v| < v_eps`` is where the held term lags), not 1e-16.
 
@@ -32,7 +32,7 @@ the steady penetration of a 1 kg arm pushed with 20 N is under 1 mm and the norm
 balances the push to 0.1 %.  The default ``0.02`` lets the arm sink about 15 mm into a
 wall under the same push.  The joint ranges are stiffer, ``solreflimit = (0.002, 1)``,
 ``solimplimit = (0.99, 0.999, 0.001)`` (measured: a 3 rad/s impact overshoots by 4e-3
-rad; the seed's largest actuator torques, 150/80/40 N m, held against the limits push
+rad; the assignment's largest actuator torques, 150/80/40 N m, held against the limits push
 the joints 0.023 to 0.026 rad beyond; 0.004 s: 0.06 rad): a joint is found beyond its
 limit by at most :data:`LIMIT_TOLERANCE` rad.  Being soft is what MuJoCo's constraints
 are; the native engine's stop is hard (never beyond).

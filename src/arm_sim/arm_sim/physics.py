@@ -11,7 +11,7 @@ with the joint friction (per joint, a smooth Stribeck model)
 (``F_v`` viscous [N m s/rad], ``F_c`` Coulomb [N m], ``F_s`` >= ``F_c`` static
 break-away [N m], ``v_s`` Stribeck velocity [rad/s], ``v_eps`` the width of the
 smooth stiction region [rad/s]).  Friction always dissipates: ``tau_f(v) v >= 0``.
-The break-away peak is what makes the seed's "dip in the torques at initial
+The break-away peak is what makes the assignment's "dip in the torques at initial
 motion" appear.  ``sat`` clips each commanded torque to ``[-limit, limit]``.
 
 :class:`ArmPhysics` holds the state and advances it one control period at a

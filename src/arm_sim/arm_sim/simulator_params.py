@@ -115,7 +115,7 @@ _PHYSICS_PARAMS = (
         "engine",
         "string",
         "native",
-        "native: the compiled RK4 of the seed's dynamics and friction, joint limits as "
+        "native: the compiled RK4 of the assignment's dynamics and friction, joint limits as "
         "plastic stops, no contacts; mujoco: MuJoCo (RK4) from the same parameters, with "
         "contacts between the links and the obstacles and the joint limits as its ranges",
         choices=("native", "mujoco"),

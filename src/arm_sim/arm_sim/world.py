@@ -2,7 +2,7 @@
 
 A planar arm's obstacles are line segments ``p1 -> p2`` in the plane, given as the
 parameter ``obstacles.segments`` (flat, ``x1 y1 x2 y2`` per segment [m]) with
-``obstacles.infinite_lines`` (the seed's unclamped line through p1, p2).  A spatial
+``obstacles.infinite_lines`` (the assignment's unclamped line through p1, p2).  A spatial
 arm's are solids in 3D: ``obstacles.spheres`` (``x y z r`` each), ``obstacles.capsules``
 (``x1 y1 z1 x2 y2 z2 r``: a segment with a radius), ``obstacles.boxes`` (``cx cy cz sx sy
 sz``: centre and full sizes, axis aligned) and a table top, the half-space below
@@ -14,7 +14,7 @@ declaration.
 
 The geometry is pure numpy: the closest point of a segment
 ``p_proj = p1 + clamp(a.b / a.a, 0, 1) a`` with ``a = p2 - p1``, ``b = p - p1``
-(the seed's ``p1 + a a^T b / a^T a``, clamped), distances, and the outline of
+(the assignment's ``p1 + a a^T b / a^T a``, clamped), distances, and the outline of
 the safety band (a capsule around each segment).
 """
 
@@ -116,7 +116,7 @@ WORLD_PARAMS = (
         "obstacles.infinite_lines",
         "bool",
         False,
-        "treat each segment as the infinite line through it (the seed's form)",
+        "treat each segment as the infinite line through it (the assignment's form)",
         read_only=True,
     ),
 )

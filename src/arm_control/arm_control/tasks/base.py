@@ -2,7 +2,7 @@
 
 A task is a small object with its coordinates ``X`` (m of them), their
 Jacobian ``J = dX/dq`` (m, N), the drift ``J-dot qd`` (m,), PD gains and a
-reference.  Its desired acceleration is the seed's
+reference.  Its desired acceleration is the assignment's
 
     Xdd_ref = Xdd_des + kp (X_des - X) + kd (Xd_des - Xd)
 

@@ -1,4 +1,4 @@
-"""Joint-space tracking of a trajectory for every joint (the seed's Q2)."""
+"""Joint-space tracking of a trajectory for every joint (the assignment's Q2)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ __all__ = ["JointTask"]
 
 class JointTask(Task):
     """``X = q``: ``J = I``, ``J-dot qd = 0``.  As the only level of a stack it gives
-    the seed's computed-torque law ``tau = A qdd_ref + b``."""
+    the assignment's computed-torque law ``tau = A qdd_ref + b``."""
 
     name = "joint"
     summary = "joint trajectory tracking"

@@ -3,13 +3,13 @@
 Obstacles are the world's (:mod:`arm_sim.world`): line segments ``p1 -> p2``
 in the plane with the safety distance ``beta``.  The task has one row per pair
 of a body and an obstacle segment: first the end effector against each segment
-(the seed's Q5 task), then, with ``whole_arm``, each link (the segment from
+(the assignment's Q5 task), then, with ``whole_arm``, each link (the segment from
 joint k to joint k + 1) against each segment, at their closest pair of points.
 For a pair at distance ``d`` along the unit normal ``n`` from the obstacle
 point to the arm point:
 
 * ``J_d = n^T J_p`` (1, N), with ``J_p`` the Jacobian of the arm point as a
-  point fixed on its link.  (The seed's ``J_obs = R^-1 S R J_p`` has rank one,
+  point fixed on its link.  (The assignment's ``J_obs = R^-1 S R J_p`` has rank one,
   so its ``(J_obs A^-1 J_obs^T)^-1`` does not exist; ``J_d`` spans the same row
   space.)
 * ``J-dot qd`` of ``d``: ``n^T (J_p-dot qd)``; plus ``|pd_perp|^2 / d`` when
@@ -44,7 +44,7 @@ allow there, or equivalently the arm must be able to stop from ``v`` within
 disturbance of up to ``kp margin`` [m/s^2] along ``n`` (the plant's friction,
 the torque held between ticks) still keeps ``d >= beta``.
 
-The seed's law ``dd_ref = 2 kp (d* - d) - kd d-dot`` (a spring towards
+The assignment's law ``dd_ref = 2 kp (d* - d) - kd d-dot`` (a spring towards
 ``d*``, with ``V = (d - d*)^2``) is this bound used as an equality inside
 ``d*``: it pulls the arm back to ``d*`` even when it is moving away, and at
 speed it is overrun (its activation ignores the approach velocity).

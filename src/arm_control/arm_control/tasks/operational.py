@@ -24,10 +24,10 @@ __all__ = ["OPERATIONAL_COORDINATES", "ROTATION", "FrameTask", "OperationalTask"
 
 
 class OperationalTask(Task):
-    """``X`` = the chosen rows of ``[theta, x, y]`` of the end effector (the seed's Q3
+    """``X`` = the chosen rows of ``[theta, x, y]`` of the end effector (the assignment's Q3
     uses all three, Q5 uses x, y): ``J`` and ``J-dot qd`` are the same rows of the
     model's.  As the only level with all three rows on a three-link arm it gives the
-    seed's ``tau = A J^+ (Xdd_ref - J-dot qd) + b``."""
+    assignment's ``tau = A J^+ (Xdd_ref - J-dot qd) + b``."""
 
     name = "operational"
     summary = "end-effector tracking"
@@ -85,7 +85,7 @@ class OperationalTask(Task):
 
 
 class OrientationTask(OperationalTask):
-    """The end-effector angle ``theta = sum(q)`` alone (the seed's Q4 main task,
+    """The end-effector angle ``theta = sum(q)`` alone (the assignment's Q4 main task,
     ``J_1 = [1 1 1]``)."""
 
     name = "orientation"

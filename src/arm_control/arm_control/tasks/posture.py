@@ -1,4 +1,4 @@
-"""Joint posture regulation, the lowest level of the seed's Q4 and Q5 stacks."""
+"""Joint posture regulation, the lowest level of the assignment's Q4 and Q5 stacks."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ __all__ = ["JointPostureTask"]
 
 
 class JointPostureTask(JointTask):
-    """``X = q`` driven to a fixed ``target`` [rad] (zeros in the seed), ignoring setpoints:
-    ``Xdd_ref = kp (q_target - q) - kd qd`` (the seed's ``-K_pq q - K_dq qd``)."""
+    """``X = q`` driven to a fixed ``target`` [rad] (zeros in the assignment), ignoring setpoints:
+    ``Xdd_ref = kp (q_target - q) - kd qd`` (the assignment's ``-K_pq q - K_dq qd``)."""
 
     name = "posture"
     summary = "joint posture"
