@@ -193,8 +193,9 @@ def test_a_node_with_bad_parameters_exits_with_the_reason(tmp_path, param, reaso
 
 
 def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
-    """ros2 node list, topic list [-t], topic echo --once, topic hz and bag info, as
-    ros2cli prints them, against a graph in real time and the bag it records."""
+    """ros2 node list, topic list [-t], topic echo --once, topic hz, topic pub --once,
+    param describe and dump, and bag info, as ros2cli prints them, against a graph in
+    real time and the bag it records."""
     import yaml
 
     from arm_msgs_py.names import TOPIC_TYPES
@@ -243,6 +244,14 @@ def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
         lines = desc.stdout.splitlines()
         assert lines[:2] == ["Parameter name: tasks.posture.kp", "  Type: double"], lines
         assert "  Constraints:" in lines and any(ln.startswith("    Max value: ") for ln in lines)
+        # a trajectory as joint_trajectory_controller users send one, by coordinate name
+        pub = ros2(
+            "topic", "pub", "--once", "/arm/joint_trajectory",
+            "trajectory_msgs/msg/JointTrajectory",
+            "{joint_names: [theta], points: [{positions: [1.0], time_from_start: {sec: 2}}]}",
+        )  # fmt: skip
+        assert pub.returncode == 0, pub.stdout + pub.stderr
+        assert graph.wait_for("/arm/joint_trajectory: 1 point(s) of ['theta'] taken", 30)
         typo = ros2("param", "describe", "/controller", "tasks.posture.kdd")
         assert typo.returncode == 1 and "Parameter not declared: tasks.posture.kdd" in typo.stdout
         # every parameter with its value, nested as ros2 param dump prints them
