@@ -11,7 +11,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' 2>/dev/null)
 ACTIVATE := source $(VENV)/bin/activate
 AMENT_PATH := $(subst $(eval) ,:,$(foreach p,$(PACKAGES),$(ROOT)/install/$(p)) $(ROOT)/$(VENV))
 
-.PHONY: setup build demo plots test lint format bench multihost fuzz soak clean clean-cache
+.PHONY: setup build demo plots sweeps test lint format bench multihost fuzz soak clean clean-cache
 
 FOXGLOVE := tools/foxglove-check
 setup: $(VENV)/.deps build
@@ -108,6 +108,14 @@ demo: setup
 	$(ACTIVATE) && ros2 run arm_control analyze bags/demo --out bags/demo/analysis
 	@layout=config/foxglove/$(notdir $(basename $(DEMO_SCENARIO))).json; test -f $$layout || layout=config/foxglove/arm.json; \
 		echo "demo: bag in bags/demo (open it in Foxglove with the layout $$layout), plots in bags/demo/analysis"
+
+# the shipped sweeps (config/sweeps/) on a local Dask cluster, their plots and summaries into
+# docs/plots/sweeps/<sweep>/ (SWEEP_ARGS: e.g. --workers 1, --scheduler tcp://HOST:8786)
+SWEEPS := q2_gains q4_mass_error q5_speed_margin
+sweeps: setup
+	@for s in $(SWEEPS); do \
+		$(ACTIVATE) && python -m arm_control.sweep config/sweeps/$$s.yaml --out bags/sweeps/$$s $(SWEEP_ARGS) || exit 1; \
+		mkdir -p docs/plots/sweeps/$$s && cp bags/sweeps/$$s/*.png bags/sweeps/$$s/summary.txt bags/sweeps/$$s/best.yaml docs/plots/sweeps/$$s/; done
 
 # the README's figures: every scenario through the graph, recorded and analysed into docs/plots/
 SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance redundant_7link panda_reach panda_obstacles ur5_reach

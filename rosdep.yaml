@@ -21,3 +21,9 @@ python3-foxglove-sdk-pip:
 python3-numba-pip:
   debian: {pip: {packages: [numba]}}
   ubuntu: {pip: {packages: [numba]}}
+python3-distributed-pip:
+  debian: {pip: {packages: [distributed]}}
+  ubuntu: {pip: {packages: [distributed]}}
+python3-pyarrow-pip:
+  debian: {pip: {packages: [pyarrow]}}
+  ubuntu: {pip: {packages: [pyarrow]}}

@@ -118,11 +118,14 @@ def test_the_docs_check_finds_what_is_not_there(tmp_path, monkeypatch):
 
 
 # how the product was made, not what it is: work rounds, tracker issues, the source
-# document by its working name, and paths a clone does not have
+# document by its working name ("the seed": a random generator's seed is fine), and
+# paths a clone does not have (a relative path that leaves the repository, /work, /tmp)
 JARGON = re.compile(
-    r"\brounds? \d+|\bissues? #?\d+|\bseed\b|(?<![\w.])\.\./[\w.-]+|/work/|/tmp/\w",
+    r"\brounds? \d+|\bissues? #?\d+|\bthe seed\b|\bseed's\b|\bseed (?:scenario|assignment|document|result)"
+    r"|/work/|/tmp/\w",
     re.I,
 )
+RELATIVE = re.compile(r"(?<![\w.])((?:\.\./)+(?:[\w./-]*[\w/-])?)")
 # the product's own files besides the guides: comments and docstrings a user reads
 SPOKEN = [
     *DOCS,
@@ -135,11 +138,15 @@ SPOKEN = [
 
 
 def _jargon(path: Path) -> list[str]:
-    return [
-        f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name}:{k}: {m.group(0)!r}"
-        for k, line in enumerate(path.read_text().splitlines(), start=1)
-        for m in JARGON.finditer(line)
-    ]
+    where = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name
+    found = []
+    for k, line in enumerate(path.read_text().splitlines(), start=1):
+        found += [f"{where}:{k}: {m.group(0)!r}" for m in JARGON.finditer(line)]
+        for m in RELATIVE.finditer(line):
+            target = (path.parent / m.group(1)).resolve()
+            if not target.is_relative_to(ROOT):
+                found.append(f"{where}:{k}: {m.group(1)!r} is outside the repository")
+    return found
 
 
 def test_the_docs_speak_of_the_product():
@@ -148,12 +155,15 @@ def test_the_docs_speak_of_the_product():
 
 
 def test_the_jargon_check_finds_each_kind(tmp_path):
-    bad = tmp_path / "bad.md"
+    bad = ROOT / "docs" / "_jargon_check.md"  # inside the repository, as a guide is
     bad.write_text(
-        "Since round 8 it holds (issue 21); the seed's Q4, see ../shared/seed.\n"
-        "The rounded corner and the random seeding are fine; so is docs/control.md.\n"
+        "Since round 8 it holds (issue 21); the seed's Q4, see ../../shared/seed.\n"
+        "The rounded corner, a random seed: 4, and ../config/sweeps are fine.\n"
     )
-    found = _jargon(bad)
+    try:
+        found = _jargon(bad)
+    finally:
+        bad.unlink()
     assert [f.split(": ", 1)[1] for f in found] == [
-        "'round 8'", "'issue 21'", "'seed'", "'../shared'", "'seed'"
+        "'round 8'", "'issue 21'", "'the seed'", "'../../shared/seed' is outside the repository"
     ], found  # fmt: skip

@@ -30,6 +30,8 @@ KEYS = {
     "mujoco": "python3-mujoco-pip",
     "foxglove": "python3-foxglove-sdk-pip",
     "pinocchio": "pinocchio",
+    "distributed": "python3-distributed-pip",
+    "pyarrow": "python3-pyarrow-pip",
 }
 # ROS packages imported by their package name
 ROS = {

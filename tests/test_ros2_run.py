@@ -15,7 +15,7 @@ pytestmark = pytest.mark.ros
 
 EXECUTABLES = {
     "arm_sim": ["simulator", "recorder", "bringup", "foxglove_bridge"],
-    "arm_control": ["trajectory", "controller", "analyze", "offline"],
+    "arm_control": ["trajectory", "controller", "analyze", "offline", "sweep"],
     "arm_bringup": ["bringup"],
 }
 
@@ -148,6 +148,7 @@ def _exe_of(pid: int) -> str:
         ("arm_sim", "bringup"),  # the alias, for one release
         ("arm_control", "analyze"),
         ("arm_control", "offline"),
+        ("arm_control", "sweep"),
     ],
 )
 def test_command_line_tools_answer_help(workspace, package, exe):

@@ -19,9 +19,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- a PyPI wheel without a ROS rosdep key: defined in rosdep.yaml at the repository's root
+  <!-- PyPI wheels without a ROS rosdep key: defined in rosdep.yaml at the repository's root
        (numba, for the compiled kernels, comes with arm_sim) -->
   <exec_depend>python3-rosbags-pip</exec_depend>          <!-- analyze reads bags -->
+  <exec_depend>python3-distributed-pip</exec_depend>      <!-- sweep: Dask's scheduler -->
+  <exec_depend>python3-pyarrow-pip</exec_depend>          <!-- sweep: the Parquet table -->
 
   <test_depend>python3-pytest</test_depend>
 

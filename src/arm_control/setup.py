@@ -22,6 +22,7 @@ setup(
             "controller = arm_control.controller_node:main",
             "analyze = arm_control.analyze:main",
             "offline = arm_control.offline:main",
+            "sweep = arm_control.sweep:main",
         ],
         # the declared registry of the graph's nodes (arm_sim.registry)
         "arm.parameters": [
