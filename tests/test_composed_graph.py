@@ -106,7 +106,7 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
         )
         back = ["obstacle", "operational", "posture"]
         reply = client.set_parameters({"controller.task_stack": back})
-        assert reply == [{"name": "controller.task_stack", "value": back}], reply
+        assert reply == [{"name": "controller.task_stack", "value": back}], (reply, client.statuses)
         assert proc.wait_for("task stack: obstacle > operational > posture", 10.0)
         reply = client.set_parameters({"controller.task_stack": ["operational", "flying"]})
         assert reply[0]["value"] == back  # refused: unchanged
