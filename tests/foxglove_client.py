@@ -17,7 +17,7 @@ CLIENT_MESSAGE_DATA = 0x01  # client -> server binary opcode
 
 
 class FoxgloveClient:
-    def __init__(self, url: str, timeout: float = 30.0) -> None:
+    def __init__(self, url: str, timeout: float = 60.0) -> None:
         self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, legacy=True)
         self.timeout = timeout
         self.server_info: dict[str, Any] | None = None

@@ -68,9 +68,10 @@ def ros_env(**extra: str) -> dict[str, str]:
 
 
 # how long ``ros2 param`` waits for a node's parameter service: its default (5 s) is for a
-# user at a prompt; a real-time graph on a loaded machine can take longer to answer, and
-# no answer at all is still a failure
-PARAM_SERVICE_WAIT_S = 30.0
+# user at a prompt; a real-time graph on a loaded machine can take longer to answer (the
+# composed controller with a recorder: 10-34 s on a slow 2-vCPU day), and no answer at all
+# is still a failure
+PARAM_SERVICE_WAIT_S = 60.0
 
 
 def ros2(*args: str, timeout: float = 60.0, check: bool = False) -> subprocess.CompletedProcess:

@@ -72,7 +72,7 @@ def test_two_composed_runs_give_identical_joint_states(tmp_path):
 
 # Long enough for three ``ros2 param`` calls (a CLI process each, seconds apiece on a
 # loaded machine) and the Foxglove client's changes to land inside the run
-RUN_S = 60
+RUN_S = 180  # sim s (at 0.8x real time on a slow day, the calls took up to 34 s each)
 
 
 def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove(tmp_path):

@@ -156,8 +156,10 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
             except KeyError:
                 return False
 
-        # the nodes publish diagnostics once a second; a busy node may still be working off the burst
-        deadline = time.monotonic() + 15
+        # the nodes publish diagnostics once a second; a busy node may still be working off the
+        # burst (a real-time controller on a loaded 2-vCPU machine served its setpoint reader
+        # more than 15 s late)
+        deadline = time.monotonic() + 60
         spin_for(ros_node, 2.5)
         while not counted() and time.monotonic() < deadline:
             spin_for(ros_node, 0.5)

@@ -25,9 +25,9 @@ from arm_sim.bridge_values import fox_parameter, ros_value, to_ros_value
 __all__ = ["SERVICE_TIMEOUT_S", "ParameterProxy"]
 
 # how long a set waits for the node's answer: a node in a loaded real-time process can take
-# seconds to serve its parameter service (10-30 s measured for the composed controller with
+# seconds to serve its parameter service (10-34 s measured for the composed controller with
 # a recorder, on a 2-vCPU VM on a slow day); the client hears the outcome either way
-SERVICE_TIMEOUT_S = 15.0
+SERVICE_TIMEOUT_S = 45.0
 
 
 class ParameterProxy:
