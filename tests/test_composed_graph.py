@@ -12,6 +12,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ from arm_sim.realtime_verdict import RealTimeFigures, verdict
 from arm_sim.scenario import load_scenario
 from arm_sim.world import Obstacles
 
-from rosgraph import FIXTURES, Proc, bringup, ros2, stop_all
+from rosgraph import FIXTURES, Proc, bringup, ros2
 
 pytestmark = pytest.mark.ros
 
@@ -72,13 +73,16 @@ def test_two_composed_runs_give_identical_joint_states(tmp_path):
 
 # Long enough for three ``ros2 param`` calls (a CLI process each, seconds apiece on a
 # loaded machine) and the Foxglove client's changes to land inside the run
-RUN_S = 180  # sim s (at 0.8x real time on a slow day, the calls took up to 34 s each)
+RUN_S = 900  # sim s: a bound; the test stops the run once its calls are answered
 
 
 def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove(tmp_path):
     """Real time, recorded, with the bridge: the controller in the simulator's loop keeps
     its parameters (the same validation and reasons), takes a change at the next tick,
-    and still publishes commands, task errors and diagnostics for the recorder."""
+    and still publishes commands, task errors and diagnostics for the recorder.  The run
+    lasts as long as the calls take (a client beside three real-time threads on two cores
+    may wait tens of seconds for an answer on a slow machine), then is interrupted: every
+    node stops cleanly and the bag is finished."""
     port = free_port()
     bag = tmp_path / "bag"
     proc = Proc(
@@ -112,14 +116,17 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
         assert reply[0]["value"] == back  # refused: unchanged
         client.close()
         client = None
-        proc.p.wait(timeout=RUN_S + 90.0)  # to the end of the run
+        time.sleep(3.0)  # commands under the last stack
+        assert proc.p.poll() is None, proc.text()[-3000:]  # still running: the bound holds
     finally:
         if client is not None:
             client.close()
-        codes = stop_all(proc)
+        code = proc.stop(timeout=120.0)  # SIGINT: the nodes stop, then the recorder
     text = proc.text()
-    assert codes == [0] and "(reached)" in text, text[-3000:]
-    assert "composed" in text and "recorded" in text, text[-3000:]
+    assert "bringup: interrupted" in text and "composed" in text, text[-3000:]
+    statuses = re.findall(r"^  (\w+) +exit (\S+)$", text, re.M)
+    assert len(statuses) == 5 and all(c == "0" for _, c in statuses), (statuses, text[-3000:])
+    assert "  recorded   " in text and code == 1, (code, text[-3000:])  # 1: not run to its end
     data = read_bag(bag)
     stacks = [s.task_stack for s in data.segments]
     assert stacks == [
@@ -154,8 +161,9 @@ def test_composed_real_time_switches_the_stack_from_ros2_param_and_from_foxglove
     # samples); the figures of a loaded machine are make bench's
     dt_ns = 1_000_000
     assert len(states) > 1000 and len(commands) > 1000, (len(states), len(commands))
-    assert all(c % dt_ns == 0 and c <= max(states) for c in commands)
-    starts = [s.start for s in data.segments] + [float(RUN_S)]
+    last = max(states)
+    assert all(c % dt_ns == 0 and c <= last for c in commands)
+    starts = [s.start for s in data.segments] + [float("inf")]
     for t0, t1 in zip(starts, starts[1:]):
         assert any(t0 * 1e9 <= c < t1 * 1e9 for c in commands), (t0, t1)
     assert ("arm/simulator", "composed") in loops and ("arm/controller", "composed") in loops

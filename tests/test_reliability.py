@@ -133,8 +133,18 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
                 pub_cmd.publish(good_cmd)  # it faulted at t = 0 before the command landed
             spin_for(ros_node, 0.5)
         assert fault_after_start(), sim_probe.text()
+        # the controller has matched the setpoint publisher once it counts a refused one (a
+        # publisher that sees its reader may still be unknown to the reader's side, which then
+        # drops what it sends): resent until it is counted
+        primer = cases["setpoint"][0][1]
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and _rejected_setpoints(diag) < 1:
+            pub_sp.publish(primer)
+            spin_for(ros_node, 0.5)
+        assert _rejected_setpoints(diag) >= 1, diag.get("arm/controller")
         spin_for(ros_node, 1.5)  # a diagnostic from after the fault: the counts to start from
         refused0 = _refused(diag["arm/simulator_probe"])
+        setpoints0 = _rejected_setpoints(diag)  # the primers (some may still come in: >=)
         before = int(
             diag["arm/controller_probe"]["rejected_states"]
         )  # resent copies: not after the last
@@ -151,7 +161,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
                     _refused(diag["arm/simulator_probe"]) - refused0 >= len(cases["command"])
                     and int(diag["arm/controller_probe"]["rejected_states"]) - before
                     >= len(cases["state"])
-                    and int(diag["arm/controller"]["rejected_setpoints"]) >= len(cases["setpoint"])
+                    and _rejected_setpoints(diag) - setpoints0 >= len(cases["setpoint"])
                 )
             except KeyError:
                 return False
@@ -172,7 +182,7 @@ def test_malformed_messages_are_rejected_counted_and_nothing_breaks(tmp_path, ro
         # (a probe without a controller is in its fault state: an old command is stale there)
         assert _refused(sim_probe_d) - refused0 >= len(cases["command"]), sim_probe_d
         assert int(probe_d["rejected_states"]) - before >= len(cases["state"]), probe_d
-        assert int(ctrl_d["rejected_setpoints"]) >= len(cases["setpoint"]), ctrl_d
+        assert int(ctrl_d["rejected_setpoints"]) - setpoints0 >= len(cases["setpoint"]), ctrl_d
         assert (
             sim.p.poll() is None
             and ctrl.p.poll() is None
@@ -315,3 +325,8 @@ def test_trajectory_killed_mid_run_holds_the_last_setpoint(tmp_path, ros_node):
     assert np.degrees(theta_sp[last, 0]) < 45.0
     assert np.ptp(theta[after]) < 0.05
     assert np.abs(data.qd[-1]).max() < 0.05
+
+
+def _rejected_setpoints(diag: dict[str, dict[str, str]]) -> int:
+    """The setpoints the controller refused, by its last diagnostics (0 before any)."""
+    return int(diag.get("arm/controller", {}).get("rejected_setpoints", 0))
