@@ -109,13 +109,18 @@ demo: setup
 	@layout=config/foxglove/$(notdir $(basename $(DEMO_SCENARIO))).json; test -f $$layout || layout=config/foxglove/arm.json; \
 		echo "demo: bag in bags/demo (open it in Foxglove with the layout $$layout), plots in bags/demo/analysis"
 
-# the shipped sweeps (config/sweeps/) on a local Dask cluster, their plots and summaries into
+# the shipped sweeps (config/sweeps/) on a local Dask cluster, and Q2's gains tuned by Optuna,
+# their plots and summaries into
 # docs/plots/sweeps/<sweep>/ (SWEEP_ARGS: e.g. --workers 1, --scheduler tcp://HOST:8786)
 SWEEPS := q2_gains q4_mass_error q5_speed_margin
 sweeps: setup
 	@for s in $(SWEEPS); do \
 		$(ACTIVATE) && python -m arm_control.sweep config/sweeps/$$s.yaml --out bags/sweeps/$$s $(SWEEP_ARGS) || exit 1; \
 		mkdir -p docs/plots/sweeps/$$s && cp bags/sweeps/$$s/*.png bags/sweeps/$$s/summary.txt bags/sweeps/$$s/best.yaml docs/plots/sweeps/$$s/; done
+	$(ACTIVATE) && python -m arm_control.sweep config/sweeps/q2_gains.yaml --optimize joint_rms_deg \
+		--constraint 'peak_torque_Nm <= 150' --trials 40 --out bags/sweeps/q2_gains_tuned $(SWEEP_ARGS)
+	mkdir -p docs/plots/sweeps/q2_gains_tuned && cp bags/sweeps/q2_gains_tuned/*.png \
+		bags/sweeps/q2_gains_tuned/summary.txt bags/sweeps/q2_gains_tuned/best.yaml docs/plots/sweeps/q2_gains_tuned/
 
 # the README's figures: every scenario through the graph, recorded and analysed into docs/plots/
 SCENARIOS := q2_joint_space q3_operational_space q4_task_hierarchy q5_obstacle_avoidance redundant_7link panda_reach panda_obstacles ur5_reach

@@ -27,3 +27,6 @@ python3-distributed-pip:
 python3-pyarrow-pip:
   debian: {pip: {packages: [pyarrow]}}
   ubuntu: {pip: {packages: [pyarrow]}}
+python3-optuna-pip:
+  debian: {pip: {packages: [optuna]}}
+  ubuntu: {pip: {packages: [optuna]}}

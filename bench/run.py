@@ -3,7 +3,7 @@
 Each goal is printed with its figure and, where it is relative, the peer it is
 compared with, measured in the same run (the machine is noisy: only ratios
 taken within one run mean anything).  Sections: model, control, graph, load,
-startup, foxglove, spatial (default: all).
+startup, foxglove, spatial, sweep (default: all).
 """
 
 from __future__ import annotations
@@ -632,6 +632,7 @@ SECTIONS: dict[str, Callable[[], None]] = {
     "startup": bench_startup,
     "foxglove": bench_foxglove,
     "spatial": lambda: __import__("spatial").bench_spatial(row, per_call_us),
+    "sweep": lambda: __import__("sweep").bench_sweep(row),
 }
 
 

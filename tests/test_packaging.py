@@ -32,6 +32,7 @@ KEYS = {
     "pinocchio": "pinocchio",
     "distributed": "python3-distributed-pip",
     "pyarrow": "python3-pyarrow-pip",
+    "optuna": "python3-optuna-pip",
 }
 # ROS packages imported by their package name
 ROS = {

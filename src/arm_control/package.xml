@@ -24,6 +24,7 @@
   <exec_depend>python3-rosbags-pip</exec_depend>          <!-- analyze reads bags -->
   <exec_depend>python3-distributed-pip</exec_depend>      <!-- sweep: Dask's scheduler -->
   <exec_depend>python3-pyarrow-pip</exec_depend>          <!-- sweep: the Parquet table -->
+  <exec_depend>python3-optuna-pip</exec_depend>           <!-- sweep: the tuner (optimize) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -23,6 +23,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,7 @@ from arm_control.sweep_spec import (
 )
 from arm_msgs_py.paramspec import did_you_mean
 
-__all__ = ["best_run", "best_params", "main", "run_sweep"]
+__all__ = ["Results", "best_run", "best_params", "main", "run_sweep", "run_tuning"]
 
 
 class Progress:
@@ -89,6 +90,36 @@ def _finished(path: Path) -> dict[str, dict]:
     return rows
 
 
+class Results:
+    """The rows of a sweep by run key, each also a line of ``runs.jsonl`` as it finishes
+    (so Ctrl-C keeps them), with the progress line."""
+
+    def __init__(self, out: Path, resume: bool, progress_stream=sys.stderr) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        log = out / "runs.jsonl"
+        self.done = _finished(log) if resume else {}
+        if not resume and log.exists():
+            log.unlink()
+        self.stream = progress_stream
+        self.progress = Progress(0, 0, progress_stream)
+        self._sink = log.open("a")
+
+    def expect(self, total: int, done: int = 0) -> None:
+        """The runs the progress line counts: ``total``, ``done`` of them before."""
+        self.progress = Progress(total, done, self.stream)
+
+    def keep(self, run: Run, row: dict) -> None:
+        full = {"key": run.key, "values": run.values, **row}
+        self.done[run.key] = full
+        self._sink.write(json.dumps(full, allow_nan=True) + "\n")
+        self._sink.flush()
+        self.progress.update(row)
+
+    def close(self) -> None:
+        self.progress.close()
+        self._sink.close()
+
+
 def run_sweep(
     spec: SweepSpec,
     out: Path,
@@ -103,34 +134,49 @@ def run_sweep(
     base = spec.base()
     runs = expand(spec, base)
     check_runs(spec, runs, base)
-    out.mkdir(parents=True, exist_ok=True)
-    log = out / "runs.jsonl"
-    done = _finished(log) if resume else {}
-    if not resume and log.exists():
-        log.unlink()
-    todo = [r for r in runs if r.key not in done]
-    progress = Progress(len(runs), len(runs) - len(todo), progress_stream)
+    results = Results(out, resume, progress_stream)
+    todo = [r for r in runs if r.key not in results.done]
+    results.expect(len(runs), len(runs) - len(todo))
     complete = True
-    with log.open("a") as sink:
+    try:
+        if workers == 0:
+            for run in todo:
+                results.keep(run, run_one(run.index, apply_values(base, run.values), spec.duration))
+        elif todo:
+            _on_dask(todo, base, spec, results.keep, workers, scheduler)
+    except KeyboardInterrupt:
+        complete = False
+    finally:
+        results.close()
+    rows = [results.done[r.key] for r in runs if r.key in results.done]
+    return rows, complete
 
-        def keep(run: Run, row: dict) -> None:
-            full = {"key": run.key, "values": run.values, **row}
-            done[run.key] = full
-            sink.write(json.dumps(full, allow_nan=True) + "\n")
-            sink.flush()
-            progress.update(row)
 
-        try:
-            if workers == 0:
-                for run in todo:
-                    keep(run, run_one(run.index, apply_values(base, run.values), spec.duration))
-            elif todo:
-                _on_dask(todo, base, spec, keep, workers, scheduler)
-        except KeyboardInterrupt:
-            complete = False
-        finally:
-            progress.close()
-    rows = [done[r.key] for r in runs if r.key in done]
+def run_tuning(
+    spec: SweepSpec,
+    out: Path,
+    minimize: str,
+    constraint: Constraint | None,
+    trials: int,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    seed: int | None = None,
+    progress_stream=sys.stderr,
+) -> tuple[list[dict], bool]:
+    """The shipped scenario and ``trials`` trials of :func:`arm_control.tune.tune`; their
+    rows in run order (run 0: as shipped) and whether every trial finished."""
+    from arm_control.tune import tune
+
+    results = Results(out, False, progress_stream)
+    results.expect(trials + 1)
+    complete = True
+    try:
+        tune(spec, results.keep, minimize, constraint, trials, workers, scheduler, seed)
+    except KeyboardInterrupt:
+        complete = False
+    finally:
+        results.close()
+    rows = sorted(results.done.values(), key=lambda r: r["run"])
     return rows, complete
 
 
@@ -224,9 +270,12 @@ def _metric_names(rows: list[dict], spec: SweepSpec) -> list[str]:
     return [m for m in spec.metrics if m in seen] if spec.metrics else list(seen)
 
 
-def summary(rows: list[dict], spec: SweepSpec, minimize, constraint, complete: bool) -> str:
+def summary(
+    rows: list[dict], spec: SweepSpec, minimize, constraint, complete: bool, tuned: bool = False
+) -> str:
     failed = [r for r in rows if r.get("error")]
-    lines = [f"{len(rows)} runs of {spec.scenario.name}, {len(failed)} failed"]
+    what = f"run 0 as shipped and {len(rows) - 1} trials" if tuned else f"{len(rows)} runs"
+    lines = [f"{what} of {spec.scenario.name}, {len(failed)} failed"]
     if not complete:
         lines.append("stopped before the end: --resume runs the missing ones")
     for r in failed[:5]:
@@ -244,6 +293,14 @@ def summary(rows: list[dict], spec: SweepSpec, minimize, constraint, complete: b
             values = ", ".join(f"{k} = {v}" for k, v in best["values"].items())
             lines.append(
                 f"best {minimize}{under}: run {best['run']}, {best[minimize]:.6g} ({values})"
+            )
+        shipped = next((r for r in rows if r["run"] == 0), None) if tuned else None
+        if shipped is not None and best is not None:
+            own = shipped.get(minimize, math.nan)
+            met = "meets" if constraint is None or constraint.met(shipped) else "misses"
+            gain = f", {100 * (1 - best[minimize] / own):.1f} % less" if own else ""
+            lines.append(
+                f"as shipped (run 0): {minimize} {own:.6g}, {met} the constraint; tuned{gain}"
             )
     return "\n".join(lines)
 
@@ -265,19 +322,35 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--constraint", default=None, help="e.g. 'clearance_min_m >= 0.1'")
     parser.add_argument("--no-plots", action="store_true", help="tables and summary only")
+    parser.add_argument("--optimize", default=None, metavar="COLUMN",
+                        help="tune: search the sweep's parameters for the least COLUMN (Optuna)")  # fmt: skip
+    parser.add_argument("--trials", type=int, default=40, help="--optimize: trials (default 40)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="--optimize: the sampler's seed (default: the file's random.seed)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.workers is not None and args.workers < 0:
         parser.error("--workers: 0 (in series) or more")
+    if args.optimize and args.trials < 1:
+        parser.error("--trials: 1 or more")
+    if args.optimize and args.resume:
+        parser.error("--resume continues a sweep; a tuning run starts over")
     try:
         spec = load_sweep(args.sweep)
         constraint = Constraint.parse(args.constraint) if args.constraint else spec.constraint
     except SweepError as exc:
         print(f"sweep: {exc}", file=sys.stderr)
         return 2
-    minimize = args.minimize or spec.minimize
-    out = Path(args.out) if args.out else Path("bags") / "sweeps" / spec.path.stem
+    minimize = args.optimize or args.minimize or spec.minimize
+    stem = spec.path.stem + ("_tuned" if args.optimize else "")
+    out = Path(args.out) if args.out else Path("bags") / "sweeps" / stem
     try:
-        rows, complete = run_sweep(spec, out, args.workers, args.scheduler, args.resume)
+        if args.optimize:
+            rows, complete = run_tuning(
+                spec, out, minimize, constraint, args.trials, args.workers, args.scheduler,
+                args.seed,
+            )  # fmt: skip
+        else:
+            rows, complete = run_sweep(spec, out, args.workers, args.scheduler, args.resume)
     except SweepError as exc:
         print(f"sweep: {exc}", file=sys.stderr)
         return 2
@@ -285,8 +358,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plots and rows:
         from arm_control.sweep_plots import plot_sweep
 
-        paths += plot_sweep(rows, spec, out, minimize, constraint)
-    text = summary(rows, spec, minimize, constraint, complete)
+        drawn = spec  # a tuning run's values are not on the grid: no heat map
+        if args.optimize:
+            drawn = replace(spec, grid={}, ranges={**spec.ranges, **dict.fromkeys(spec.grid, {})})
+        paths += plot_sweep(rows, drawn, out, minimize, constraint)
+    text = summary(rows, spec, minimize, constraint, complete, tuned=bool(args.optimize))
     if minimize and (best := best_run(rows, minimize, constraint)) is not None:
         import yaml
 
