@@ -16,9 +16,33 @@ FIXTURES = ROOT / "tests" / "fixtures"  # the tests' own copies: the demo can be
 VENV_BIN = Path(sys.executable).parent
 
 
+_DOMAIN: list[int] = []  # this run's domain, once chosen
+
+
+def domain_in_use(domain: int, participants: int = 4) -> bool:
+    """Whether a DDS participant on this machine is on ``domain``: RTPS gives the i-th
+    participant of domain d the metatraffic unicast port 7410 + 250 d + 2 i, which it
+    binds alone (the first ``participants`` of them are probed)."""
+    import socket
+
+    for i in range(participants):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("0.0.0.0", 7410 + 250 * domain + 2 * i))
+            except OSError:
+                return True
+    return False
+
+
 def domain_id() -> int:
-    """A ROS_DOMAIN_ID for this test run (0-232), from the pid so parallel runs differ."""
-    return 1 + os.getpid() % 200
+    """A ROS_DOMAIN_ID for this test run (1-200): from the pid, so parallel runs differ,
+    and the next one up that no participant on this machine uses (probed once, before
+    this run's own participants exist; the same id for the whole run)."""
+    if not _DOMAIN:
+        start = os.getpid() % 200
+        free = [1 + (start + k) % 200 for k in range(200)]
+        _DOMAIN.append(next((d for d in free if not domain_in_use(d)), 1 + start))
+    return _DOMAIN[0]
 
 
 PACKAGES = ("arm_msgs_py", "arm_sim", "arm_control", "arm_bringup")
