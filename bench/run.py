@@ -391,6 +391,9 @@ def bench_recording() -> None:
 
 
 # the goals of real time at 1 kHz, recorded: (late ticks %, state->command p99 us, answered %)
+# against the machine's floor (bench/floor.py, measured in the same run, the same load):
+# (late ticks: at most max(this %, twice the floor's); state->command p99: at most the
+# floor's p99 + this [us]; answered: at least this %); None: no goal
 REALTIME_GOALS = {
     ("composed", False): (0.1, 200.0, 99.9),
     ("composed", True): (0.5, 500.0, 99.5),
@@ -398,6 +401,30 @@ REALTIME_GOALS = {
     ("processes", True): (1.0, None, None),
 }
 REALTIME_RUNS = 3  # runs of each case, alternating; the median is reported (noisy machine)
+FLOOR_S = 5.0  # [s] a floor measurement
+
+
+def _floor(loaded: bool) -> tuple[float, float] | None:
+    """(late %, p99 lateness us) of the bare 1 kHz SCHED_FIFO loop (bench/floor.py)."""
+    import json
+    import subprocess
+
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if loaded else None
+    try:
+        out = subprocess.run(
+            [sys.executable, str(ROOT / "bench" / "floor.py"), str(FLOOR_S)],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
+    try:
+        got = json.loads(out.stdout)
+    except json.JSONDecodeError:
+        print(out.stdout[-1000:] + out.stderr[-1000:], file=sys.stderr)
+        return None
+    return got["late_pct"], got["p99_us"]
 
 
 def _realtime_figures(env, composed: bool, loaded: bool) -> tuple[float, ...] | None:
@@ -434,16 +461,30 @@ def bench_load() -> None:
     """Real-time mode at 1 kHz, recorded, composed (the controller in the simulator's
     loop) and as separate processes, alone and with the other core fully loaded by a busy
     process: the simulator's own late ticks, state-to-command latency and the share of
-    states answered by their own command while still current.  Each case runs
-    REALTIME_RUNS times, the cases alternating; the median of each figure is reported."""
+    states answered by their own command while still current, against the machine's
+    floor (a bare 1 kHz SCHED_FIFO loop, bench/floor.py) under the same load.  Each case
+    runs REALTIME_RUNS times, the cases and the floors alternating; the median of each
+    figure is reported."""
     env = _ros_env(150)
     cases = [(mode, loaded) for loaded in (False, True) for mode in ("composed", "processes")]
     runs: dict[tuple[str, bool], list[tuple[float, ...]]] = {c: [] for c in cases}
+    floors: dict[bool, list[tuple[float, float]]] = {False: [], True: []}
     for _ in range(REALTIME_RUNS):
+        for loaded in (False, True):
+            got = _floor(loaded)
+            if got is not None:
+                floors[loaded].append(got)
         for mode, loaded in cases:
             got = _realtime_figures(env, mode == "composed", loaded)
             if got is not None:
                 runs[(mode, loaded)].append(got)
+    floor = {}
+    for loaded in (False, True):
+        tag = f"real-time floor (bare 1 kHz SCHED_FIFO loop), {'other core busy' if loaded else 'idle'}"
+        got = floors[loaded]
+        floor[loaded] = tuple(np.median(np.array(got), axis=0)) if got else (0.0, 0.0)
+        row(f"{tag}: late wake-ups (median of {len(got)})", floor[loaded][0], "%")
+        row(f"{tag}: p99 lateness", floor[loaded][1], "us")
     for mode, loaded in cases:
         tag = f"real-time 1 kHz, recorded, {mode}, {'other core busy' if loaded else 'idle'}"
         got = runs[(mode, loaded)]
@@ -451,14 +492,18 @@ def bench_load() -> None:
             row(f"{tag}: no summary", float("nan"), "")
             continue
         ticks, late, p50, p99, answered = np.median(np.array(got), axis=0)
-        late_goal, p99_goal, answered_goal = REALTIME_GOALS[(mode, loaded)]
+        late_min, p99_over, answered_goal = REALTIME_GOALS[(mode, loaded)]
+        floor_late, floor_p99 = floor[loaded]
+        late_goal = max(late_min, 2.0 * floor_late)
         row(f"{tag}: ticks (median of {len(got)} runs)", ticks, "ticks")
-        row(f"{tag}: late ticks", late, "%", f"<= {late_goal:g} %", late <= late_goal)
+        row(f"{tag}: late ticks", late, "%", f"<= {late_goal:.2g} %", late <= late_goal)
         row(f"{tag}: state->command p50", p50, "us")
-        if p99_goal is None:
+        if p99_over is None:
             row(f"{tag}: state->command p99", p99, "us")
         else:
-            row(f"{tag}: state->command p99", p99, "us", f"<= {p99_goal:,.0f}", p99 <= p99_goal)
+            p99_goal = floor_p99 + p99_over
+            row(f"{tag}: state->command p99", p99, "us", f"<= {p99_goal:,.0f} (floor + {p99_over:g})",
+                p99 <= p99_goal)  # fmt: skip
         if answered_goal is None:
             row(f"{tag}: states answered while still current", answered, "%")
         else:
