@@ -2,7 +2,7 @@
 
     ros2 run arm_bringup bringup config/scenarios/q5_obstacle_avoidance.yaml \\
         [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process | --composed]
-        [--realtime] [--foxglove [PORT]]
+        [--realtime] [--foxglove [PORT]] [--namespace NS]
 
 Starts the controller, trajectory, (recorder) and simulator nodes as separate
 processes with the scenario file (and the extra files, later ones override),
@@ -31,6 +31,7 @@ import argparse
 import os
 import sys
 
+from arm_msgs_py import names
 from arm_sim.scenario import add_scenario_arguments, scenario_arguments
 
 __all__ = ["main", "parse_args"]
@@ -71,6 +72,14 @@ def parse_args(argv):
         help="start the Foxglove bridge with the graph (ws://localhost:PORT, default 8765)",
     )
     parser.add_argument(
+        "--namespace",
+        metavar="NS",
+        default="/",
+        help="run the whole graph in namespace NS (/left): every topic, service and "
+        "parameter of its nodes under NS, as -r __ns:=NS makes it (the clock too: "
+        "/clock is remapped to NS/clock); two graphs in two namespaces share a domain",
+    )
+    parser.add_argument(
         "--timeout", type=float, default=600.0, help="wall-time limit of the whole run [s]"
     )
     parser.add_argument(
@@ -84,6 +93,10 @@ def parse_args(argv):
             "--composed and --in-process: choose one (--composed runs the simulator "
             "and the controller here, --in-process every node)"
         )
+    try:
+        names.check_namespace(args.namespace)
+    except ValueError as exc:
+        parser.error(f"--namespace: {exc}")
     scenario_arguments(parser, args)
     return args
 

@@ -9,6 +9,7 @@ ament index.  A node that is not registered is an error, never skipped.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -21,6 +22,9 @@ from arm_sim.registry import node_package
 from arm_sim.scenario import check_scenario, checked_changes, load_scenario
 
 __all__ = ["Run", "find_executable"]
+
+# a node's section in a parameter file: a top-level key that is a plain node name
+_SECTION = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*\s*:")
 
 
 def find_executable(package: str, executable: str) -> list[str]:
@@ -135,11 +139,38 @@ class Run:
             }
         self.override_file = Path(self.tmp.name, "bringup_overrides.yaml")
         self.override_file.write_text(yaml.safe_dump(overrides))
-        self.ros_args = ["--ros-args"]
-        for f in [*files, self.override_file]:
+        self.namespace = args.namespace
+        # in a namespace the nodes' sections must name it (rcl matches a section to the
+        # node's full name): the files are given as copies whose sections do
+        given = [*files, self.override_file]
+        if self.namespace != "/":
+            given = [self._in_namespace(f, i) for i, f in enumerate(given)]
+        self.ros_args = ["--ros-args", *self.namespace_args]
+        for f in given:
             self.ros_args += ["--params-file", str(f.resolve())]
         if args.quiet:  # the nodes' logs but their errors (rclpy logs to stderr)
             self.ros_args += ["--log-level", "error"]
+
+    @property
+    def namespace_args(self) -> list[str]:
+        """The remaps that put a node in the run's namespace, its clock with it."""
+        ns = self.namespace
+        if ns == "/":
+            return []
+        return ["-r", f"__ns:={ns}", "-r", f"{names.CLOCK}:={ns}{names.CLOCK}"]
+
+    def _in_namespace(self, path: Path, index: int) -> Path:
+        """A copy of the parameter file ``path`` whose node sections name the namespace
+        (``simulator:`` -> ``/left/simulator:``; ``/**`` and ``/**/node`` stay).  Only the
+        top-level keys are rewritten, as text: every value stays as written (a YAML round
+        trip would turn ``"y"`` into ``y``, which rcl reads as a bool)."""
+        lines = []
+        for line in path.read_text().splitlines(keepends=True):
+            m = _SECTION.match(line)
+            lines.append(f"{self.namespace}/{line}" if m else line)
+        copy = Path(self.tmp.name, f"{index:02d}_{path.name}")
+        copy.write_text("".join(lines))
+        return copy
 
     @property
     def mode(self) -> str:

@@ -72,7 +72,7 @@ def run_graph(run) -> int:
     flag = StopFlag()
     quiet = ["--log-level", "error"] if run.args.quiet else []
     rclpy.init(
-        args=run.ros_args if run.local else ["--ros-args", *quiet],
+        args=run.ros_args if run.local else ["--ros-args", *run.namespace_args, *quiet],
         signal_handler_options=SignalHandlerOptions.NO,
     )
     local = []

@@ -40,7 +40,7 @@ class Watcher:
         self.setpoint_timeouts = 0  # the controller's setpoint waits that timed out
         self.simulator_values: dict[str, str] = {}  # its newest /diagnostics values
         self.node.create_subscription(
-            DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, VIEW_QOS
+            DiagnosticArray, names.local(names.DIAGNOSTICS), self._on_diagnostics, VIEW_QOS
         )
         self.changes = sorted(changes, key=lambda c: c.t)
         self.hold = bool(hold) and bool(self.changes)
@@ -59,7 +59,7 @@ class Watcher:
             from arm_msgs_py.ros_qos import CONTROL_QOS
 
             self._subscribe = lambda: self.node.create_subscription(
-                JointState, names.JOINT_STATES, self._on_state, CONTROL_QOS, raw=True
+                JointState, names.local(names.JOINT_STATES), self._on_state, CONTROL_QOS, raw=True
             )
         self.executor = make_executor("events")
         self.executor.add_node(node)

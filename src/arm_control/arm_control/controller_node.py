@@ -64,16 +64,24 @@ class ControllerNode(Node):
         self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = self.controller.arm.joint_names  # of /joint_states
         self.known = self.controller.arm.setpoint_coordinates
-        self.pub_cmd = self.create_publisher(JointState, names.COMMANDS, TOPIC_QOS[names.COMMANDS])
+        self.pub_cmd = self.create_publisher(
+            JointState, names.local(names.COMMANDS), TOPIC_QOS[names.COMMANDS]
+        )
         self.command_out = JointStateFiller(self.joint_names, ("effort",))
         self._stack_changed()
         self.pub_err = self.create_publisher(
-            JointState, names.TASK_ERRORS, TOPIC_QOS[names.TASK_ERRORS]
+            JointState, names.local(names.TASK_ERRORS), TOPIC_QOS[names.TASK_ERRORS]
         )
-        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
+        self.pub_diag = self.create_publisher(
+            DiagnosticArray, names.local(names.DIAGNOSTICS), VIEW_QOS
+        )
         # both inputs are read raw and decoded by arm_msgs_py.cdr: no rclpy message is built
         self.setpoint_sub = self.create_subscription(
-            JointTrajectory, names.SETPOINT, self._on_setpoint_bytes, CONTROL_QOS, raw=True
+            JointTrajectory,
+            names.local(names.SETPOINT),
+            self._on_setpoint_bytes,
+            CONTROL_QOS,
+            raw=True,
         )
         self._publishers_checked = -1.0
         self._has_setpoint_publisher = False

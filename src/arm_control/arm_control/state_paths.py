@@ -100,7 +100,10 @@ class DdsStates(StatePath):
         self.simulators = SinglePublisher(names.JOINT_STATES, "the simulator")
         # the simulator's configuration: its stop_time (a hold there is no lost simulator)
         node.create_subscription(
-            String, names.CONFIGURATION, self._on_configuration, profile(CONFIGURATION_READER)
+            String,
+            names.local(names.CONFIGURATION),
+            self._on_configuration,
+            profile(CONFIGURATION_READER),
         )
 
     def _on_configuration(self, msg: String) -> None:
@@ -138,7 +141,7 @@ class DdsStates(StatePath):
         depth = self.node.opts.state_queue_depth
         qos = LATEST_QOS if depth == 1 else profile(QosSpec("keep_last", depth))
         self.sub = self.node.create_subscription(
-            JointState, names.JOINT_STATES, self._on_bytes, qos, raw=True
+            JointState, names.local(names.JOINT_STATES), self._on_bytes, qos, raw=True
         )
 
     def _on_bytes(self, data: bytes) -> None:

@@ -54,13 +54,19 @@ class TrajectoryNode(Node):
         self.reject_log = RejectLog(self.get_logger())
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
         self.params = TRAJECTORY.values(self.p)  # typed and frozen: a change makes a new one
-        self.pub = self.create_publisher(JointTrajectory, names.SETPOINT, TOPIC_QOS[names.SETPOINT])
+        self.pub = self.create_publisher(
+            JointTrajectory, names.local(names.SETPOINT), TOPIC_QOS[names.SETPOINT]
+        )
         self.state_sub = None
-        self.create_subscription(Clock, names.CLOCK, self._on_raw_clock, CLOCK_QOS, raw=True)
-        self.create_subscription(PointStamped, names.GOAL, self._on_goal, TOPIC_QOS[names.GOAL])
+        self.create_subscription(
+            Clock, names.local(names.CLOCK), self._on_raw_clock, CLOCK_QOS, raw=True
+        )
+        self.create_subscription(
+            PointStamped, names.local(names.GOAL), self._on_goal, TOPIC_QOS[names.GOAL]
+        )
         self.create_subscription(
             JointTrajectory,
-            names.JOINT_TRAJECTORY,
+            names.local(names.JOINT_TRAJECTORY),
             self._on_joint_trajectory,
             TOPIC_QOS[names.JOINT_TRAJECTORY],
         )
@@ -68,7 +74,10 @@ class TrajectoryNode(Node):
         # start publishes the whole lookahead at once (the states still confirm it)
         # (deeper than the writers' one sample: every node's newest arrives at once on joining)
         self.config_sub = self.create_subscription(
-            String, names.CONFIGURATION, self._on_configuration, profile(qos.CONFIGURATION_READER)
+            String,
+            names.local(names.CONFIGURATION),
+            self._on_configuration,
+            profile(qos.CONFIGURATION_READER),
         )
         self.goals_taken = 0
         self.trajectories_taken = 0
@@ -262,7 +271,11 @@ class TrajectoryNode(Node):
         if not self._listening and readers > 0:
             self._listening = True
             self.state_sub = self.create_subscription(
-                JointState, names.JOINT_STATES, self._on_raw_state, CONTROL_QOS, raw=True
+                JointState,
+                names.local(names.JOINT_STATES),
+                self._on_raw_state,
+                CONTROL_QOS,
+                raw=True,
             )
 
     def _after_event(self) -> None:

@@ -25,7 +25,9 @@ __all__ = [
     "WORLD_FRAME",
     "POSITIONS",
     "coordinate_names",
+    "check_namespace",
     "is_angle",
+    "local",
     "joint_names",
     "split_task_error_label",
     "task_error_label",
@@ -87,6 +89,41 @@ EVENT_TOPICS = frozenset({CONTACT_FORCE})
 
 OPERATIONAL = ("theta", "x", "y")
 POSITIONS = ("x", "y", "z")  # a frame's origin [m]; every other coordinate is an angle [rad]
+
+
+def local(topic: str) -> str:
+    """The name a node gives a graph topic when it creates its reader or writer: relative,
+    so that the node's namespace holds it (``-r __ns:=/left``: ``/left/joint_states``), as
+    every ROS node names its topics.  The constants above are the graph's names in the root
+    namespace; they name the topics of a bag and of the analysis, whatever the namespace.
+    ``/clock`` stays absolute: rclpy's time source reads ``/clock`` itself, so a namespaced
+    graph remaps it (``-r /clock:=/left/clock``), as bringup ``--namespace`` does."""
+    if not topic.startswith("/"):
+        raise ValueError(f"{topic!r}: a graph topic is named from the root, with a leading /")
+    return topic if topic == CLOCK else topic[1:]
+
+
+def check_namespace(ns: str) -> str:
+    """``ns`` as a ROS namespace (``/left``, ``/lab/left``): absolute, tokens of letters,
+    digits and underscores not starting with a digit, no trailing ``/``; ValueError says
+    what is wrong.  ``/`` is the root."""
+    if ns == "/":
+        return ns
+    if not isinstance(ns, str) or not ns.startswith("/") or ns.endswith("/"):
+        raise ValueError(
+            f"namespace {ns!r}: a namespace starts with / and does not end with one (/left)"
+        )
+    for token in ns[1:].split("/"):
+        if (
+            not token
+            or not (token[0].isalpha() or token[0] == "_")
+            or not all(c.isascii() and (c.isalnum() or c == "_") for c in token)
+        ):
+            raise ValueError(
+                f"namespace {ns!r}: {token!r} is not a name (letters, digits and _, "
+                "not starting with a digit)"
+            )
+    return ns
 
 
 def is_angle(coordinate: str) -> bool:

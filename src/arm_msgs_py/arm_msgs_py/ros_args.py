@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-__all__ = ["params_file_problems", "params_files"]
+__all__ = ["namespace_of", "params_file_problems", "params_files"]
 
 
 def params_files(args: Sequence[str]) -> list[str]:
@@ -30,11 +30,32 @@ def params_files(args: Sequence[str]) -> list[str]:
     return out
 
 
+def namespace_of(args: Sequence[str]) -> str:
+    """The namespace ``-r __ns:=NS`` (``--remap``) of the ROS arguments of ``args`` puts
+    the node in (the last one; ``/`` without)."""
+    ns = "/"
+    inside = False
+    args = list(args)
+    for i, a in enumerate(args):
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a in ("-r", "--remap") and i + 1 < len(args):
+            rule = args[i + 1]
+            if rule.startswith("__ns:="):
+                ns = rule[len("__ns:=") :] or "/"
+    return ns
+
+
 def params_file_problems(args: Sequence[str]) -> list[str]:
     """One line per ``--params-file`` of ``args`` that rcl would refuse: missing,
-    unreadable, not YAML, or not sections of ``ros__parameters``."""
+    unreadable, not YAML, or not sections of ``ros__parameters``; and, in a namespace,
+    node sections that would silently apply to no node (rcl matches a section to the
+    node's full name: ``simulator`` is ``/simulator``, never ``/left/simulator``)."""
     import yaml
 
+    ns = namespace_of(args)
     problems = []
     for path in params_files(args):
         if not path:
@@ -65,6 +86,14 @@ def params_file_problems(args: Sequence[str]) -> list[str]:
             problems.append(
                 f"--params-file {path}: section(s) {bad} have no 'ros__parameters:' mapping "
                 "(the form is 'NODE: ros__parameters: NAME: VALUE')"
+            )
+        bare = sorted(str(k) for k in doc if ns != "/" and not str(k).startswith(("/", "*")))
+        if bare:
+            problems.append(
+                f"--params-file {path}: section(s) {bare} name nodes of the root namespace, "
+                f"and this node runs in {ns} (-r __ns:={ns}), so rcl would give it none of "
+                f"their parameters: name them {ns}/{bare[0]} (or /**/{bare[0]}, any "
+                "namespace), as bringup --namespace does"
             )
     return problems
 

@@ -246,7 +246,9 @@ class ConfigurationPublisher:
         self.node = node
         self.values = dict(values)
         self.stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
-        self.pub = node.create_publisher(String, names.CONFIGURATION, profile(qos.CONFIGURATION))
+        self.pub = node.create_publisher(
+            String, names.local(names.CONFIGURATION), profile(qos.CONFIGURATION)
+        )
 
     def publish(self, changes: Mapping[str, Any] | None = None) -> None:
         if changes:

@@ -80,7 +80,7 @@ class DdsCommands(CommandPath):
         super().open(node)
         self.commanders = SinglePublisher(names.COMMANDS, "the controller")
         self.sub = node.create_subscription(
-            JointState, names.COMMANDS, self._on_bytes, CONTROL_QOS, raw=True
+            JointState, names.local(names.COMMANDS), self._on_bytes, CONTROL_QOS, raw=True
         )
 
     def ready(self) -> bool:

@@ -87,6 +87,9 @@ class RecorderNode(Node):
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         # the wall-clock start of the recording (the log times are sim time, from 0)
         custom = {"arm.recorded_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+        # the graph's namespace: its topics are recorded under their names in the graph
+        # (/joint_states is /left/joint_states here), so every bag reads the same way
+        custom["arm.namespace"] = self.get_namespace()
         if p.scenario_files:
             scen = load_scenario(*p.scenario_files)
             custom["arm.scenario"] = yaml.safe_dump(scen.document(), sort_keys=True)
@@ -133,7 +136,7 @@ class RecorderNode(Node):
         stamped = starts_with_stamp(self.typestore, msgtype)
         self.subs[topic] = self.create_subscription(
             message_class(msgtype),
-            topic,
+            names.local(topic),
             lambda data, topic=topic, stamped=stamped: self._on_message(topic, stamped, data),
             RECORD_LATCHED_QOS if _offers_history(topic) else RECORD_QOS,
             raw=True,

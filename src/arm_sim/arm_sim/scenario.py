@@ -78,6 +78,8 @@ class Scenario:
             if not isinstance(params, Mapping):
                 raise ScenarioError(f"{where}: {node}.ros__parameters must be a mapping")
             name = str(node)
+            if name.startswith("/**/"):  # the node of that name in any namespace
+                name = name[len("/**/") :]
             if name in ("/**", "**", "/*", "*"):
                 scen.common.update(flatten(params))
             else:

@@ -115,13 +115,17 @@ class SimulatorNode(Node):
         # the outbox: what the core gives out under its lock, published after it (module doc)
         self.handoff = Handoff(name="simulator-publish", priority=priority("publishing", base))
         self._emit_lock = threading.Lock()  # the executor's and the publishing thread's emits
-        self.pub_clock = self.create_publisher(Clock, names.CLOCK, CLOCK_QOS)
+        self.pub_clock = self.create_publisher(Clock, names.local(names.CLOCK), CLOCK_QOS)
         self.pub_state = self.create_publisher(
-            JointState, names.JOINT_STATES, TOPIC_QOS[names.JOINT_STATES]
+            JointState, names.local(names.JOINT_STATES), TOPIC_QOS[names.JOINT_STATES]
         )
-        self.pub_pose = self.create_publisher(PoseStamped, names.EE_POSE, TOPIC_QOS[names.EE_POSE])
-        self.pub_markers = self.create_publisher(MarkerArray, names.MARKERS, VIEW_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, VIEW_QOS)
+        self.pub_pose = self.create_publisher(
+            PoseStamped, names.local(names.EE_POSE), TOPIC_QOS[names.EE_POSE]
+        )
+        self.pub_markers = self.create_publisher(MarkerArray, names.local(names.MARKERS), VIEW_QOS)
+        self.pub_diag = self.create_publisher(
+            DiagnosticArray, names.local(names.DIAGNOSTICS), VIEW_QOS
+        )
         # the world is static: its markers are built once
         self.markers_out = MarkersFiller(
             obstacles.drawn_lines(),
@@ -133,7 +137,7 @@ class SimulatorNode(Node):
         # points and arrows in the markers, counted on /diagnostics
         self.has_contacts = self.physics.reports_contacts and len(obstacles) > 0
         self.pub_contact = self.create_publisher(
-            WrenchStamped, names.CONTACT_FORCE, TOPIC_QOS[names.CONTACT_FORCE]
+            WrenchStamped, names.local(names.CONTACT_FORCE), TOPIC_QOS[names.CONTACT_FORCE]
         )
         self.contact_out = WrenchFiller()
         self.contact_ticks = 0  # written and read under the core's lock only
@@ -160,7 +164,7 @@ class SimulatorNode(Node):
         self.path.open(self)
         # the robot, as robot_state_publisher publishes it (latched: for Foxglove and bags)
         self.pub_description = self.create_publisher(
-            String, names.ROBOT_DESCRIPTION, TOPIC_QOS[names.ROBOT_DESCRIPTION]
+            String, names.local(names.ROBOT_DESCRIPTION), TOPIC_QOS[names.ROBOT_DESCRIPTION]
         )
         self.pub_description.publish(String(data=self._description()))
         # what runs, for every bag (stamped with the simulator's own time)
