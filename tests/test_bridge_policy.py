@@ -97,3 +97,25 @@ def test_a_client_may_fetch_exactly_the_meshes_the_robot_description_names():
     # a second robot's description (another simulator on the graph) adds its own
     assert assets.describe('<robot name="p"><link name="l"/></robot>') == 0
     assert assets.refusal("package://pkg/meshes/a.dae") is None
+
+
+def test_namespaces_shown_select_topics_nodes_and_the_client_topics_in_them():
+    every = policy()
+    assert every.shows("/left/joint_states") and every.shows("/joint_states")
+    left = policy(namespaces=["/left"])
+    assert left.shows("/left/joint_states") and left.shows("/left")
+    assert not left.shows("/leftover/joint_states") and not left.shows("/joint_states")
+    # a client topic is one of client_topics in the root or in a namespace shown
+    assert every.channel_refusal("/left/arm/goal") is None
+    assert left.channel_refusal("/left/arm/goal") is None
+    assert "client_topics" in left.channel_refusal("/right/arm/goal")
+    assert "client_topics" in every.channel_refusal("/left/arm/joint_commands")
+    assert "client_topics" in every.channel_refusal("/9/arm/goal")  # not a namespace
+    assert "client_topics" in every.channel_refusal("x/arm/goal")
+
+
+def test_a_namespaced_nodes_parameters_are_writable_as_the_nodes_are():
+    p = policy()
+    assert p.parameter_refusal("left/controller.kp") is None
+    assert p.parameter_refusal("lab/left/trajectory.goal_speed") is None
+    assert "read-only" in p.parameter_refusal("left/simulator.mode")

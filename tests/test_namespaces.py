@@ -137,3 +137,52 @@ def test_bringup_refuses_a_namespace_that_is_not_one():
                "--namespace", "left/")  # fmt: skip
     assert res.returncode == 2
     assert "--namespace" in res.stderr and "starts with /" in res.stderr, res.stderr
+
+
+def test_one_bridge_shows_both_graphs_and_sets_each_ones_parameters(tmp_path):
+    """Two real-time graphs in /left and /right, one bridge (in the root namespace, every
+    graph): a client sees each graph's topics under its namespace and each controller's
+    parameters as <ns>/controller.<param>, and a set reaches that controller only."""
+    from test_foxglove_bridge import connect, free_port
+
+    port = free_port()
+    graphs = [
+        Proc(
+            "ros2",
+            "run",
+            "arm_bringup",
+            "bringup",
+            str(FIXTURES / "q4_task_hierarchy.yaml"),
+            "--namespace",
+            ns,
+            "--realtime",
+            "--duration",
+            "120",
+            "--quiet",
+            log=tmp_path / f"bringup_{ns[1:]}.log",
+        )  # fmt: skip
+        for ns in ("/left", "/right")
+    ]
+    bridge = node("arm_sim", "foxglove_bridge", tmp_path / "bridge.log", "-p", f"port:={port}")
+    client = None
+    try:
+        client = connect(f"ws://127.0.0.1:{port}", bridge)
+        wanted = {f"{ns}{names.JOINT_STATES}" for ns in ("/left", "/right")}
+        assert client.wait_for(lambda: wanted <= set(client.channels), 60.0), sorted(
+            client.channels
+        )
+        keys = {f"{ns}/controller.task_stack" for ns in ("left", "right")}
+
+        def params():
+            return {p["name"]: p["value"] for p in (client.get_parameters([]) or [])}
+
+        assert client.wait_for(lambda: keys <= set(params()), 60.0), sorted(params())
+        reply = client.set_parameters({"left/controller.task_stack": ["posture"]})
+        assert reply == [{"name": "left/controller.task_stack", "value": ["posture"]}]
+        left = ros2("param", "get", "/left/controller", "task_stack", timeout=90.0).stdout
+        right = ros2("param", "get", "/right/controller", "task_stack", timeout=90.0).stdout
+        assert "orientation" not in left and "orientation" in right, (left, right)
+    finally:
+        if client is not None:
+            client.close()
+        stop_all(bridge, *graphs)

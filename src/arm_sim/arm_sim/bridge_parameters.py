@@ -62,8 +62,10 @@ class ParameterProxy:
 
     def refresh(self) -> None:
         """Ask every node (but this one) for its parameters, asynchronously."""
-        for node, ns in self.node.get_node_names_and_namespaces():
-            if node == self.node.get_name() or ns not in ("/", ""):
+        for name, ns in self.node.get_node_names_and_namespaces():
+            full = f"{ns.rstrip('/')}/{name}"
+            node = full.lstrip("/")  # simulator, or left/simulator in a namespace
+            if full == self.node.get_fully_qualified_name() or not self.policy.shows(full):
                 continue
             if any(k.startswith(f"{node}.") for k in self._params):
                 continue  # known; /parameter_events keeps it current
@@ -122,7 +124,7 @@ class ParameterProxy:
 
     def on_parameter_event(self, event: ParameterEvent) -> None:
         node = event.node.lstrip("/")
-        if node == self.node.get_name():
+        if event.node == self.node.get_fully_qualified_name() or not self.policy.shows(event.node):
             return
         changed = []
         with self._params_lock:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from arm_msgs_py.names import check_namespace
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
 
 __all__ = [
@@ -22,6 +23,11 @@ def _check_bridge(p: Mapping[str, Any]) -> Any:
         bad = [t for t in p[key] if not t.startswith("/")]
         if bad:
             raise ParamError(f"{key}: expected absolute topic names (/...), got {bad}")
+    for ns in p["namespaces"]:
+        try:
+            check_namespace(ns)
+        except ValueError as exc:
+            raise ParamError(f"namespaces: {exc}") from None
     unknown = [c for c in p["capabilities"] if c not in BRIDGE_CAPABILITIES]
     if unknown:
         raise ParamError(f"capabilities: unknown {unknown}; known: {list(BRIDGE_CAPABILITIES)}")
@@ -55,6 +61,14 @@ FOXGLOVE_BRIDGE = NodeParameters(
             "string_array",
             [],
             "topics to offer; [] = every topic of the graph, including those that appear later",
+            read_only=True,
+        ),
+        ParamSpec(
+            "namespaces",
+            "string_array",
+            [],
+            "the graphs to show, by namespace (/left: its topics, nodes and parameters, "
+            "shown as left/<node>.<param>); [] = every graph on the domain",
             read_only=True,
         ),
         ParamSpec(

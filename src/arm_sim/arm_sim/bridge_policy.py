@@ -8,6 +8,8 @@ from __future__ import annotations
 import fnmatch
 from collections.abc import Iterable
 
+from arm_msgs_py.names import check_namespace
+
 __all__ = ["AssetPolicy", "ClientPolicy", "HoldBack"]
 
 HOLD_S = 5.0  # [s] how long a new channel's messages wait for a ROS subscriber
@@ -100,7 +102,9 @@ class ClientPolicy:
         writable: Iterable[str],
         max_bytes: int,
         rate: float,
+        namespaces: Iterable[str] = (),
     ) -> None:
+        self.namespaces = tuple(namespaces)  # the graphs shown (): every one
         self.caps = set(capabilities)
         self.client_topics = set(client_topics)
         self.writable = list(writable)
@@ -108,11 +112,21 @@ class ClientPolicy:
         self.rate = float(rate)
         self._tokens: dict[tuple[int, int], tuple[float, float]] = {}
 
+    def shows(self, name: str) -> bool:
+        """Whether the topic or node (its full name) ``name`` is in a namespace shown."""
+        return not self.namespaces or any(
+            ns == "/" or name == ns or name.startswith(ns + "/") for ns in self.namespaces
+        )
+
     def channel_refusal(self, topic: str) -> str | None:
-        """Why a client may not publish on ``topic`` (None: it may)."""
+        """Why a client may not publish on ``topic`` (None: it may): one of
+        ``client_topics``, in the root namespace or in a namespace shown (``/left/arm/goal``)."""
         if "client_publish" not in self.caps:
             return f"{topic}: refused: this bridge is a read-only viewer (capabilities)"
-        if topic not in self.client_topics:
+        if not self.shows(topic) or not any(
+            topic == t or (topic.endswith(t) and _namespace(topic[: -len(t)]))
+            for t in self.client_topics
+        ):
             return (
                 f"{topic}: refused: a client may publish only on {sorted(self.client_topics)} "
                 "(the bridge's client_topics)"
@@ -139,6 +153,18 @@ class ClientPolicy:
 
     def parameter_refusal(self, name: str) -> str | None:
         """Why a client may not set ``<node>.<param>`` ``name`` (None: it may)."""
-        if "parameters" in self.caps and any(fnmatch.fnmatchcase(name, w) for w in self.writable):
+        # a node in a namespace (left/controller.kp) is the node it is everywhere
+        node, _, param = name.partition(".")
+        plain = f"{node.rpartition('/')[2]}.{param}"
+        if "parameters" in self.caps and any(
+            fnmatch.fnmatchcase(name, w) or fnmatch.fnmatchcase(plain, w) for w in self.writable
+        ):
             return None
         return f"{name}: read-only here (the bridge's writable_parameters: {self.writable})"
+
+
+def _namespace(prefix: str) -> bool:
+    try:
+        return check_namespace(prefix) != "/"
+    except ValueError:
+        return False

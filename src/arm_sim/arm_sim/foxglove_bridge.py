@@ -3,10 +3,9 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
 
     ros2 run arm_sim foxglove_bridge [--ros-args -p port:=8765 -p host:=127.0.0.1]
 
-* **Topics.**  Every topic of the graph (or those of the ``topics`` parameter) is
-  advertised as a ``cdr`` channel with its ``ros2msg`` schema (``pkg/msg/Type``,
-  the text from the Jazzy type store); topics that appear later are picked up
-  (``discovery_period``).  The bridge subscribes to a ROS topic only while a
+* **Topics.**  Every topic of the graphs on the domain (those of the ``namespaces`` and
+  ``topics`` parameters) is advertised as a ``cdr`` channel with its ``ros2msg`` schema
+  (from the Jazzy type store); later topics are picked up (``discovery_period``).  The bridge subscribes to a ROS topic only while a
   client subscribes to its channel, best effort (it never makes a publisher
   wait or resend), and relays the bytes exactly as received.  A message's log
   time is its header stamp (sim time), otherwise the latest ``/clock``.
@@ -22,11 +21,11 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
   name) becomes a ROS publisher on its topic; its messages are published as
   they arrive.  The 3D panel's clicked points on ``/arm/goal`` are goals for
   the trajectory node.
-* **Assets.**  The meshes the robot's description (``/robot_description``) names are
-  served to a client's URDF layer (``fetchAsset``: ``package://`` resolved as ROS
-  resolves it), and nothing else (:class:`arm_sim.bridge_policy.AssetPolicy`).
+* **Assets.**  The meshes each robot's description (``/robot_description``, one per
+  namespace) names are served to a client's URDF layer (``fetchAsset``: ``package://``
+  resolved as ROS does), and nothing else (:class:`arm_sim.bridge_policy.AssetPolicy`).
 * **Parameters.**  Every node's ROS parameters appear as ``<node>.<param>``
-  (foxglove_bridge's convention), read through the nodes' parameter services and
+  (foxglove_bridge's convention; ``left/<node>.<param>`` in /left), read through the nodes' parameter services and
   kept current from ``/parameter_events``; a set goes through the node's
   ``set_parameters`` service, and a value the node rejects comes back as a status
   message with the node's reason.
@@ -47,7 +46,7 @@ from collections.abc import Callable
 from typing import Any
 
 import foxglove
-from foxglove import Capability, Channel, Parameter, Schema, StatusLevel
+from foxglove import Capability, Channel, Schema, StatusLevel
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock as SteadyClock
 from rclpy.clock import ClockType
@@ -62,6 +61,7 @@ from arm_msgs_py.qos import TOPIC_QOS
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.ros_qos import profile
 from arm_msgs_py.spin import run_nodes
+from arm_sim.bridge_listener import BridgeListener
 from arm_sim.bridge_parameters import ParameterProxy
 from arm_sim.bridge_params import FOXGLOVE_BRIDGE
 from arm_sim.bridge_policy import AssetPolicy, ClientPolicy, HoldBack
@@ -79,38 +79,6 @@ CLOCK_RELAY_QOS = QoSProfile(
 EVERY_MESSAGE_DEPTH = 1000  # max_rate 0: what the reader holds between two takes
 WORK_PERIOD_S = 0.02  # the executor takes the clients' requests this often
 _SKIPPED_TOPICS = ("/rosout", "/parameter_events")
-
-
-class _Listener(foxglove.ServerListener):
-    """The SDK's callbacks: each hands its work to the bridge's executor thread."""
-
-    def __init__(self, bridge: FoxgloveBridge) -> None:
-        self.bridge = bridge
-
-    def on_subscribe(self, client, channel) -> None:
-        self.bridge.submit(lambda: self.bridge.client_subscribed(channel.topic, +1))
-
-    def on_unsubscribe(self, client, channel) -> None:
-        self.bridge.submit(lambda: self.bridge.client_subscribed(channel.topic, -1))
-
-    def on_client_advertise(self, client, channel) -> None:
-        key = (client.id, channel.id)
-        topic, schema = channel.topic, channel.schema_name
-        self.bridge.submit(lambda: self.bridge.client_advertised(key, topic, schema))
-
-    def on_client_unadvertise(self, client, client_channel_id) -> None:
-        key = (client.id, client_channel_id)
-        self.bridge.submit(lambda: self.bridge.client_unadvertised(key))
-
-    def on_message_data(self, client, client_channel_id, data) -> None:
-        key, payload = (client.id, client_channel_id), bytes(data)
-        self.bridge.submit(lambda: self.bridge.client_message(key, payload))
-
-    def on_get_parameters(self, client, param_names, request_id=None) -> list[Parameter]:
-        return self.bridge.parameters.cached(param_names)
-
-    def on_set_parameters(self, client, parameters, request_id=None) -> list[Parameter]:
-        return self.bridge.parameters.set_blocking(parameters)
 
 
 class FoxgloveBridge(Node):
@@ -145,12 +113,13 @@ class FoxgloveBridge(Node):
             p.writable_parameters,
             p.max_client_message_bytes,
             p.max_client_rate,
+            p.namespaces,
         )
         self.client_dropped = 0
         self.last_clock_ns = 0
         self.relayed = 0
         self.parameters = ParameterProxy(self, self.policy, self._status, self.submit)
-        self._listener = _Listener(self)
+        self._listener = BridgeListener(self)
         self.server = foxglove.start_server(
             name="arm",
             host=p.host,
@@ -186,14 +155,8 @@ class FoxgloveBridge(Node):
         )
         # the meshes the robot's description names, for a client's URDF layer
         self.assets = AssetPolicy()
+        self.described: set[str] = set()  # the robot descriptions listened to
         self.assets_served = 0
-        if "assets" in self.policy.caps:
-            self.create_subscription(
-                message_class("std_msgs/msg/String"),
-                names.ROBOT_DESCRIPTION,
-                self._on_description,
-                profile(TOPIC_QOS[names.ROBOT_DESCRIPTION]),
-            )
         self.create_timer(p.discovery_period, self._discover, clock=wall)
         self._discover()
         self.get_logger().info(
@@ -222,9 +185,11 @@ class FoxgloveBridge(Node):
     # ------------------------------------------------------------------ topics
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
+            if topic.endswith(names.ROBOT_DESCRIPTION) and topic not in self.described:
+                self._listen_description(topic)  # each graph's robot (one per namespace)
             if topic in self.channels or topic in _SKIPPED_TOPICS or not types:
                 continue
-            if self.only and topic not in self.only:
+            if (self.only and topic not in self.only) or not self.policy.shows(topic):
                 continue
             msgtype = types[0]
             try:
@@ -302,6 +267,15 @@ class FoxgloveBridge(Node):
         self.server.broadcast_time(t)  # a client that subscribes /clock gets it relayed
 
     # ------------------------------------------------------------------ assets
+    def _listen_description(self, topic: str) -> None:
+        self.described.add(topic)
+        if "assets" in self.policy.caps and self.policy.shows(topic):
+            qos, cls = (
+                profile(TOPIC_QOS[names.ROBOT_DESCRIPTION]),
+                message_class("std_msgs/msg/String"),
+            )
+            self.create_subscription(cls, topic, self._on_description, qos)
+
     def _on_description(self, msg) -> None:
         count = self.assets.describe(msg.data)
         self.get_logger().info(
