@@ -34,7 +34,14 @@ def realtime_figures(values: dict[str, str], period: float) -> RealTimeFigures |
     )
 
 
-def summary(run, watcher, wall: float, statuses: dict[str, int | None], reached: bool) -> None:
+def summary(
+    run,
+    watcher,
+    wall: float,
+    statuses: dict[str, int | None],
+    reached: bool,
+    escalated: dict[str, str] | None = None,
+) -> None:
     ticks = int(round(watcher.sim_time / run.dt)) if run.dt else 0
     print("bringup summary")
     print(f"  scenario   {run.args.scenario}  ({run.mode})")
@@ -66,4 +73,5 @@ def summary(run, watcher, wall: float, statuses: dict[str, int | None], reached:
             else f"  recording  FAILED (recorder exit {code}): {run.args.record} is not a finished bag"
         )
     for name, code in statuses.items():
-        print(f"  {name:<11} exit {code}")
+        why = (escalated or {}).get(name)
+        print(f"  {name:<11} exit {code}" + (f" (stopped by {why})" if why else ""))
