@@ -426,6 +426,25 @@ def test_it_moves_to_clock_driven_publishing_and_a_dropped_clock_does_not_widen_
     assert out.stamps == sorted(set(out.stamps))
 
 
+def test_another_graphs_clock_on_the_domain_drives_nothing():
+    """A stray simulator's /clock, seconds ahead of this graph's time, publishes no
+    setpoint at its times and does not move the schedule; this graph's clock still does."""
+    sch, out = schedule(coords=("joint1",), lookahead=4)
+    sch.state(0, Q0)
+    for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
+        sch.state(k * MS)
+    now = CLOCK_DRIVEN_AFTER_STEPS * MS
+    sch.clock(now)
+    sch.clock(now + 10 * MS)
+    last = out.stamps[-1]
+    sch.clock(now + 7_000 * MS)  # the stray's, 7 s ahead: ignored
+    sch.clock(now + 5_000 * MS)
+    assert out.stamps[-1] == last and sch.last_clock_ns == now + 10 * MS
+    sch.clock(now + 20 * MS)  # this graph's next one
+    assert out.stamps[-1] == now + 20 * MS + 20 * MS
+    assert out.stamps == sorted(set(out.stamps))
+
+
 def test_nothing_is_published_past_the_stop_time():
     sch, out = schedule(coords=("joint1",), stop_time=0.003)
     sch.state(0, Q0)

@@ -30,7 +30,11 @@ def _plan(tmp_path, *argv):
         import yaml
 
         overrides = yaml.safe_load(run.override_file.read_text())
-        return run.policy, run.trajectory_priority, overrides["controller"]["ros__parameters"]
+        controller = overrides["controller"]["ros__parameters"]
+        # every run has an identity of its own, the same for all of its nodes
+        assert controller.pop("graph_id") == run.graph_id
+        assert overrides["simulator"]["ros__parameters"]["graph_id"] == run.graph_id
+        return run.policy, run.trajectory_priority, controller
     finally:
         run.tmp.cleanup()
 

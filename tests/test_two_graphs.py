@@ -1,20 +1,27 @@
 """Two graphs on one domain: a second simulator (or controller) started by mistake on the
-same ROS_DOMAIN_ID.  The controller (the simulator) sees a second publisher of
-/joint_states (/arm/joint_commands), refuses to mix them, says so in the log and on
-/diagnostics, and takes the messages again once the second one is gone."""
+same ROS_DOMAIN_ID, or a whole second graph.  Each graph carries an identity in its
+states and commands (arm_msgs_py.sources): a node serves its own graph's and refuses,
+counts and names the others', and the user's run goes on; of two controllers of one
+graph the simulator serves the first it heard, and refuses and names the second."""
 
 from __future__ import annotations
 
-import signal
 import time
 
+import numpy as np
 import pytest
+import yaml
+
+from arm_control.bagdata import read_bag
+from arm_control.offline import run_scenario
+from arm_sim.scenario import load_scenario
 
 from rosgraph import FIXTURES, Proc, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 
 Q5 = FIXTURES / "q5_obstacle_avoidance.yaml"
+STRAY = "cafe0001"  # the second graph's identity
 
 
 def wait_for(pred, timeout: float) -> bool:
@@ -26,47 +33,120 @@ def wait_for(pred, timeout: float) -> bool:
     return pred()
 
 
-def test_a_second_simulator_or_controller_is_refused_not_mixed(tmp_path):
+def _stray_graph(tmp_path, with_controller: bool) -> list[Proc]:
+    """A second graph on the domain, in real time: a simulator (and its controller)."""
+    procs = [
+        scenario_node(
+            "arm_sim",
+            "simulator",
+            tmp_path,
+            Q5,
+            "mode:=realtime",
+            "wait_for_subscribers:=0",
+            f"graph_id:={STRAY}",
+            log="stray_simulator.log",
+        )  # fmt: skip
+    ]
+    if with_controller:
+        procs.append(
+            scenario_node(
+                "arm_control",
+                "controller",
+                tmp_path,
+                Q5,
+                f"graph_id:={STRAY}",
+                "-r:__node:=stray_controller",
+                log="stray_controller.log",
+            )  # fmt: skip
+        )
+    assert wait_for(lambda: "starting:" in procs[0].text(), 60), procs[0].text()[-2000:]
+    return procs
+
+
+def test_a_second_graph_on_the_domain_leaves_a_lockstep_run_exact(tmp_path):
+    """A second graph (a real-time simulator and its controller, another identity) runs
+    on the domain while Q5 runs in lockstep, recorded: the run equals its offline run to
+    1e-9 (no state, command, setpoint or clock of the other graph got in), the bag holds
+    this graph only, and the controller and the simulator each name what they refuse."""
+    stray = _stray_graph(tmp_path, with_controller=True)
+    bag = tmp_path / "bag"
+    graph = None
+    try:
+        graph = Proc(
+            "ros2", "run", "arm_bringup", "bringup", str(Q5), "--duration", "1.5",
+            "--record", str(bag), log=tmp_path / "bringup.log",
+        )  # fmt: skip
+        graph.p.wait(timeout=240)
+        assert stray[0].p.poll() is None and stray[1].p.poll() is None  # it ran throughout
+    finally:
+        codes = stop_all(graph, *stray)
+    text = graph.text()
+    assert codes[0] == 0, text[-4000:]
+    run = read_bag(bag)
+    offline = run_scenario(load_scenario(Q5), duration=1.5)
+    assert run.t.shape == offline.t.shape, (run.t[[0, -1]], offline.t[[0, -1]])
+    np.testing.assert_allclose(run.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(run.qd, offline.qd, atol=1e-9)
+    np.testing.assert_allclose(run.tau[:-1], offline.tau[:-1], atol=1e-8)
+    # each side named the other graph once, the simulator by its process
+    states = f"/joint_states: refusing the messages of another graph ({STRAY}, from /simulator"
+    assert states in text and f"(pid {stray[0].p.pid} " in text, text[-4000:]
+    assert f"/arm/joint_commands: refusing the messages of another graph ({STRAY}" in text
+    assert text.count(states) == 1
+    assert "messages of another graph or sender left out" in text
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["duration"]["nanoseconds"] <= 1.6e9  # no other graph's later times
+
+
+def test_a_stray_simulator_is_never_driven_and_a_composed_run_goes_on(tmp_path):
+    """A lone stray simulator (its own identity) next to a real-time composed Q5 run: the
+    run's trajectory takes neither its states nor its clock (the run reaches its end in
+    time, the safe torque never applied), and the stray is never answered."""
     graph = Proc(
-        "ros2", "run", "arm_bringup", "bringup", str(Q5), "--realtime", "--duration", "120",
-        log=tmp_path / "bringup.log",
+        "ros2", "run", "arm_bringup", "bringup", str(Q5), "--composed", "--realtime",
+        "--duration", "12", log=tmp_path / "bringup.log",
+    )  # fmt: skip
+    stray = []
+    try:
+        assert wait_for(lambda: "starting:" in graph.text(), 60), graph.text()[-3000:]
+        mark = len(graph.text())
+        stray = _stray_graph(tmp_path, with_controller=False)
+        graph.p.wait(timeout=120)
+        late = graph.text()[mark:]
+        assert "applying the safe torque" not in late, late[-3000:]
+    finally:
+        codes = stop_all(graph, *stray)
+    assert codes[0] == 0, graph.text()[-3000:]
+    assert "reached after" in graph.text()
+    assert "answered 0.00 %" in stray[0].text(), stray[0].text()[-2000:]
+
+
+def test_a_second_controller_of_the_same_graph_is_refused_and_the_first_goes_on(tmp_path):
+    """A second controller started by hand during a lockstep run takes the first simulator
+    it hears as its graph, with another stack: the simulator refuses its commands and
+    names it, and the run equals its offline run (none of its torques got in)."""
+    bag = tmp_path / "bag"
+    graph = Proc(
+        "ros2", "run", "arm_bringup", "bringup", str(Q5), "--duration", "6",
+        "--record", str(bag), log=tmp_path / "bringup.log",
     )  # fmt: skip
     second = None
     try:
         assert wait_for(lambda: "starting:" in graph.text(), 60), graph.text()
-        # a second simulator on the same domain: the controller refuses both graphs' states
-        second = scenario_node(
-            "arm_sim", "simulator", tmp_path, Q5, "mode:=realtime", "wait_for_subscribers:=0",
-            log="second_simulator.log",
-        )  # fmt: skip
-        assert wait_for(lambda: "/joint_states has 2 publishers" in graph.text(), 30), graph.text()[
-            -3000:
-        ]
-        text = graph.text()
-        assert "a second graph on ROS_DOMAIN_ID" in text and "refused, not mixed" in text
-        # with no answer the first simulator holds the arm with the safe torque
-        assert wait_for(lambda: "applying the safe torque" in graph.text(), 30)
-        stop_all(second)
-        second = None
-        assert wait_for(lambda: "/joint_states has one publisher again" in graph.text(), 30)
-        assert wait_for(lambda: "controller is back" in graph.text(), 30), graph.text()[-3000:]
-        # a second controller: the simulator refuses both controllers' commands
-        mark = len(graph.text())
         second = scenario_node(
             "arm_control", "controller", tmp_path, Q5, "-r:__node:=controller2",
-            log="second_controller.log",
+            "task_stack:=[posture]", log="second_controller.log",
         )  # fmt: skip
-        assert wait_for(
-            lambda: "/arm/joint_commands has 2 publishers" in graph.text()[mark:], 30
-        ), graph.text()[-3000:]
-        stop_all(second)
-        second = None
-        assert wait_for(
-            lambda: "/arm/joint_commands has one publisher again" in graph.text()[mark:], 30
-        )
-        assert graph.p.poll() is None
+        graph.p.wait(timeout=240)
     finally:
-        if second is not None:
-            stop_all(second)
-        graph.p.send_signal(signal.SIGINT)
-        stop_all(graph)
+        codes = stop_all(graph, second)
+    text = graph.text()
+    assert codes[0] == 0, text[-3000:]
+    assert "serving graph" in second.text(), second.text()[-2000:]  # it took the identity
+    assert "/arm/joint_commands: a second controller of graph" in text, text[-3000:]
+    assert "refused, not mixed" in text
+    run = read_bag(bag)
+    offline = run_scenario(load_scenario(Q5), duration=6.0)
+    assert run.t.shape == offline.t.shape
+    np.testing.assert_allclose(run.q, offline.q, atol=1e-9)
+    np.testing.assert_allclose(run.tau[:-1], offline.tau[:-1], atol=1e-8)

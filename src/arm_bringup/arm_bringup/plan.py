@@ -18,6 +18,7 @@ import yaml
 from arm_msgs_py import names
 from arm_msgs_py.paramspec import ParamError
 from arm_msgs_py.realtime import ProcessPolicy, priority
+from arm_msgs_py.sources import new_graph_id
 from arm_sim.registry import node_package
 from arm_sim.scenario import check_scenario, checked_changes, load_scenario
 
@@ -101,9 +102,15 @@ class Run:
         # timed changes: in lockstep the simulator holds at their times until they are made
         # (arm_bringup.watcher), in real time bringup hears the states to make them
         self.hold = not self.realtime and bool(self.changes)
+        # the run's identity, in every state and command: a stray graph on the domain is
+        # refused by its nodes, never mixed in (arm_msgs_py.sources)
+        self.graph_id = new_graph_id()
+        controller["graph_id"] = self.graph_id
+        trajectory = {"ros__parameters": {"graph_id": self.graph_id}}
         overrides = {
             "simulator": {
                 "ros__parameters": {
+                    "graph_id": self.graph_id,
                     # all but itself and the bridge listen to /joint_states (composed, the
                     # controller hears them in the loop), and bringup when it makes timed
                     # parameter changes in real time
@@ -118,6 +125,7 @@ class Run:
                 }
             },
             "controller": {"ros__parameters": controller},
+            "trajectory": trajectory,
         }
         if bridge:
             overrides["foxglove_bridge"] = {"ros__parameters": {"port": int(args.foxglove)}}
@@ -125,6 +133,7 @@ class Run:
             recorded = list(built["recorder"].topics or names.TOPIC_TYPES)
             overrides["recorder"] = {
                 "ros__parameters": {
+                    "graph_id": self.graph_id,
                     "output": str(Path(args.record).resolve()),
                     "scenario_files": [str(f.resolve()) for f in files],
                     # the run starts once the recording has the loop's every topic from its

@@ -24,20 +24,28 @@ __all__ = ["run_graph", "signal_out"]
 GRACE_S = 5.0
 
 
-def signal_out(procs: dict[str, subprocess.Popen]) -> None:
-    """SIGINT, then SIGTERM, then SIGKILL, each after a grace period."""
+def signal_out(procs: dict[str, subprocess.Popen]) -> dict[str, str]:
+    """SIGINT, then SIGTERM, then SIGKILL, each after a grace period; the processes that
+    needed more than SIGINT, each with why (for the summary)."""
+    escalated: dict[str, str] = {}
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        alive = [p for p in procs.values() if p.poll() is None]
+        alive = {n: p for n, p in procs.items() if p.poll() is None}
         if not alive:
-            return
-        for p in alive:
+            return escalated
+        for name, p in alive.items():
+            if sig != signal.SIGINT:
+                escalated[name] = (
+                    f"{signal.Signals(sig).name}: still running {GRACE_S:g} s after "
+                    + ("SIGINT" if sig == signal.SIGTERM else "SIGINT and SIGTERM")
+                )
             p.send_signal(sig)
         deadline = time.monotonic() + GRACE_S
-        for p in alive:
+        for p in alive.values():
             try:
                 p.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
+    return escalated
 
 
 def _start(run, env, out) -> dict[str, subprocess.Popen]:
@@ -85,7 +93,7 @@ def run_graph(run) -> int:
         print(f"bringup: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    watcher = Watcher(rclpy.create_node("bringup"), run.changes, hold=run.hold)
+    watcher = Watcher(rclpy.create_node("bringup"), run.changes, run.hold, run.graph_id)
     for node in local:  # one executor for this process: the watcher's
         watcher.executor.add_node(node)
     # the executor thread takes the interpreter lock the stepping thread needs: in real time
@@ -94,6 +102,7 @@ def run_graph(run) -> int:
     guard = CallbackGuard(watcher.node.get_logger())
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
+    escalated: dict[str, str] = {}
     failed = []
     reached = False
     local_status = 0
@@ -123,15 +132,15 @@ def run_graph(run) -> int:
     except KeyboardInterrupt:
         print("bringup: interrupted", file=sys.stderr)
     finally:
-        signal_out({k: p for k, p in procs.items() if k != "recorder"})
+        escalated = signal_out({k: p for k, p in procs.items() if k != "recorder"})
         if local:
             local_status = stop_nodes(watcher.executor, local)
-        signal_out({k: p for k, p in procs.items() if k == "recorder"})
+        escalated.update(signal_out({k: p for k, p in procs.items() if k == "recorder"}))
         wall = time.monotonic() - t0  # shutdown and the bag's finishing included
         watcher.close()
         rclpy.try_shutdown()
     statuses = {n: p.returncode for n, p in procs.items()}
     statuses.update({n: local_status for n in run.local})
-    summary(run, watcher, wall, statuses, reached)
+    summary(run, watcher, wall, statuses, reached, escalated)
     bad = [n for n, c in statuses.items() if c not in (0, -signal.SIGINT)]
     return 0 if reached and not bad and not failed else 1

@@ -25,7 +25,7 @@ class Watcher:
     nothing can wait: the changes are made when a state at or after their time is heard
     (the simulator counts this reader among those it waits for)."""
 
-    def __init__(self, node, changes=(), hold: bool = False) -> None:
+    def __init__(self, node, changes=(), hold: bool = False, graph: str = "") -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from arm_msgs_py import names
@@ -33,6 +33,7 @@ class Watcher:
         from arm_msgs_py.spin import make_executor
 
         self.node = node
+        self.graph = graph  # the run's identity: another graph's reports are not its own
         self.sim_time = 0.0
         self.rate = 0.0
         self.stopped = False
@@ -145,13 +146,13 @@ class Watcher:
     def _on_diagnostics(self, msg) -> None:
         statuses = diag.parse_diagnostics(msg)
         ctrl = statuses.get(diag.status_name("controller"))
-        if ctrl is not None:
+        if ctrl is not None and ctrl.values.get(diag.GRAPH, self.graph) in (self.graph, "?"):
             self.setpoint_timeouts = int(
                 ctrl.number(diag.SETPOINT_WAITS_TIMED_OUT, self.setpoint_timeouts)
             )
         status = statuses.get(diag.status_name(diag.SIMULATOR))
-        if status is None:
-            return
+        if status is None or status.values.get(diag.GRAPH, self.graph) != self.graph:
+            return  # none, or another graph's simulator on the domain
         self.faults = int(status.number(diag.COMMAND_FAULTS, self.faults))
         self.simulator_values = status.values  # the newest: the figures of the summary
         self.sim_time = max(self.sim_time, status.number(diag.SIM_TIME, 0.0))

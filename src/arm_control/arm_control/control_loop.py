@@ -94,6 +94,7 @@ class ControlLoop:
         self.counts = {
             diag.TICKS: 0,
             diag.REJECTED_STATES: 0,
+            diag.FOREIGN_STATES: 0,
             diag.REJECTED_SETPOINTS: 0,
             diag.SETPOINT_WAITS_TIMED_OUT: 0,
             diag.STACK_FALLBACKS: 0,

@@ -37,6 +37,7 @@ from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_
 from arm_msgs_py.parse import MessageError, parse_setpoint
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CONTROL_QOS, TOPIC_QOS, VIEW_QOS
+from arm_msgs_py.sources import new_graph_id
 from arm_msgs_py.spin import RejectLog, run_nodes
 from arm_sim.registry import all_parameter_names
 
@@ -68,6 +69,8 @@ class ControllerNode(Node):
             JointState, names.local(names.COMMANDS), TOPIC_QOS[names.COMMANDS]
         )
         self.command_out = JointStateFiller(self.joint_names, ("effort",))
+        self.instance = new_graph_id()  # this controller, among those of its graph
+        self.graph_known(self.opts.graph_id)
         self._stack_changed()
         self.pub_err = self.create_publisher(
             JointState, names.local(names.TASK_ERRORS), TOPIC_QOS[names.TASK_ERRORS]
@@ -93,7 +96,9 @@ class ControllerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.get_logger().info(f"task stack: {' > '.join(self.controller.stack.names)}")
         # what runs, for every bag: now and after each change
-        self.config_out = ConfigurationPublisher(self, values, self._now_ns)
+        self.config_out = ConfigurationPublisher(
+            self, values, self._now_ns, graph=self.opts.graph_id
+        )
         self.config_out.publish()
 
     def _now_ns(self) -> int:
@@ -144,6 +149,14 @@ class ControllerNode(Node):
         self.pub_cmd.publish(self.command_out.fill(stamp_ns, effort=tau))
         if columns is not None:
             self.pub_err.publish(errors_out.fill(stamp_ns, *columns))
+
+    def graph_known(self, graph: str) -> None:
+        """The graph this controller serves: named in every command it sends (the
+        simulator takes no other graph's)."""
+        sender = f"{graph}/{self.instance}"
+        if graph and self.command_out.msg.header.frame_id != sender:
+            self.command_out.msg.header.frame_id = sender
+            self.get_logger().info(f"serving graph {graph} (as {sender})")
 
     def log(self, level: str, message: str, every_tick: bool = False) -> None:
         self.path.log(level, message, every_tick)

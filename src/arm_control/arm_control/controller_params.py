@@ -13,6 +13,7 @@ from arm_control.controller import CONTROL_LAW_PARAMS, Controller
 from arm_control.setpoint_buffer import WAITS, SetpointBuffer
 from arm_msgs_py.paramspec import NodeParameters, ParamSpec
 from arm_msgs_py.paramtypes import as_flat
+from arm_msgs_py.sources import GRAPH_ID, check_graph_id
 from arm_sim.arm_params import arm_joints, per_joint_problems
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
 
 # the controller node's own options (not part of the control law)
 CONTROLLER_NODE_OPTIONS = (
+    GRAPH_ID,
     ParamSpec(
         "state_queue_depth",
         "integer",
@@ -121,6 +123,7 @@ def apply_options(loop: ControlLoop | None, options: Any, changes: Mapping[str, 
 
 
 def _build_controller(p: Mapping[str, Any]) -> ControllerSetup:
+    check_graph_id(p["graph_id"])
     options = CONTROLLER_OPTIONS.values({k: p[k] for k in OPTION_NAMES})
     controller = Controller.from_checked({k: v for k, v in p.items() if k not in OPTION_NAMES})
     buffer = SetpointBuffer(options.setpoint_timeout, options.setpoint_wait)

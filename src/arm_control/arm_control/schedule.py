@@ -49,6 +49,10 @@ __all__ = [
 
 CLOCK_DRIVEN_MAX_TICKS = 100  # /clock at most this many periods apart: driven by /clock
 CLOCK_DRIVEN_AFTER_STEPS = 20  # states seen (for the period) before it is driven by /clock
+# a /clock this far [ns] from this graph's last one (before the first, from its newest state)
+# is another graph's (/clock has no header to carry the graph's identity): a stray
+# simulator's clock must not drive the setpoints
+FOREIGN_CLOCK_NS = 1_000_000_000
 
 
 class ScheduleOutputs(Protocol):
@@ -131,6 +135,9 @@ class SetpointSchedule:
 
     def clock(self, now_ns: int) -> None:
         """A /clock message."""
+        ref = self.last_clock_ns if self.last_clock_ns is not None else self.prev_ns
+        if ref is not None and abs(now_ns - ref) > self._foreign_clock_ns():
+            return  # far from this graph's time: another graph's clock on the domain
         last, self.last_clock_ns = self.last_clock_ns, now_ns
         dt = self.dt_ns
         if not self.started or dt is None or last is None or now_ns <= last:
@@ -220,6 +227,12 @@ class SetpointSchedule:
         while k <= stamp_ns + dt_ns * self.lookahead and not self.stopped:
             self._publish(k)
             k += dt_ns
+
+    def _foreign_clock_ns(self) -> int:
+        """How far [ns] a /clock may be from this graph's last one (its states' before):
+        FOREIGN_CLOCK_NS, or four of its intervals if they are longer."""
+        dt = self.dt_ns or 0
+        return max(FOREIGN_CLOCK_NS, 4 * dt * (self.clock_interval or CLOCK_DRIVEN_MAX_TICKS))
 
     def _note_period(self, stamp_ns: int) -> None:
         if self.prev_ns is not None and stamp_ns > self.prev_ns:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import time
 
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -27,10 +28,13 @@ from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.parse import MessageError, parse_joint_state, time_to_ns
 from arm_msgs_py.qos import CONFIGURATION_READER, QosSpec
 from arm_msgs_py.ros_qos import LATEST_QOS, profile
-from arm_msgs_py.sources import SinglePublisher
+from arm_msgs_py.sources import GraphSources
 from arm_msgs_py.spin import log_at
+from arm_sim.command_paths import publisher_nodes
 
-__all__ = ["DdsStates", "StatePath", "log_line"]
+__all__ = ["SHARED_DEPTH", "DdsStates", "StatePath", "log_line"]
+
+SHARED_DEPTH = 16  # the state reader's depth once another sender shares /joint_states
 
 
 def log_line(node, level: str, message: str, every_tick: bool) -> None:
@@ -97,7 +101,9 @@ class DdsStates(StatePath):
         # and, with require_setpoint, a setpoint publisher is there: a simulator that waits
         # for its subscribers never starts before commands and setpoints can flow
         self.sub = None
-        self.simulators = SinglePublisher(names.JOINT_STATES, "the simulator")
+        self.simulators = GraphSources(names.JOINT_STATES, "the simulator", node.opts.graph_id)
+        self.senders: dict[str, str] = {}  # graph/instance -> its simulator, as configured
+        self.publishers = 0  # of /joint_states (diagnostics)
         # the simulator's configuration: its stop_time (a hold there is no lost simulator)
         node.create_subscription(
             String,
@@ -112,20 +118,38 @@ class DdsStates(StatePath):
         except MessageError:
             return  # not ours to judge: the recorder keeps it, analyze reports it
         stop = config.parameters.get("stop_time")
-        if config.node == diag.SIMULATOR and isinstance(stop, (int, float)):
-            if math.isfinite(stop):
-                with self.lock():
-                    self.loop.simulator_stops_at(float(stop))
+        if config.node != diag.SIMULATOR:
+            return
+        if config.graph:
+            self.senders[config.graph] = config.sender
+            graph = config.graph.partition("/")[0]
+            if graph != (self.simulators.graph or graph):
+                return  # another graph's simulator: its stop is not this one's
+        if isinstance(stop, (int, float)) and math.isfinite(stop):
+            with self.lock():
+                self.loop.simulator_stops_at(float(stop))
 
     def watch(self) -> None:
         node = self.node
         if self.sub is not None:
-            line = self.simulators.update(self.sub.get_publisher_count())
-            if line is not None:  # one call site per severity (rclpy requires it)
-                if self.simulators.mixed:
-                    node.get_logger().error(line)
-                else:
-                    node.get_logger().info(line)
+            sources = self.simulators
+            self.publishers = self.sub.get_publisher_count()
+            for sender, foreign in sources.untold():
+                who = self.senders.get(sender) or "one of " + ", ".join(
+                    publisher_nodes(node, names.JOINT_STATES)
+                )
+                node.get_logger().warning(sources.refusal_line(sender, foreign, who))
+                if self.depth < SHARED_DEPTH:
+                    # one history for every writer of the topic: in a reader one deep,
+                    # another sender's states would push this graph's out before they
+                    # are taken
+                    node.get_logger().info(
+                        f"{names.JOINT_STATES} is shared with another sender: its reader "
+                        f"keeps {SHARED_DEPTH} states instead of {self.depth}"
+                    )
+                    node.destroy_subscription(self.sub)
+                    self._listen(SHARED_DEPTH)
+            node.graph_known(sources.graph)
         if (
             self.sub is None
             and node.pub_cmd.get_subscription_count() > 0
@@ -135,10 +159,10 @@ class DdsStates(StatePath):
             self._listen()
         self.loop.watch()
 
-    def _listen(self) -> None:
+    def _listen(self, depth: int = 0) -> None:
         # the newest state only: in lockstep one is in flight anyway, and in real time a
         # controller that falls behind answers the newest state instead of a backlog
-        depth = self.node.opts.state_queue_depth
+        depth = self.depth = max(depth, self.node.opts.state_queue_depth)
         qos = LATEST_QOS if depth == 1 else profile(QosSpec("keep_last", depth))
         self.sub = self.node.create_subscription(
             JointState, names.local(names.JOINT_STATES), self._on_bytes, qos, raw=True
@@ -146,11 +170,15 @@ class DdsStates(StatePath):
 
     def _on_bytes(self, data: bytes) -> None:
         node, loop = self.node, self.loop
-        if self.simulators.mixed:  # two graphs on one domain: never mixed
-            node.reject_log(loop.reject(diag.REJECTED_STATES, self.simulators.reason))
-            return
         try:
             msg = read_joint_state(data, names.JOINT_STATES)
+        except MessageError as exc:
+            node.reject_log(loop.reject(diag.REJECTED_STATES, str(exc)))
+            return
+        if not self.simulators.take(msg.header.frame_id, time.monotonic()):
+            loop.counts[diag.FOREIGN_STATES] += 1  # not this graph's simulator: never answered
+            return
+        try:
             _, q, qd, _ = parse_joint_state(msg, node.joint_names)
         except MessageError as exc:
             node.reject_log(loop.reject(diag.REJECTED_STATES, str(exc)))
@@ -160,9 +188,9 @@ class DdsStates(StatePath):
         if reason is not None:
             node.reject_log(f"{names.JOINT_STATES}: {reason}")
 
-    @property
-    def fault_reason(self) -> str | None:
-        return self.simulators.reason if self.simulators.mixed else None
-
     def diagnostics(self) -> dict:
-        return {diag.LOOP: self.name, diag.STATE_PUBLISHERS: self.simulators.publishers}
+        return {
+            diag.LOOP: self.name,
+            diag.STATE_PUBLISHERS: self.publishers,
+            diag.GRAPH: self.simulators.graph or "?",
+        }

@@ -11,6 +11,8 @@ trajectory is off the critical path.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.clock import Clock as SteadyClock
@@ -27,7 +29,7 @@ from arm_control.goals import GoalError, plan_to_goal, plan_to_point
 from arm_control.trajectory_input import parse_trajectory_input, plan_through_points
 from arm_control.trajectory_params import TRAJECTORY
 from arm_msgs_py import names, qos
-from arm_msgs_py.cdr import header_stamp_ns
+from arm_msgs_py.cdr import header_frame_id, header_stamp_ns
 from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.convert import SetpointFiller
 from arm_msgs_py.parse import (
@@ -37,6 +39,7 @@ from arm_msgs_py.parse import (
 )
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, profile
+from arm_msgs_py.sources import GraphSources
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.model import PlanarArm
 from arm_sim.registry import all_parameter_names
@@ -54,6 +57,8 @@ class TrajectoryNode(Node):
         self.reject_log = RejectLog(self.get_logger())
         self.p = declare_specs(self, TRAJECTORY.specs, self._on_params, all_parameter_names)
         self.params = TRAJECTORY.values(self.p)  # typed and frozen: a change makes a new one
+        # the states of this graph's simulator only (arm_msgs_py.sources)
+        self.simulators = GraphSources(names.JOINT_STATES, "the simulator", self.params.graph_id)
         self.pub = self.create_publisher(
             JointTrajectory, names.local(names.SETPOINT), TOPIC_QOS[names.SETPOINT]
         )
@@ -89,7 +94,8 @@ class TrajectoryNode(Node):
         self._readers = 0  # the setpoint readers matched, as last seen
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.01, self._watch, clock=wall)
-        self.config_out = ConfigurationPublisher(self, self.p)  # what runs, for every bag
+        # what runs, for every bag
+        self.config_out = ConfigurationPublisher(self, self.p, graph=self.params.graph_id)
         self.config_out.publish()
 
     def _configure(self, setup) -> None:
@@ -214,6 +220,8 @@ class TrajectoryNode(Node):
         self.reject_log(reason)
 
     def _on_raw_state(self, data: bytes) -> None:
+        if not self.simulators.take(header_frame_id(data), time.monotonic()):
+            return  # another graph's simulator
         try:
             if self.schedule.started:  # only the stamp is needed now
                 self.schedule.state(header_stamp_ns(data))
@@ -234,6 +242,10 @@ class TrajectoryNode(Node):
         period = config.parameters.get("control_period")
         if config.node != "simulator" or not isinstance(period, (int, float)):
             return
+        if config.graph and config.graph.partition("/")[0] != (
+            self.simulators.graph or config.graph.partition("/")[0]
+        ):
+            return  # another graph's simulator
         if not (1e-6 <= period <= 1.0):  # math.isfinite too: NaN fails both
             return
         if self.period_ns is None:

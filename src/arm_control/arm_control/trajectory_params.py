@@ -11,6 +11,7 @@ from arm_control.schedule import ScheduleOutputs, SetpointSchedule
 from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_control.trajectories import KINDS, Trajectory
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
+from arm_msgs_py.sources import GRAPH_ID, check_graph_id
 from arm_sim.arm_params import ARM_PARAMS, arm_from_params, arm_joints, per_joint_problems
 from arm_sim.robot_model import RobotModel
 from arm_sim.world import WORLD_PARAMS, Obstacles
@@ -23,6 +24,7 @@ __all__ = [
 ]
 
 TRAJECTORY_PARAMS = (
+    GRAPH_ID,
     ParamSpec(
         "coordinates",
         "string_array",
@@ -145,6 +147,7 @@ def trajectory_from_params(p: Mapping[str, Any], arm: RobotModel | None = None) 
 
 
 def _build_trajectory(p: Mapping[str, Any]) -> TrajectorySetup:
+    check_graph_id(p["graph_id"])
     world = Obstacles.from_params(p)  # for goals
     arm = arm_from_params(p)
     if p["num_joints"] and int(p["num_joints"]) != arm.n:

@@ -24,7 +24,13 @@ import numpy as np
 from arm_msgs_py.names import JOINT_STATES, SETPOINT
 from arm_msgs_py.parse import MessageError
 
-__all__ = ["header_stamp_ns", "marker_array_bytes", "read_joint_state", "read_joint_trajectory"]
+__all__ = [
+    "header_frame_id",
+    "header_stamp_ns",
+    "marker_array_bytes",
+    "read_joint_state",
+    "read_joint_trajectory",
+]
 
 _LE = (struct.Struct("<I"), struct.Struct("<iI"), np.dtype("<f8"))
 _BE = (struct.Struct(">I"), struct.Struct(">iI"), np.dtype(">f8"))
@@ -140,6 +146,18 @@ def header_stamp_ns(data: bytes, topic: str = JOINT_STATES) -> int:
     except ValueError as exc:
         raise MessageError(f"{topic}: {exc}") from exc
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def header_frame_id(data: bytes) -> str:
+    """The ``header.frame_id`` of a serialized message that starts with a std_msgs/Header
+    (the graph's identity in a state or a command), without decoding the rest; "" if the
+    bytes are too short to hold one (the full reader says what is wrong)."""
+    if len(data) < 16:
+        return ""
+    (length,) = struct.unpack_from("<I" if data[1] & 1 else ">I", data, 12)
+    if length < 1 or len(data) < 16 + length:
+        return ""
+    return data[16 : 16 + length - 1].decode("utf-8", "replace")
 
 
 def _read(data: bytes, topic: str, type_name: str, fields):

@@ -7,6 +7,8 @@ every change it accepts, as YAML::
     node: controller
     stamp_ns: 80000000000        # sim time of the change
     parameters: {task_stack: [orientation, posture], tasks.posture.kp: 25.0, ...}
+    graph: 3f9a0c1e               # the graph's identity (arm_msgs_py.sources), if any
+    sender: /controller (pid 4242 on lab-pc)
 
 A recorder, started with the graph or by hand later, records them (transient
 local: it gets each node's newest one when it joins), so a bag says what ran
@@ -31,6 +33,8 @@ class Configuration(NamedTuple):
     node: str
     stamp_ns: int  # sim time of the change [ns]
     parameters: dict[str, Any]
+    graph: str = ""  # the graph's identity ("": none)
+    sender: str = ""  # the node, its process and host
 
 
 def _plain(value: Any) -> Any:
@@ -41,13 +45,19 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def configuration_text(node: str, stamp_ns: int, parameters: Mapping[str, Any]) -> str:
+def configuration_text(
+    node: str, stamp_ns: int, parameters: Mapping[str, Any], graph: str = "", sender: str = ""
+) -> str:
     """The YAML text of a node's configuration message."""
     doc = {
         "node": str(node),
         "stamp_ns": int(stamp_ns),
         "parameters": {str(k): _plain(v) for k, v in sorted(parameters.items())},
     }
+    if graph:
+        doc["graph"] = str(graph)
+    if sender:
+        doc["sender"] = str(sender)
     return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
 
 
@@ -62,4 +72,7 @@ def parse_configuration(text: str, topic: str = CONFIGURATION) -> Configuration:
     node, stamp = doc.get("node"), doc.get("stamp_ns")
     if not isinstance(node, str) or not isinstance(stamp, int) or isinstance(stamp, bool):
         raise MessageError(f"{topic}: node must be a string and stamp_ns an integer")
-    return Configuration(node, stamp, dict(doc["parameters"]))
+    graph, sender = doc.get("graph", ""), doc.get("sender", "")
+    if not isinstance(graph, str) or not isinstance(sender, str):
+        raise MessageError(f"{topic}: graph and sender must be strings")
+    return Configuration(node, stamp, dict(doc["parameters"]), graph, sender)

@@ -45,6 +45,8 @@ ANSWERED = "answered"  # fraction of published states answered by their own comm
 ENGINE = "engine"  # native | mujoco
 COMMAND_PUBLISHERS = "command_publishers"  # publishers of /arm/joint_commands (one: the controller)
 STATE_PUBLISHERS = "state_publishers"  # publishers of /joint_states (one: the simulator)
+GRAPH = "graph"  # the graph's identity (arm_msgs_py.sources)
+FOREIGN_COMMANDS = "foreign_commands"  # commands of another graph's controller: refused
 CONTACT_TICKS = "contact_ticks"  # ticks that ended with the arm touching an obstacle
 PEAK_CONTACT_FORCE = "peak_contact_force_n"  # the largest net contact force so far [N]
 LOOP = "loop"  # composed (the controller in the simulator's loop) | separate
@@ -53,6 +55,7 @@ PUBLISH_ERRORS = "publish_errors"  # publications that raised on the publishing 
 
 # controller keys
 REJECTED_STATES = "rejected_states"
+FOREIGN_STATES = "foreign_states"  # states of another graph's simulator: refused, never answered
 REJECTED_SETPOINTS = "rejected_setpoints"
 SETPOINT_WAITS_TIMED_OUT = "setpoint_waits_timed_out"
 STACK_FALLBACKS = "stack_fallbacks"  # ticks whose stack could not be evaluated: fallback torque

@@ -9,6 +9,8 @@ the caller with its reason.  A change is applied as a whole or not at all.
 
 from __future__ import annotations
 
+import os
+import socket
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any
 
@@ -241,9 +243,16 @@ class ConfigurationPublisher:
     the changes after each one it accepted.  ``stamp_ns()``: the node's sim time."""
 
     def __init__(
-        self, node: Node, values: Mapping[str, Any], stamp_ns: Callable[[], int] | None = None
+        self,
+        node: Node,
+        values: Mapping[str, Any],
+        stamp_ns: Callable[[], int] | None = None,
+        graph: str = "",
     ) -> None:
         self.node = node
+        self.graph = graph  # the graph's identity, for those who tell graphs apart
+        host = socket.gethostname()
+        self.sender = f"{node.get_fully_qualified_name()} (pid {os.getpid()} on {host})"
         self.values = dict(values)
         self.stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
         self.pub = node.create_publisher(
@@ -253,5 +262,7 @@ class ConfigurationPublisher:
     def publish(self, changes: Mapping[str, Any] | None = None) -> None:
         if changes:
             self.values.update(changes)
-        text = configuration_text(self.node.get_name(), self.stamp_ns(), self.values)
+        text = configuration_text(
+            self.node.get_name(), self.stamp_ns(), self.values, self.graph, self.sender
+        )
         self.pub.publish(String(data=text))

@@ -1,46 +1,110 @@
-"""One graph per domain: a topic that must have one publisher, watched (pure Python).
+"""One graph per loop: whose states and commands a reader takes (pure Python).
 
-``/joint_states`` has one publisher, the simulator; ``/arm/joint_commands`` one, the
-controller.  A second one (a second graph started by mistake on the same
-``ROS_DOMAIN_ID``, a stray node, a tool) would interleave its messages with the
-first's, and nothing in a JointState says which graph it came from (rclpy gives no
-publisher id per message).  So while a topic has more than one publisher its reader
-refuses every message on it, with this reason, and says so once in the log and on
-/diagnostics; when one publisher is left it takes them again.
+Each graph carries an identity, a short token the simulator chooses when it starts (or
+that bringup gives every node it runs: ``graph_id``), latched in the simulator's
+``/arm/configuration``.  The ``header.frame_id`` of every state the simulator publishes
+and of every command its controller answers with is ``<graph>/<instance>``, the instance
+a token of the sending process (set once on the reused message: nothing on the tick).
+
+* A reader serves its own graph (with ``ros2 run`` of single nodes and no ``graph_id``,
+  the first simulator a controller hears defines its graph) and refuses and counts the
+  messages of any other, saying once which node sends them: a stray simulator started by
+  mistake on the domain, or a whole second graph, is never answered and never answers.
+* Within its graph it serves one sender, the first it hears: a second controller started
+  by hand (which takes the first simulator it hears as its graph) is refused and named;
+  the first goes on.  When the one served has been silent for ``TAKEOVER_S`` and another
+  of the graph sends, that one is served (a restarted controller).
+
+A message without an identity (``frame_id`` empty: a tool, ``ros2 topic pub``) is taken
+as before.
 """
 
 from __future__ import annotations
 
-import os
+import secrets
 
-__all__ = ["SinglePublisher"]
+from arm_msgs_py.paramspec import ParamError, ParamSpec
+
+__all__ = ["GRAPH_ID", "TAKEOVER_S", "GraphSources", "check_graph_id", "new_graph_id"]
+
+TAKEOVER_S = 1.0  # the sender served silent this long [s]: another of the graph is served
 
 
-class SinglePublisher:
-    """The publisher count of ``topic`` (see the module doc); :meth:`update` with each new
-    count returns the line to log when the state changes (None otherwise)."""
+def new_graph_id() -> str:
+    """A fresh identity: 8 hex digits (one in four billion to meet another)."""
+    return secrets.token_hex(4)
 
-    def __init__(self, topic: str, owner: str) -> None:
-        self.topic = topic
-        self.owner = owner  # who should be its only publisher
-        self.publishers = 0
-        self.mixed = False
 
-    @property
-    def reason(self) -> str:
-        domain = os.environ.get("ROS_DOMAIN_ID", "0")
-        return (
-            f"{self.topic} has {self.publishers} publishers, it should have one ({self.owner}): "
-            f"a second graph on ROS_DOMAIN_ID {domain}? Its messages are refused, not mixed, "
-            "until one publisher is left (give each graph its own ROS_DOMAIN_ID)"
+def check_graph_id(value: str) -> str:
+    if len(value) > 32 or not all(c.isascii() and (c.isalnum() or c in "_-") for c in value):
+        raise ParamError(
+            f"graph_id: {value!r}: at most 32 letters, digits, - or _ (or '' to choose one)"
         )
+    return value
 
-    def update(self, publishers: int) -> str | None:
-        self.publishers = int(publishers)
-        mixed = self.publishers > 1
-        if mixed == self.mixed:
-            return None
-        self.mixed = mixed
-        if mixed:
-            return self.reason
-        return f"{self.topic} has one publisher again: its messages are taken again"
+
+GRAPH_ID = ParamSpec(
+    "graph_id",
+    "string",
+    "",
+    "the graph this node belongs to (written in the frame_id of its states and commands): "
+    "'' = the simulator chooses one at start, a controller takes the first simulator's "
+    "it hears; bringup gives every node of a run the same one",
+    read_only=True,
+)
+
+
+class GraphSources:
+    """The senders on ``topic`` that its reader tells apart (module doc): :meth:`take` for
+    each message; :meth:`untold` the senders refused and not named yet."""
+
+    def __init__(self, topic: str, owner: str, graph: str = "") -> None:
+        self.topic = topic
+        self.owner = owner  # who should send on it (the simulator, the controller)
+        self.graph = graph  # "" until the first identified message (adopted)
+        self.instance: str | None = None  # the sender served
+        self.last_served = 0.0
+        self.refused = 0  # messages refused: another graph's, or a second sender's
+        self.heard: dict[str, float] = {}  # refused sender (graph/instance) -> last heard [s]
+        self.told: set[str] = set()  # refused senders already named in the log
+
+    def take(self, frame_id: str, now: float) -> bool:
+        """Whether to take a message whose header names ``frame_id`` (heard at ``now``,
+        monotonic [s]); a refused one is counted."""
+        if not frame_id:
+            return True
+        graph, _, instance = frame_id.partition("/")
+        if not self.graph:  # the first identity heard defines the graph
+            self.graph = graph
+        if graph == self.graph:
+            if instance == self.instance:
+                self.last_served = now
+                return True
+            if self.instance is None or now - self.last_served > TAKEOVER_S:
+                self.instance, self.last_served = instance, now
+                return True
+        self.heard[frame_id] = now
+        self.refused += 1
+        return False
+
+    def untold(self) -> list[tuple[str, bool]]:
+        """The refused senders not named yet, each once: ``(graph/instance, foreign)``
+        (foreign: another graph's; else a second sender of this graph)."""
+        new = sorted(set(self.heard) - self.told)
+        self.told.update(new)
+        return [(f, f.partition("/")[0] != self.graph) for f in new]
+
+    def refusal_line(self, sender: str, foreign: bool, who: str) -> str:
+        """The log line naming a refused sender (``who``: the node, as far as known)."""
+        if foreign:
+            return (
+                f"{self.topic}: refusing the messages of another graph "
+                f"({sender.partition('/')[0]}, from {who}): this node serves graph "
+                f"{self.graph}; they are counted, never taken (give each graph its own "
+                "namespace or ROS_DOMAIN_ID)"
+            )
+        return (
+            f"{self.topic}: a second {self.owner.removeprefix('the ')} of graph {self.graph} "
+            f"({sender}, from {who}): refused, not mixed; the first one ({self.graph}/"
+            f"{self.instance}) is served while it sends"
+        )

@@ -18,6 +18,8 @@ its outbox exist; the node never asks which path it has.
 
 from __future__ import annotations
 
+import time
+
 from sensor_msgs.msg import JointState
 
 from arm_msgs_py import diagnostics as diag
@@ -25,9 +27,18 @@ from arm_msgs_py import names
 from arm_msgs_py.cdr import read_joint_state
 from arm_msgs_py.parse import MessageError, parse_command
 from arm_msgs_py.ros_qos import CONTROL_QOS
-from arm_msgs_py.sources import SinglePublisher
+from arm_msgs_py.sources import GraphSources
 
-__all__ = ["CommandPath", "DdsCommands"]
+__all__ = ["CommandPath", "DdsCommands", "publisher_nodes"]
+
+
+def publisher_nodes(node, topic: str) -> list[str]:
+    """The full names of the nodes publishing ``topic`` (in ``node``'s namespace)."""
+    resolved = node.resolve_topic_name(names.local(topic))
+    return sorted(
+        f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+        for i in node.get_publishers_info_by_topic(resolved)
+    )
 
 
 class CommandPath:
@@ -78,7 +89,7 @@ class DdsCommands(CommandPath):
 
     def open(self, node) -> None:
         super().open(node)
-        self.commanders = SinglePublisher(names.COMMANDS, "the controller")
+        self.commanders = GraphSources(names.COMMANDS, "the controller", node.graph)
         self.sub = node.create_subscription(
             JointState, names.local(names.COMMANDS), self._on_bytes, CONTROL_QOS, raw=True
         )
@@ -92,26 +103,25 @@ class DdsCommands(CommandPath):
         self.core.watch(ready, controller=self.sub.get_publisher_count() > 0)
 
     def graph_check(self) -> tuple[str, str] | None:
-        line = self.commanders.update(self.sub.get_publisher_count())
-        if line is None:
-            return None
-        return ("error" if self.commanders.mixed else "info"), line
-
-    @property
-    def fault_reason(self) -> str | None:
-        return self.commanders.reason if self.commanders.mixed else None
+        sources = self.commanders
+        for sender, foreign in sources.untold():  # one line a call
+            who = ", ".join(publisher_nodes(self.node, names.COMMANDS)) or "a node gone since"
+            return "warning", sources.refusal_line(sender, foreign, f"one of {who}")
+        return None
 
     def diagnostics(self) -> dict:
-        return {diag.LOOP: self.name, diag.COMMAND_PUBLISHERS: self.commanders.publishers}
+        return {
+            diag.LOOP: self.name,
+            diag.COMMAND_PUBLISHERS: self.sub.get_publisher_count(),
+            diag.FOREIGN_COMMANDS: self.commanders.refused,
+        }
 
     def _on_bytes(self, data: bytes) -> None:
         node, core = self.node, self.core
-        if self.commanders.mixed:  # two graphs on one domain: never mixed
-            core.reject()
-            node.reject_log(f"command: {self.commanders.reason}")
-            return
         try:
             msg = read_joint_state(data, names.COMMANDS)
+            if not self.commanders.take(msg.header.frame_id, time.monotonic()):
+                return  # not this graph's controller: counted, never applied
             stamp_ns, tau = parse_command(msg, node.joint_names)
         except MessageError as exc:
             core.reject()

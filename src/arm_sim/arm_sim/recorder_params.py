@@ -7,6 +7,7 @@ from typing import Any
 
 from arm_msgs_py import names
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
+from arm_msgs_py.sources import GRAPH_ID, check_graph_id
 
 __all__ = [
     "RECORDER",
@@ -14,6 +15,7 @@ __all__ = [
 
 
 def _check_recorder(p: Mapping[str, Any]) -> Any:
+    check_graph_id(p["graph_id"])
     unknown = [t for t in p["topics"] if t not in names.TOPIC_TYPES]
     if unknown:
         raise ParamError(f"topics: unknown {unknown}; known: {sorted(names.TOPIC_TYPES)}")
@@ -37,6 +39,7 @@ def _check_recorder(p: Mapping[str, Any]) -> Any:
 RECORDER = NodeParameters(
     "recorder",
     (
+        GRAPH_ID,
         ParamSpec(
             "output",
             "string",

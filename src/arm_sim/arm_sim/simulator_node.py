@@ -58,6 +58,7 @@ from arm_msgs_py.paramspec import defaults
 from arm_msgs_py.realtime import ProcessPolicy, effective_parameters, priority
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, TOPIC_QOS, VIEW_QOS
+from arm_msgs_py.sources import new_graph_id
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.arm_params import joint_limits
 from arm_sim.command_paths import CommandPath, DdsCommands
@@ -97,6 +98,10 @@ class SimulatorNode(Node):
         self.physics.warm_up()  # compiled before the first step, not on it
         # the per-tick messages, built once and filled in place
         self.state_out = JointStateFiller(self.joint_names)
+        # this graph's identity, in every state (set once: nothing on the tick)
+        self.graph = self.params.graph_id or new_graph_id()
+        self.sender_id = f"{self.graph}/{new_graph_id()}"  # this process, in this graph
+        self.state_out.msg.header.frame_id = self.sender_id
         self.pose_out = PoseFiller()
         self.clock_out = ClockFiller()
         # the executor thread's own (the watch's): never filled while the publisher fills
@@ -168,7 +173,9 @@ class SimulatorNode(Node):
         )
         self.pub_description.publish(String(data=self._description()))
         # what runs, for every bag (stamped with the simulator's own time)
-        self.config_out = ConfigurationPublisher(self, self.p, lambda: self.core.stamp_ns)
+        self.config_out = ConfigurationPublisher(
+            self, self.p, lambda: self.core.stamp_ns, graph=self.sender_id
+        )
         self.config_out.publish()
         # wall timers (not /clock: we publish it): start-up / fault watch, diagnostics
         wall = SteadyClock(clock_type=ClockType.STEADY_TIME)
@@ -287,6 +294,8 @@ class SimulatorNode(Node):
         if check is not None:  # one call site per severity (rclpy requires it)
             if check[0] == "error":
                 self.get_logger().error(check[1])
+            elif check[0] == "warning":
+                self.get_logger().warning(check[1])
             else:
                 self.get_logger().info(check[1])
         core = self.core

@@ -12,6 +12,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
+from arm_msgs_py.sources import GRAPH_ID, check_graph_id
 from arm_sim.arm_params import (
     ARM_PARAMS,
     TORQUE_LIMITS,
@@ -266,6 +267,7 @@ class SimulatorSetup(NamedTuple):
 
 
 def _build_simulator(p: Mapping[str, Any]) -> SimulatorSetup:
+    check_graph_id(p["graph_id"])
     physics, q0, qd0 = physics_from_params(p)
     joint_limits(p, physics.arm.n)  # checked here: the URDF states them
     return SimulatorSetup(physics, q0, qd0, Obstacles.from_params(p), dict(p))
@@ -274,6 +276,7 @@ def _build_simulator(p: Mapping[str, Any]) -> SimulatorSetup:
 # the simulator node: physics, drawing, start-up and faults, and the world it draws
 SIMULATOR_PARAMS = (
     *_PHYSICS_PARAMS,
+    GRAPH_ID,
     ParamSpec(
         "wait_for_subscribers",
         "integer",

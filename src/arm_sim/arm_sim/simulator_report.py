@@ -58,6 +58,7 @@ def diagnostics(node) -> tuple[float, int, str, dict]:
             diag.SATURATED: physics.saturated.tolist(),
             diag.ANSWERED: f"{core.answered():.5f}",
             diag.ENGINE: physics.engine,
+            diag.GRAPH: node.graph,
             **node.path.diagnostics(),
             diag.PUBLISH_DROPPED: node.handoff.dropped,
             diag.PUBLISH_ERRORS: node.handoff.errors,

@@ -1,0 +1,64 @@
+"""Whose states and commands a reader takes (arm_msgs_py.sources), without ROS."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+
+from arm_msgs_py.cdr import header_frame_id
+from arm_msgs_py.paramspec import ParamError
+from arm_msgs_py.sources import TAKEOVER_S, GraphSources, check_graph_id, new_graph_id
+
+
+def test_a_reader_takes_its_graph_and_refuses_and_names_another_once():
+    g = GraphSources("/joint_states", "the simulator", "aaaa0001")
+    assert g.take("aaaa0001/s1", 0.0)
+    assert not g.take("bbbb0002/s9", 0.1) and not g.take("bbbb0002/s9", 0.2)
+    assert g.refused == 2
+    assert g.untold() == [("bbbb0002/s9", True)] and g.untold() == []
+    line = g.refusal_line("bbbb0002/s9", True, "/simulator (pid 7 on host)")
+    assert "another graph (bbbb0002, from /simulator (pid 7 on host))" in line
+    assert "serves graph aaaa0001" in line
+    assert g.take("", 0.3)  # no identity (a tool): taken as before
+
+
+def test_without_an_identity_the_first_graph_heard_is_its_own():
+    g = GraphSources("/joint_states", "the simulator")
+    assert g.take("cccc0003/s1", 0.0) and g.graph == "cccc0003"
+    assert not g.take("dddd0004/s2", 0.0)
+
+
+def test_a_second_sender_of_the_graph_is_refused_until_the_first_goes_silent():
+    g = GraphSources("/arm/joint_commands", "the controller", "aaaa0001")
+    assert g.take("aaaa0001/c1", 0.0)
+    assert not g.take("aaaa0001/c2", 0.5)  # a second controller started by hand
+    assert g.take("aaaa0001/c1", 0.9)
+    assert g.untold() == [("aaaa0001/c2", False)]
+    assert "a second controller of graph aaaa0001" in g.refusal_line("aaaa0001/c2", False, "x")
+    # the first one silent past TAKEOVER_S: the other one is served (a restart)
+    assert g.take("aaaa0001/c2", 0.9 + TAKEOVER_S + 0.01)
+    assert not g.take("aaaa0001/c1", 0.9 + TAKEOVER_S + 0.02)
+
+
+def test_graph_ids_are_tokens():
+    assert len(new_graph_id()) == 8 and new_graph_id() != new_graph_id()
+    assert check_graph_id("lab_arm-2") == "lab_arm-2" and check_graph_id("") == ""
+    for bad in ("a/b", "x" * 33, "ü"):
+        with pytest.raises(ParamError, match="graph_id"):
+            check_graph_id(bad)
+
+
+def _header(frame: str, little: bool = True) -> bytes:
+    e = "<" if little else ">"
+    raw = frame.encode() + b"\x00"
+    head = b"\x00\x01\x00\x00" if little else b"\x00\x00\x00\x00"
+    return head + struct.pack(f"{e}iI", 3, 5) + struct.pack(f"{e}I", len(raw)) + raw + b"rest"
+
+
+def test_the_frame_id_is_read_from_the_header_alone():
+    assert header_frame_id(_header("aaaa0001/s1")) == "aaaa0001/s1"
+    assert header_frame_id(_header("aaaa0001/s1", little=False)) == "aaaa0001/s1"
+    assert header_frame_id(_header("")) == ""
+    assert header_frame_id(b"\x00\x01\x00\x00") == ""  # too short: the full reader says why
+    assert header_frame_id(_header("abc")[:18]) == ""  # truncated inside the string
