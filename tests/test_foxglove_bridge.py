@@ -151,9 +151,13 @@ def test_live_frames_decode_carry_sim_time_and_are_the_bytes_ros_delivers(live, 
         rclpy.shutdown()
     got = [(subs[s], t, d) for s, t, d in client.messages if s in subs]
     states = [(t, d) for topic, t, d in got if topic == "/joint_states"]
-    # the newest state at most 100 times a second (max_rate) in the 2 s: never more (how
+    for s in subs:  # the client reads on in the tests that follow: only what they ask for
+        client.unsubscribe(s)
+    # the newest state at most 100 times a second (max_rate) over the span of sim time the
+    # frames cover: never more (frames relayed before the pump began are read in it; how
     # many fewer depends on the machine; make bench measures the rate)
-    assert 0 < len(states) <= 2.0 * 100 * 1.2 + 5, len(states)
+    span = (states[-1][0] - states[0][0]) / 1e9 if states else 0.0
+    assert 0 < len(states) <= span * 100 * 1.2 + 5, (len(states), span)
     for t, d in states:
         assert t == header_stamp_ns(d)  # log time = the message's sim time
     # the same stamps heard both ways (how many: the machine's; the best-effort listener

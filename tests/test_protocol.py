@@ -430,6 +430,8 @@ def test_another_graphs_clock_on_the_domain_drives_nothing():
     """A stray simulator's /clock, seconds ahead of this graph's time, publishes no
     setpoint at its times and does not move the schedule; this graph's clock still does."""
     sch, out = schedule(coords=("joint1",), lookahead=4)
+    sch.clock(9_000 * MS)  # the stray's, before this graph's first state: not taken
+    assert sch.last_clock_ns is None
     sch.state(0, Q0)
     for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
         sch.state(k * MS)

@@ -8,7 +8,13 @@ import pytest
 
 from arm_msgs_py.cdr import header_frame_id
 from arm_msgs_py.paramspec import ParamError
-from arm_msgs_py.sources import TAKEOVER_S, GraphSources, check_graph_id, new_graph_id
+from arm_msgs_py.sources import (
+    TAKEOVER_MESSAGES,
+    TAKEOVER_S,
+    GraphSources,
+    check_graph_id,
+    new_graph_id,
+)
 
 
 def test_a_reader_takes_its_graph_and_refuses_and_names_another_once():
@@ -36,13 +42,19 @@ def test_a_second_sender_of_the_graph_is_refused_until_the_first_goes_silent():
     assert g.take("aaaa0001/c1", 0.9)
     assert g.untold() == [("aaaa0001/c2", False)]
     assert "a second controller of graph aaaa0001" in g.refusal_line("aaaa0001/c2", False, "x")
-    # the first one silent past TAKEOVER_S: the other one is served (a restart)
-    assert g.take("aaaa0001/c2", 0.9 + TAKEOVER_S + 0.01)
-    assert not g.take("aaaa0001/c1", 0.9 + TAKEOVER_S + 0.02)
+    # silent past TAKEOVER_S alone (a slow lockstep tick): still refused
+    assert not g.take("aaaa0001/c2", 0.9 + TAKEOVER_S + 0.01)
+    # silent, while the other sent more than TAKEOVER_MESSAGES: it is served (a restart)
+    t = 0.9 + TAKEOVER_S + 0.02
+    for _ in range(TAKEOVER_MESSAGES - 1):
+        assert not g.take("aaaa0001/c2", t)
+    assert g.take("aaaa0001/c2", t)
+    assert not g.take("aaaa0001/c1", t)
 
 
 def test_graph_ids_are_tokens():
-    assert len(new_graph_id()) == 8 and new_graph_id() != new_graph_id()
+    new = new_graph_id()
+    assert len(new) == 9 and new[0] == "g" and new != new_graph_id()
     assert check_graph_id("lab_arm-2") == "lab_arm-2" and check_graph_id("") == ""
     for bad in ("a/b", "x" * 33, "ü"):
         with pytest.raises(ParamError, match="graph_id"):

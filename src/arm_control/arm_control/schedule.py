@@ -136,8 +136,10 @@ class SetpointSchedule:
     def clock(self, now_ns: int) -> None:
         """A /clock message."""
         ref = self.last_clock_ns if self.last_clock_ns is not None else self.prev_ns
-        if ref is not None and abs(now_ns - ref) > self._foreign_clock_ns():
-            return  # far from this graph's time: another graph's clock on the domain
+        if ref is None or abs(now_ns - ref) > self._foreign_clock_ns():
+            # before this graph's first state nothing tells whose it is; after, one far
+            # from this graph's time is another graph's clock on the domain
+            return
         last, self.last_clock_ns = self.last_clock_ns, now_ns
         dt = self.dt_ns
         if not self.started or dt is None or last is None or now_ns <= last:

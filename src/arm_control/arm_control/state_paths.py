@@ -104,6 +104,7 @@ class DdsStates(StatePath):
         self.simulators = GraphSources(names.JOINT_STATES, "the simulator", node.opts.graph_id)
         self.senders: dict[str, str] = {}  # graph/instance -> its simulator, as configured
         self.publishers = 0  # of /joint_states (diagnostics)
+        self.served = node.opts.graph_id  # the graph its commands name
         # the simulator's configuration: its stop_time (a hold there is no lost simulator)
         node.create_subscription(
             String,
@@ -149,7 +150,6 @@ class DdsStates(StatePath):
                     )
                     node.destroy_subscription(self.sub)
                     self._listen(SHARED_DEPTH)
-            node.graph_known(sources.graph)
         if (
             self.sub is None
             and node.pub_cmd.get_subscription_count() > 0
@@ -178,6 +178,9 @@ class DdsStates(StatePath):
         if not self.simulators.take(msg.header.frame_id, time.monotonic()):
             loop.counts[diag.FOREIGN_STATES] += 1  # not this graph's simulator: never answered
             return
+        if self.served != self.simulators.graph:  # its first state: answered as the graph's
+            self.served = self.simulators.graph
+            node.graph_known(self.served)
         try:
             _, q, qd, _ = parse_joint_state(msg, node.joint_names)
         except MessageError as exc:

@@ -38,7 +38,7 @@ from arm_msgs_py.parse import (
     time_to_ns,
 )
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import CLOCK_QOS, CONTROL_QOS, TOPIC_QOS, profile
+from arm_msgs_py.ros_qos import CLOCK_READER_QOS, CONTROL_QOS, TOPIC_QOS, profile
 from arm_msgs_py.sources import GraphSources
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
 from arm_sim.model import PlanarArm
@@ -64,7 +64,7 @@ class TrajectoryNode(Node):
         )
         self.state_sub = None
         self.create_subscription(
-            Clock, names.local(names.CLOCK), self._on_raw_clock, CLOCK_QOS, raw=True
+            Clock, names.local(names.CLOCK), self._on_raw_clock, CLOCK_READER_QOS, raw=True
         )
         self.create_subscription(
             PointStamped, names.local(names.GOAL), self._on_goal, TOPIC_QOS[names.GOAL]

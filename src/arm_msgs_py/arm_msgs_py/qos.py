@@ -17,6 +17,7 @@ from arm_msgs_py import names
 
 __all__ = [
     "CLOCK",
+    "CLOCK_READER",
     "CONFIGURATION",
     "CONFIGURATION_READER",
     "DESCRIPTION",
@@ -51,6 +52,10 @@ CONTROL_WRITER = QosSpec("keep_last", 1000, "reliable", "transient_local")
 # and in real-time mode a controller that falls behind skips to the newest state
 LATEST = QosSpec("keep_last", 1)
 CLOCK = QosSpec("keep_last", 1)
+# the trajectory's reader of /clock, which it acts on: deeper than the writer's one, as one
+# history holds every writer's clock (another graph's on the domain would push this graph's
+# out of a one-deep reader before it is taken)
+CLOCK_READER = QosSpec("keep_last", 100)
 VIEW = QosSpec("keep_last", 10)
 
 # a node's configuration: kept for late subscribers (a recorder started by hand after the

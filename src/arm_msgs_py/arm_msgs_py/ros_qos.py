@@ -8,6 +8,7 @@ from arm_msgs_py import qos
 
 __all__ = [
     "CLOCK_QOS",
+    "CLOCK_READER_QOS",
     "CONTROL_QOS",
     "LATEST_QOS",
     "TOPIC_QOS",
@@ -39,5 +40,6 @@ def profile(spec: qos.QosSpec) -> QoSProfile:
 CONTROL_QOS = profile(qos.CONTROL)
 LATEST_QOS = profile(qos.LATEST)
 CLOCK_QOS = profile(qos.CLOCK)
+CLOCK_READER_QOS = profile(qos.CLOCK_READER)
 VIEW_QOS = profile(qos.VIEW)
 TOPIC_QOS = {topic: profile(spec) for topic, spec in qos.TOPIC_QOS.items()}

@@ -12,8 +12,9 @@ a token of the sending process (set once on the reused message: nothing on the t
   mistake on the domain, or a whole second graph, is never answered and never answers.
 * Within its graph it serves one sender, the first it hears: a second controller started
   by hand (which takes the first simulator it hears as its graph) is refused and named;
-  the first goes on.  When the one served has been silent for ``TAKEOVER_S`` and another
-  of the graph sends, that one is served (a restarted controller).
+  the first goes on.  When the one served has been silent for ``TAKEOVER_S`` while
+  another of the graph sent ``TAKEOVER_MESSAGES``, that one is served (a restarted
+  controller).
 
 A message without an identity (``frame_id`` empty: a tool, ``ros2 topic pub``) is taken
 as before.
@@ -25,14 +26,25 @@ import secrets
 
 from arm_msgs_py.paramspec import ParamError, ParamSpec
 
-__all__ = ["GRAPH_ID", "TAKEOVER_S", "GraphSources", "check_graph_id", "new_graph_id"]
+__all__ = [
+    "GRAPH_ID",
+    "TAKEOVER_MESSAGES",
+    "TAKEOVER_S",
+    "GraphSources",
+    "check_graph_id",
+    "new_graph_id",
+]
 
-TAKEOVER_S = 1.0  # the sender served silent this long [s]: another of the graph is served
+# the sender served silent this long [s], while another of the graph sent more than this
+# many messages: that one is served (a lockstep tick may take seconds on a loaded machine)
+TAKEOVER_S = 1.0
+TAKEOVER_MESSAGES = 20
 
 
 def new_graph_id() -> str:
-    """A fresh identity: 8 hex digits (one in four billion to meet another)."""
-    return secrets.token_hex(4)
+    """A fresh identity: ``g`` and 8 hex digits (one in four billion to meet another; the
+    letter first, so that no parameter file reads it as a number: ``6381e22`` is one)."""
+    return "g" + secrets.token_hex(4)
 
 
 def check_graph_id(value: str) -> str:
@@ -64,6 +76,7 @@ class GraphSources:
         self.graph = graph  # "" until the first identified message (adopted)
         self.instance: str | None = None  # the sender served
         self.last_served = 0.0
+        self.unserved = 0  # messages of other senders of the graph since the served one's
         self.refused = 0  # messages refused: another graph's, or a second sender's
         self.heard: dict[str, float] = {}  # refused sender (graph/instance) -> last heard [s]
         self.told: set[str] = set()  # refused senders already named in the log
@@ -78,10 +91,13 @@ class GraphSources:
             self.graph = graph
         if graph == self.graph:
             if instance == self.instance:
-                self.last_served = now
+                self.last_served, self.unserved = now, 0
                 return True
-            if self.instance is None or now - self.last_served > TAKEOVER_S:
-                self.instance, self.last_served = instance, now
+            others = self.unserved = self.unserved + 1
+            if self.instance is None or (
+                now - self.last_served > TAKEOVER_S and others > TAKEOVER_MESSAGES
+            ):
+                self.instance, self.last_served, self.unserved = instance, now, 0
                 return True
         self.heard[frame_id] = now
         self.refused += 1
