@@ -104,6 +104,7 @@ class FoxgloveBridge(Node):
             "foxglove_bridge_relay", context=self.context, start_parameter_services=False
         )
         self.max_rate = p.max_rate
+        self._due: dict[str, float] = {}  # topic -> when its next relay is due (max_rate)
         self.client_pubs: dict[tuple[int, int], Any] = {}
         # what a client may do (safe defaults: goals, and the controller's and the
         # trajectory's parameters)
@@ -240,7 +241,12 @@ class FoxgloveBridge(Node):
     def _take_relayed(self) -> None:
         """Take what the relay's readers hold (the newest message of each, at a capped
         rate) and relay it."""
+        now, period = time.monotonic(), 1.0 / self.max_rate if self.max_rate > 0.0 else 0.0
         for topic, sub in self.subscriptions_.items():
+            due = self._due.get(topic, 0.0)  # a late timer's catch-up is no faster relay
+            if now < due:
+                continue
+            self._due[topic] = max(due + period, now - period)
             while True:
                 with sub.handle:
                     got = sub.handle.take_message(sub.msg_type, True)
