@@ -14,9 +14,9 @@ from collections.abc import Sequence
 __all__ = ["namespace_of", "params_file_problems", "params_files"]
 
 
-def params_files(args: Sequence[str]) -> list[str]:
-    """The ``--params-file`` paths among the ROS arguments of ``args`` (those after each
-    ``--ros-args``, up to its ``--``)."""
+def _option_values(args: Sequence[str], options: tuple[str, ...]) -> list[str]:
+    """The value after each of ``options`` among the ROS arguments of ``args`` (those
+    after each ``--ros-args``, up to its ``--``), in order; "" for one with none."""
     out: list[str] = []
     inside = False
     args = list(args)
@@ -25,26 +25,23 @@ def params_files(args: Sequence[str]) -> list[str]:
             inside = True
         elif a == "--":
             inside = False
-        elif inside and a == "--params-file":
+        elif inside and a in options:
             out.append(args[i + 1] if i + 1 < len(args) else "")
     return out
+
+
+def params_files(args: Sequence[str]) -> list[str]:
+    """The ``--params-file`` paths among the ROS arguments of ``args``."""
+    return _option_values(args, ("--params-file",))
 
 
 def namespace_of(args: Sequence[str]) -> str:
     """The namespace ``-r __ns:=NS`` (``--remap``) of the ROS arguments of ``args`` puts
     the node in (the last one; ``/`` without)."""
     ns = "/"
-    inside = False
-    args = list(args)
-    for i, a in enumerate(args):
-        if a == "--ros-args":
-            inside = True
-        elif a == "--":
-            inside = False
-        elif inside and a in ("-r", "--remap") and i + 1 < len(args):
-            rule = args[i + 1]
-            if rule.startswith("__ns:="):
-                ns = rule[len("__ns:=") :] or "/"
+    for rule in _option_values(args, ("-r", "--remap")):
+        if rule.startswith("__ns:="):
+            ns = rule[len("__ns:=") :] or "/"
     return ns
 
 
