@@ -123,8 +123,7 @@ class DdsStates(StatePath):
             return
         if config.graph:
             self.senders[config.graph] = config.sender
-            graph = config.graph.partition("/")[0]
-            if graph != (self.simulators.graph or graph):
+            if self.simulators.another_graph(config.graph):
                 return  # another graph's simulator: its stop is not this one's
         if isinstance(stop, (int, float)) and math.isfinite(stop):
             with self.lock():

@@ -242,9 +242,7 @@ class TrajectoryNode(Node):
         period = config.parameters.get("control_period")
         if config.node != "simulator" or not isinstance(period, (int, float)):
             return
-        if config.graph and config.graph.partition("/")[0] != (
-            self.simulators.graph or config.graph.partition("/")[0]
-        ):
+        if self.simulators.another_graph(config.graph):
             return  # another graph's simulator
         if not (1e-6 <= period <= 1.0):  # math.isfinite too: NaN fails both
             return

@@ -103,6 +103,12 @@ class GraphSources:
         self.refused += 1
         return False
 
+    def another_graph(self, sender: str) -> bool:
+        """Whether ``sender`` (``graph/instance``, as a configuration names it) is of another
+        graph than this one (False while this one is not known, or for no identity)."""
+        graph = sender.partition("/")[0]
+        return bool(graph) and bool(self.graph) and graph != self.graph
+
     def untold(self) -> list[tuple[str, bool]]:
         """The refused senders not named yet, each once: ``(graph/instance, foreign)``
         (foreign: another graph's; else a second sender of this graph)."""

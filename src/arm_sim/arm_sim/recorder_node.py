@@ -208,8 +208,7 @@ class RecorderNode(Node):
                 self.graph_ns = t
         elif topic == names.CONFIGURATION:  # its stamp is in its text: the change's sim time
             t, graph = configuration_stamp(data, t)
-            own = self.sources[names.JOINT_STATES].graph
-            if graph and own and graph.partition("/")[0] != own:
+            if self.sources[names.JOINT_STATES].another_graph(graph):
                 self.foreign += 1  # another graph's node
                 return
         if stamped and topic != names.DIAGNOSTICS:
