@@ -16,7 +16,7 @@ from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 from arm_sim.scenario import load_scenario
 
-from rosgraph import FIXTURES, Proc, scenario_node, stop_all
+from rosgraph import FIXTURES, Proc, ros2, scenario_node, stop_all
 
 pytestmark = pytest.mark.ros
 
@@ -124,19 +124,26 @@ def test_a_stray_simulator_is_never_driven_and_a_composed_run_goes_on(tmp_path):
 def test_a_second_controller_of_the_same_graph_is_refused_and_the_first_goes_on(tmp_path):
     """A second controller started by hand during a lockstep run takes the first simulator
     it hears as its graph, with another stack: the simulator refuses its commands and
-    names it, and the run equals its offline run (none of its torques got in)."""
+    names it, and the run equals its offline run (none of its torques got in).  The
+    simulator holds at t = 1 s (hold_at) until the second controller is up, however slowly
+    it starts: a lockstep run would otherwise end before it joins."""
     bag = tmp_path / "bag"
+    hold = tmp_path / "hold.yaml"
+    hold.write_text("simulator:\n  ros__parameters:\n    hold_at: [1.0]\n")
     graph = Proc(
         "ros2", "run", "arm_bringup", "bringup", str(Q5), "--duration", "6",
-        "--record", str(bag), log=tmp_path / "bringup.log",
+        "--params", str(hold), "--record", str(bag), log=tmp_path / "bringup.log",
     )  # fmt: skip
     second = None
     try:
-        assert wait_for(lambda: "starting:" in graph.text(), 60), graph.text()
+        assert wait_for(lambda: "holding at t = 1.0" in graph.text(), 120), graph.text()
         second = scenario_node(
             "arm_control", "controller", tmp_path, Q5, "-r:__node:=controller2",
             "task_stack:=[posture]", log="second_controller.log",
         )  # fmt: skip
+        assert wait_for(lambda: "task stack: posture" in second.text(), 120), second.text()
+        let_go = ros2("param", "set", "/simulator", "hold_at", "[100.0]")
+        assert let_go.returncode == 0, let_go.stdout + let_go.stderr
         graph.p.wait(timeout=240)
     finally:
         codes = stop_all(graph, second)
