@@ -78,12 +78,16 @@ fuzz: setup
 	$(ACTIVATE) && ARM_FUZZ_EXAMPLES=$(ARM_FUZZ_EXAMPLES) python -m pytest -q tests/test_fuzz.py tests/test_fuzz_live.py
 
 # real time at 1 kHz, recorded, with the bridge and a client reading everything, for
-# SOAK_MINUTES: a row a minute (memory, descriptors, late ticks, answered share)
-# (SOAK_ARGS=--composed: the controller in the simulator's loop)
+# SOAK_MINUTES in each mode, composed (the controller in the simulator's loop) then
+# processes: a row a minute (memory, descriptors, CPU, late ticks, answered share, p99)
+# and the last five minutes against the first five (SOAK_MODES=composed: one mode only)
 SOAK_MINUTES ?= 30
-SOAK_ARGS ?=
+SOAK_MODES ?= composed processes
 soak: setup
-	$(ACTIVATE) && python tools/soak.py --minutes $(SOAK_MINUTES) --json bags/soak.json $(SOAK_ARGS)
+	mkdir -p bags
+	$(ACTIVATE) && for mode in $(SOAK_MODES); do \
+	  python tools/soak.py --minutes $(SOAK_MINUTES) --json bags/soak-$$mode.json \
+	    $$( [ $$mode = composed ] && echo --composed ) || exit 1; done
 
 bench: setup $(VENV)/.bench-deps
 	$(ACTIVATE) && python bench/run.py

@@ -11,6 +11,8 @@ import time
 import numpy as np
 import pytest
 import yaml
+from test_foxglove_bridge import connect, free_port
+from websockets.exceptions import ConnectionClosed
 
 from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
@@ -101,24 +103,41 @@ def test_a_second_graph_on_the_domain_leaves_a_lockstep_run_exact(tmp_path):
 def test_a_stray_simulator_is_never_driven_and_a_composed_run_goes_on(tmp_path):
     """A lone stray simulator (its own identity) next to a real-time composed Q5 run: the
     run's trajectory takes neither its states nor its clock (the run reaches its end in
-    time, the safe torque never applied), and the stray is never answered."""
+    time, the safe torque never applied), and the stray is never answered.  The run's
+    Foxglove bridge relays its own graph's states only, and names the stray."""
+    from arm_msgs_py.cdr import header_frame_id
+
+    port = free_port()
     graph = Proc(
         "ros2", "run", "arm_bringup", "bringup", str(Q5), "--composed", "--realtime",
-        "--duration", "12", log=tmp_path / "bringup.log",
+        "--duration", "12", "--foxglove", str(port), log=tmp_path / "bringup.log",
     )  # fmt: skip
-    stray = []
+    stray, client = [], None
     try:
         assert wait_for(lambda: "starting:" in graph.text(), 60), graph.text()[-3000:]
         mark = len(graph.text())
+        client = connect(f"ws://127.0.0.1:{port}", graph)
+        assert client.wait_for(lambda: "/joint_states" in client.channels, 60), client.channels
+        client.subscribe("/joint_states")
         stray = _stray_graph(tmp_path, with_controller=False)
-        graph.p.wait(timeout=120)
+        end = time.monotonic() + 120
+        while graph.p.poll() is None and time.monotonic() < end:
+            try:
+                client.pump(0.2)
+            except ConnectionClosed:  # the run ended: its bridge with it
+                break
         late = graph.text()[mark:]
         assert "applying the safe torque" not in late, late[-3000:]
     finally:
+        if client is not None:
+            client.close()
         codes = stop_all(graph, *stray)
     assert codes[0] == 0, graph.text()[-3000:]
     assert "reached after" in graph.text()
     assert "answered 0.00 %" in stray[0].text(), stray[0].text()[-2000:]
+    graphs = {header_frame_id(payload).partition("/")[0] for _, _, payload in client.messages}
+    assert len(graphs) == 1 and STRAY not in graphs, graphs  # its own graph's states only
+    assert f"/joint_states: refusing the messages of another graph ({STRAY}" in graph.text()
 
 
 def test_a_second_controller_of_the_same_graph_is_refused_and_the_first_goes_on(tmp_path):

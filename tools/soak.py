@@ -61,6 +61,12 @@ def _rss_mib(pid: int) -> float:
     return float("nan")
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of a process so far [s] (/proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _fds(pid: int) -> int:
     return len(os.listdir(f"/proc/{pid}/fd"))
 
@@ -124,9 +130,12 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
         reader = threading.Thread(target=pump, daemon=True)
         reader.start()
         t0 = time.monotonic()
-        last = {"ticks": 0, "late": 0, "answered": 0.0}
+        last = {"ticks": 0, "late": 0, "published": 0, "answered": 0, "cpu": {}, "t": t0}
         header = f"{'min':>5} " + " ".join(f"{n[:10]:>10}" for n in NODES)
-        print(f"{header}   (RSS MiB)  late ticks  answered  fds", flush=True)
+        print(
+            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds",
+            flush=True,
+        )
         while time.monotonic() - t0 < seconds:
             time.sleep(max(0.0, t0 + every * (len(rows) + 1) - time.monotonic()))
             if proc.poll() is not None:
@@ -134,23 +143,39 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
             pids = _children(proc.pid)
             if composed:  # the simulator and the controller live in bringup itself
                 pids["simulator"] = pids["controller"] = proc.pid
+            now = time.monotonic()
+            cpu = {n: _cpu_s(p) for n, p in pids.items()}
             ticks, late = int(status.get("ticks", 0)), int(status.get("late_ticks", 0))
-            answered = float(status.get("answered", 0.0))
+            published = int(status.get("states_published", 0))
+            answered = int(status.get("states_answered", 0))
+            span = now - last["t"]
             row = {
-                "minute": round((time.monotonic() - t0) / 60.0, 2),
+                "minute": round((now - t0) / 60.0, 2),
                 "rss_mib": {n: round(_rss_mib(p), 1) for n, p in pids.items()},
                 "fds": {n: _fds(p) for n, p in pids.items()},
+                "cpu_pct": {
+                    n: round(100.0 * (c - last["cpu"].get(n, 0.0)) / span, 1)
+                    for n, c in cpu.items()
+                },
                 "ticks": ticks - last["ticks"],
                 "late_ticks": late - last["late"],
-                "answered": answered,
+                "published": published - last["published"],
+                "answered": answered - last["answered"],
+                # the simulator's window: its newest 100,000 states (100 s at 1 kHz)
+                "latency_p99_us": float(status.get("latency_p99_us", "nan")),
             }
-            last = {"ticks": ticks, "late": late, "answered": answered}
+            last = {
+                "ticks": ticks, "late": late, "published": published, "answered": answered,
+                "cpu": cpu, "t": now,
+            }  # fmt: skip
             rows.append(row)
             rss = " ".join(f"{row['rss_mib'].get(n, float('nan')):>10.1f}" for n in NODES)
             fds = "/".join(str(row["fds"].get(n, "-")) for n in NODES)
-            late_pct = 100.0 * row["late_ticks"] / max(1, row["ticks"])
+            load = "/".join(f"{row['cpu_pct'].get(n, 0.0):.0f}" for n in NODES)
             print(
-                f"{row['minute']:>5.1f} {rss}   {late_pct:9.3f} %  {100 * answered:7.2f} %  {fds}",
+                f"{row['minute']:>5.1f} {rss}   {_pct(row, 'late_ticks', 'ticks'):9.3f} %  "
+                f"{_pct(row, 'answered', 'published'):7.2f} %  {row['latency_p99_us']:6.0f}  "
+                f"{load:>18}  {fds}",
                 flush=True,
             )
         stop.set()
@@ -168,6 +193,14 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
     return {"rows": rows, "alive_to_the_end": alive, "exit": proc.returncode}
 
 
+def _pct(row: dict, part: str, whole: str) -> float:
+    return 100.0 * row[part] / row[whole] if row[whole] else float("nan")
+
+
+def _mean(rows: list[dict], key: str) -> float:
+    return round(sum(r[key] for r in rows) / len(rows), 4) if rows else float("nan")
+
+
 def summary(result: dict) -> dict:
     rows = result["rows"]
     out: dict = {"alive_to_the_end": result["alive_to_the_end"], "samples": len(rows)}
@@ -180,12 +213,23 @@ def summary(result: dict) -> dict:
         out["fds_first_last"] = {
             n: (rows[0]["fds"][n], rows[-1]["fds"].get(n)) for n in rows[0]["fds"]
         }
-        k = max(1, len(rows) // 3)
-        late = [r["late_ticks"] / max(1, r["ticks"]) for r in rows]
-        out["late_pct_first_last_third"] = (
-            round(100 * sum(late[:k]) / k, 4),
-            round(100 * sum(late[-k:]) / k, 4),
+        k = min(5, max(1, len(rows) // 3))  # the first and the last five minutes
+        first, final = rows[:k], rows[-k:]
+        for r in rows:
+            r["late_pct"] = _pct(r, "late_ticks", "ticks")
+            r["answered_pct"] = _pct(r, "answered", "published")
+        out["first_last_rows"] = k
+        out["late_pct_first_last"] = (_mean(first, "late_pct"), _mean(final, "late_pct"))
+        out["answered_pct_first_last"] = (
+            _mean(first, "answered_pct"),
+            _mean(final, "answered_pct"),
         )
+        out["p99_us_first_last"] = (
+            _mean(first, "latency_p99_us"),
+            _mean(final, "latency_p99_us"),
+        )
+        out["late_pct_worst_row"] = round(max(r["late_pct"] for r in rows), 4)
+        out["answered_pct_worst_row"] = round(min(r["answered_pct"] for r in rows), 4)
     return out
 
 
@@ -214,6 +258,22 @@ def main(argv=None) -> int:
         "goal: memory growth < 5 % after the first sample:",
         "met" if growth and max(growth.values()) < 5.0 else "NOT MET",
     )
+    if "late_pct_first_last" in s:
+        (l0, l1), (a0, a1) = s["late_pct_first_last"], s["answered_pct_first_last"]
+        k = s["first_last_rows"]
+        print(
+            f"last {k} rows against the first {k}: late {l0:.3f} -> {l1:.3f} %, "
+            f"answered {a0:.2f} -> {a1:.2f} %, p99 {s['p99_us_first_last'][0]:.0f} -> "
+            f"{s['p99_us_first_last'][1]:.0f} us"
+        )
+    if args.composed and "late_pct_worst_row" in s:
+        ok = s["late_pct_worst_row"] <= 0.5 and s["answered_pct_worst_row"] >= 99.0
+        print(
+            "goal (composed): <= 0.5 % late and >= 99 % answered in every row:",
+            "met" if ok else "NOT MET",
+            f"(worst: {s['late_pct_worst_row']:.3f} % late, "
+            f"{s['answered_pct_worst_row']:.2f} % answered)",
+        )
     if args.json:
         Path(args.json).write_text(json.dumps({**result, "summary": s}, indent=2))
     return 0 if s["alive_to_the_end"] and bag_ok else 1

@@ -128,7 +128,9 @@ class Run:
             "trajectory": trajectory,
         }
         if bridge:
-            overrides["foxglove_bridge"] = {"ros__parameters": {"port": int(args.foxglove)}}
+            overrides["foxglove_bridge"] = {
+                "ros__parameters": {"port": int(args.foxglove), "graph_id": self.graph_id}
+            }
         if args.record:
             recorded = list(built["recorder"].topics or names.TOPIC_TYPES)
             overrides["recorder"] = {

@@ -28,13 +28,11 @@ from arm_msgs_py.configuration import parse_configuration
 from arm_msgs_py.parse import MessageError, parse_joint_state, time_to_ns
 from arm_msgs_py.qos import CONFIGURATION_READER, QosSpec
 from arm_msgs_py.ros_qos import LATEST_QOS, profile
-from arm_msgs_py.sources import GraphSources
+from arm_msgs_py.sources import SHARED_DEPTH, GraphSources
 from arm_msgs_py.spin import log_at
 from arm_sim.command_paths import publisher_nodes
 
 __all__ = ["SHARED_DEPTH", "DdsStates", "StatePath", "log_line"]
-
-SHARED_DEPTH = 16  # the state reader's depth once another sender shares /joint_states
 
 
 def log_line(node, level: str, message: str, every_tick: bool) -> None:

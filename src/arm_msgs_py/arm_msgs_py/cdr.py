@@ -30,6 +30,7 @@ __all__ = [
     "marker_array_bytes",
     "read_joint_state",
     "read_joint_trajectory",
+    "read_string",
 ]
 
 _LE = (struct.Struct("<I"), struct.Struct("<iI"), np.dtype("<f8"))
@@ -158,6 +159,11 @@ def header_frame_id(data: bytes) -> str:
     if length < 1 or len(data) < 16 + length:
         return ""
     return data[16 : 16 + length - 1].decode("utf-8", "replace")
+
+
+def read_string(data: bytes, topic: str) -> str:
+    """The text of a serialized std_msgs/String (MessageError if it is not one)."""
+    return _read(data, topic, "std_msgs/String", _Reader.string)
 
 
 def _read(data: bytes, topic: str, type_name: str, fields):

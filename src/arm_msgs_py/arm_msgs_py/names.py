@@ -72,6 +72,8 @@ TOPIC_TYPES = {
     ROBOT_DESCRIPTION: "std_msgs/msg/String",
 }
 
+_BY_LENGTH = sorted(TOPIC_TYPES, key=len, reverse=True)  # the longest name that fits first
+
 # the control topics the loop's nodes other than the simulator publish from their first
 # answer on (the simulator's writers are there before it starts): a recording of the whole
 # run has a matched publisher of each before the first state goes out (bringup's recorder
@@ -101,6 +103,16 @@ def local(topic: str) -> str:
     if not topic.startswith("/"):
         raise ValueError(f"{topic!r}: a graph topic is named from the root, with a leading /")
     return topic if topic == CLOCK else topic[1:]
+
+
+def split_namespace(topic: str) -> tuple[str, str | None]:
+    """``(namespace, graph topic)`` of a topic's full name: ``/left/arm/joint_commands`` is
+    ``("/left", "/arm/joint_commands")``, ``/joint_states`` is ``("", "/joint_states")``;
+    ``(topic, None)`` for a topic that is not one of the graph's (:data:`TOPIC_TYPES`)."""
+    for base in _BY_LENGTH:
+        if topic.endswith(base):  # (base starts with /: a whole name)
+            return topic[: -len(base)], base
+    return topic, None
 
 
 def check_namespace(ns: str) -> str:

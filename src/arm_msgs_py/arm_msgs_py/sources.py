@@ -28,6 +28,7 @@ from arm_msgs_py.paramspec import ParamError, ParamSpec
 
 __all__ = [
     "GRAPH_ID",
+    "SHARED_DEPTH",
     "TAKEOVER_MESSAGES",
     "TAKEOVER_S",
     "GraphSources",
@@ -39,6 +40,9 @@ __all__ = [
 # many messages: that one is served (a lockstep tick may take seconds on a loaded machine)
 TAKEOVER_S = 1.0
 TAKEOVER_MESSAGES = 20
+# a reader's depth once another sender shares its topic: one DDS history holds every
+# writer's samples, so in a reader one deep a 1 kHz stray pushes this graph's out
+SHARED_DEPTH = 16
 
 
 def new_graph_id() -> str:

@@ -8,6 +8,7 @@ from typing import Any
 
 from arm_msgs_py.names import check_namespace
 from arm_msgs_py.paramspec import NodeParameters, ParamError, ParamSpec
+from arm_msgs_py.sources import GRAPH_ID, check_graph_id
 
 __all__ = [
     "BRIDGE_CAPABILITIES",
@@ -19,6 +20,7 @@ BRIDGE_CAPABILITIES = ("assets", "client_publish", "parameters", "time")
 
 
 def _check_bridge(p: Mapping[str, Any]) -> Any:
+    check_graph_id(p["graph_id"])
     for key in ("topics", "client_topics"):
         bad = [t for t in p[key] if not t.startswith("/")]
         if bad:
@@ -40,6 +42,7 @@ def _check_bridge(p: Mapping[str, Any]) -> Any:
 FOXGLOVE_BRIDGE = NodeParameters(
     "foxglove_bridge",
     (
+        GRAPH_ID,
         ParamSpec(
             "port",
             "integer",

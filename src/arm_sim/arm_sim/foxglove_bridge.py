@@ -9,6 +9,9 @@ protocol (the foxglove-sdk server), as the C++ foxglove_bridge does for a ROS ro
   client subscribes to its channel, best effort (it never makes a publisher
   wait or resend), and relays the bytes exactly as received.  A message's log
   time is its header stamp (sim time), otherwise the latest ``/clock``.
+* **One graph per namespace.**  Another graph's states and commands (a stray simulator
+  on the domain) are not relayed, nor its clock-stamped messages
+  (:mod:`arm_sim.bridge_graphs`); each refused sender is named once.
 * **Rate.**  A viewer needs tens of frames a second, the graph publishes a
   thousand: the bridge takes each topic's newest message ``max_rate`` times a
   second (100 Hz by default) from a depth-1 reader, so the messages in between
@@ -57,16 +60,16 @@ from rosbags.typesys import Stores, get_typestore
 from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.parse import MessageError
-from arm_msgs_py.qos import TOPIC_QOS
 from arm_msgs_py.ros_params import declare_specs
-from arm_msgs_py.ros_qos import profile
+from arm_msgs_py.sources import SHARED_DEPTH
 from arm_msgs_py.spin import run_nodes
+from arm_sim.bridge_assets import BridgeAssets
+from arm_sim.bridge_graphs import BridgeGraphs
 from arm_sim.bridge_listener import BridgeListener
 from arm_sim.bridge_parameters import ParameterProxy
 from arm_sim.bridge_params import FOXGLOVE_BRIDGE
-from arm_sim.bridge_policy import AssetPolicy, ClientPolicy, HoldBack
+from arm_sim.bridge_policy import ClientPolicy, HoldBack
 from arm_sim.msgtypes import message_class, starts_with_stamp
-from arm_sim.robot_files import resolve
 
 __all__ = ["FoxgloveBridge", "main"]
 
@@ -97,6 +100,9 @@ class FoxgloveBridge(Node):
         self.types: dict[str, str] = {}
         self.stamped: dict[str, bool] = {}  # topic -> its messages start with a stamp
         self.subscribers: dict[str, int] = {}  # topic -> clients subscribed
+        self.graphs = BridgeGraphs(self.get_namespace(), p.graph_id)
+        self.shared: set[str] = set()  # topics another graph's sender shares: read deeper
+        self._refusals = 0  # messages refused (bridge_graphs) when last looked at
         self.subscriptions_: dict[str, Any] = {}  # on the relay node, taken by a timer
         # the relay's readers live on a node no executor waits on: the relay timer takes
         # their messages, so a message it does not relay never wakes Python
@@ -121,6 +127,7 @@ class FoxgloveBridge(Node):
         self.relayed = 0
         self.parameters = ParameterProxy(self, self.policy, self._status, self.submit)
         self._listener = BridgeListener(self)
+        self.assets = BridgeAssets(self)  # the meshes the robots' descriptions name
         self.server = foxglove.start_server(
             name="arm",
             host=p.host,
@@ -136,7 +143,7 @@ class FoxgloveBridge(Node):
             ],
             server_listener=self._listener,
             supported_encodings=["cdr"],
-            asset_handler=self._fetch_asset if "assets" in self.policy.caps else None,
+            asset_handler=self.assets.fetch if "assets" in self.policy.caps else None,
         )
         self.port = self.server.port
         self.parameters.server = self.server
@@ -154,10 +161,6 @@ class FoxgloveBridge(Node):
         self.create_subscription(
             ParameterEvent, "/parameter_events", self.parameters.on_parameter_event, 100
         )
-        # the meshes the robot's description names, for a client's URDF layer
-        self.assets = AssetPolicy()
-        self.described: set[str] = set()  # the robot descriptions listened to
-        self.assets_served = 0
         self.create_timer(p.discovery_period, self._discover, clock=wall)
         self._discover()
         self.get_logger().info(
@@ -186,8 +189,8 @@ class FoxgloveBridge(Node):
     # ------------------------------------------------------------------ topics
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic.endswith(names.ROBOT_DESCRIPTION) and topic not in self.described:
-                self._listen_description(topic)  # each graph's robot (one per namespace)
+            if topic.endswith(names.ROBOT_DESCRIPTION) and topic not in self.assets.described:
+                self.assets.listen(topic)  # each graph's robot (one per namespace)
             if topic in self.channels or topic in _SKIPPED_TOPICS or not types:
                 continue
             if (self.only and topic not in self.only) or not self.policy.shows(topic):
@@ -207,22 +210,31 @@ class FoxgloveBridge(Node):
         self.parameters.refresh()
 
     def client_subscribed(self, topic: str, delta: int) -> None:
+        ns, base = names.split_namespace(topic)
+        if base not in (None, names.JOINT_STATES):
+            self._reader(ns + names.JOINT_STATES, delta)  # the graph's time (bridge_graphs)
+        self._reader(topic, delta)
+
+    def _reader(self, topic: str, delta: int) -> None:
         count = self.subscribers.get(topic, 0) + delta
         self.subscribers[topic] = max(count, 0)
         if count > 0 and topic not in self.subscriptions_ and topic in self.types:
-            self.subscriptions_[topic] = self._relay_node.create_subscription(
-                message_class(self.types[topic]),
-                topic,
-                lambda data: None,  # never called: the relay timer takes the messages
-                self._qos_for(topic),
-                raw=True,
-            )
+            self._listen(topic)
         elif count <= 0 and topic in self.subscriptions_:
             self._relay_node.destroy_subscription(self.subscriptions_.pop(topic))
         if self.subscriptions_ and self._relay_timer.is_canceled():
             self._relay_timer.reset()
         elif not self.subscriptions_ and not self._relay_timer.is_canceled():
             self._relay_timer.cancel()
+
+    def _listen(self, topic: str) -> None:
+        self.subscriptions_[topic] = self._relay_node.create_subscription(
+            message_class(self.types[topic]),
+            topic,
+            lambda data: None,  # never called: the relay timer takes the messages
+            self._qos_for(topic),
+            raw=True,
+        )
 
     def _qos_for(self, topic: str) -> QoSProfile:
         """Best effort, volatile (transient local where every publisher is), depth 1 at a
@@ -231,9 +243,10 @@ class FoxgloveBridge(Node):
         latched = bool(infos) and all(
             i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
         )
+        depth = SHARED_DEPTH if topic in self.shared else 1  # (one history for all writers)
         return QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=1 if self.max_rate > 0.0 else EVERY_MESSAGE_DEPTH,
+            depth=depth if self.max_rate > 0.0 else EVERY_MESSAGE_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if latched else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
@@ -253,16 +266,33 @@ class FoxgloveBridge(Node):
                 if got is None:
                     break
                 self._relay(topic, got[0])
+        if self.graphs.refused != self._refusals:
+            self._refusals = self.graphs.refused
+            self._name_refused()
 
     def _relay(self, topic: str, data: bytes) -> None:
         t = self.last_clock_ns  # no stamp (a MarkerArray) or a bad one: the latest sim time
-        if self.stamped[topic]:
+        stamped = self.stamped[topic]
+        if stamped:
             try:
                 t = header_stamp_ns(data, topic)
             except MessageError:
                 pass
+        if not self.graphs.keep(topic, data, t if stamped else None, time.monotonic()):
+            return
         self.channels[topic].log(data, log_time=t)
         self.relayed += 1
+
+    def _name_refused(self) -> None:
+        """Name each refused sender once; a topic it shares is read deeper from now on (in
+        a reader one deep, its messages would push this graph's out before they are
+        taken)."""
+        for topic, line in self.graphs.untold():
+            self.get_logger().warning(line)
+            if topic not in self.shared and topic in self.subscriptions_:
+                self.shared.add(topic)
+                self._relay_node.destroy_subscription(self.subscriptions_.pop(topic))
+                self._listen(topic)
 
     def _on_clock(self, data: bytes) -> None:
         try:
@@ -271,39 +301,6 @@ class FoxgloveBridge(Node):
             return
         self.last_clock_ns = t
         self.server.broadcast_time(t)  # a client that subscribes /clock gets it relayed
-
-    # ------------------------------------------------------------------ assets
-    def _listen_description(self, topic: str) -> None:
-        self.described.add(topic)
-        if "assets" in self.policy.caps and self.policy.shows(topic):
-            qos, cls = (
-                profile(TOPIC_QOS[names.ROBOT_DESCRIPTION]),
-                message_class("std_msgs/msg/String"),
-            )
-            self.create_subscription(cls, topic, self._on_description, qos)
-
-    def _on_description(self, msg) -> None:
-        count = self.assets.describe(msg.data)
-        self.get_logger().info(
-            f"robot description: {count} mesh file(s) named, {len(self.assets.allowed)} a "
-            "client may fetch"
-        )
-
-    def _fetch_asset(self, uri: str) -> bytes | None:
-        """The SDK's asset handler (its own thread): the bytes of a mesh the robot
-        description names, resolved as ROS resolves ``package://``; None (the client is
-        told the asset was not found) for anything else."""
-        why = self.assets.refusal(uri)
-        if why is None:
-            try:
-                data = resolve(uri).read_bytes()
-            except (OSError, ValueError) as exc:
-                why = f"{uri}: {exc}"
-            else:
-                self.assets_served += 1
-                return data
-        self.submit(lambda: self.get_logger().warning(f"asset refused: {why}"))
-        return None
 
     # ---------------------------------------------------------- client publish
     def client_advertised(self, key: tuple[int, int], topic: str, schema: str) -> None:

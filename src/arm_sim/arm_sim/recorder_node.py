@@ -39,12 +39,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.typesys import Stores, get_typestore
 
 from arm_msgs_py import names
-from arm_msgs_py.cdr import header_frame_id, header_stamp_ns
-from arm_msgs_py.configuration import parse_configuration
+from arm_msgs_py.cdr import header_stamp_ns
+from arm_msgs_py.graph_filter import GraphFilter, configuration_stamp
 from arm_msgs_py.parse import MessageError
 from arm_msgs_py.qos import TOPIC_QOS
 from arm_msgs_py.ros_params import declare_specs
-from arm_msgs_py.sources import GraphSources
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
 from arm_sim.bagwriter import BagWriter, offered_qos
@@ -68,10 +67,6 @@ RECORD_LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-# a clock, pose or report stamped this far [ns] from this graph's newest state is another's
-FOREIGN_TIME_NS = 1_000_000_000
-# told apart by their identity, or a user's (a goal may be stamped 0 at any time)
-_BY_TIME_EXEMPT = frozenset({names.JOINT_STATES, names.COMMANDS, *names.INPUT_TOPICS})
 MATCH_POLL_S = 0.02  # how often the start rule reads the readers' matched writers [s]
 WAIT_LOG_S = 10.0  # say once what the start is still waiting for, after this long [s]
 DRAIN_QUIET_S = 0.3  # no message for this long [s]: everything queued has been taken
@@ -119,16 +114,9 @@ class RecorderNode(Node):
                 typestore=self.typestore,
                 offered_qos_profiles=offered_qos(topic),
             )
-        # a bag holds one graph: the states and commands of another (a stray simulator on
-        # the domain) are counted, not recorded (arm_msgs_py.sources)
-        self.sources = {
-            names.JOINT_STATES: GraphSources(names.JOINT_STATES, "the simulator", p.graph_id),
-            names.COMMANDS: GraphSources(names.COMMANDS, "the controller", p.graph_id),
-        }
-        # the newest state of this graph (0 before the first: sim time starts at 0); a
-        # stamped message far from it is another graph's (a clock, a pose: no identity)
-        self.graph_ns = 0
-        self.foreign = 0
+        # a bag holds one graph: another's messages (a stray simulator on the domain) are
+        # counted, not recorded (arm_msgs_py.graph_filter)
+        self.filter = GraphFilter(p.graph_id)
         self.start = RecordingStart(p.wait_for_publishers)
         self.subs = {}
         for topic in topics:
@@ -192,25 +180,16 @@ class RecorderNode(Node):
         self.last_message_wall = time.monotonic()
         if self.cpu_start is None:
             self.cpu_start = time.process_time()
-        sources = self.sources.get(topic)
-        if sources is not None and not sources.take(header_frame_id(data), time.monotonic()):
-            return
-        t = self.last_ns
+        t, graph = self.last_ns, ""
         if stamped:
             try:
                 t = header_stamp_ns(data, topic)
             except MessageError as exc:  # kept, at the time of the last message
                 self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
-            if abs(t - self.graph_ns) > FOREIGN_TIME_NS and topic not in _BY_TIME_EXEMPT:
-                self.foreign += 1  # far from this graph's time: another graph's
-                return
-            if topic == names.JOINT_STATES:
-                self.graph_ns = t
         elif topic == names.CONFIGURATION:  # its stamp is in its text: the change's sim time
             t, graph = configuration_stamp(data, t)
-            if self.sources[names.JOINT_STATES].another_graph(graph):
-                self.foreign += 1  # another graph's node
-                return
+        if not self.filter.keep(topic, data, t if stamped else None, time.monotonic(), graph):
+            return
         if stamped and topic != names.DIAGNOSTICS:
             self.last_ns = max(self.last_ns, t)
         try:
@@ -260,8 +239,8 @@ class RecorderNode(Node):
                 f"{cpu:.2f} s of CPU while recording"
                 + (
                     f"; {refused} messages of another graph or sender left out "
-                    f"(this bag holds graph {self.sources[names.JOINT_STATES].graph})"
-                    if (refused := self.foreign + sum(g.refused for g in self.sources.values()))
+                    f"(this bag holds graph {self.filter.graph})"
+                    if (refused := self.filter.refused)
                     else ""
                 )
             )
@@ -278,19 +257,6 @@ def _offers_history(topic: str) -> bool:
     asks for it (a volatile writer would not match a transient-local reader)."""
     spec = TOPIC_QOS.get(topic)
     return spec is not None and spec.durability == "transient_local"
-
-
-def configuration_stamp(data: bytes, default: int) -> tuple[int, str]:
-    """The sim time of a serialized /arm/configuration message (``default`` if none) and
-    the graph it names ("" if none)."""
-    from rclpy.serialization import deserialize_message
-    from std_msgs.msg import String
-
-    try:
-        config = parse_configuration(deserialize_message(data, String).data)
-    except Exception:  # not a configuration: kept, at the time of the last message
-        return default, ""
-    return config.stamp_ns, config.graph
 
 
 def main(args=None) -> int:

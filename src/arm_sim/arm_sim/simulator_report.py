@@ -57,6 +57,8 @@ def diagnostics(node) -> tuple[float, int, str, dict]:
             diag.COMMAND_FAULTS: s.faults,
             diag.SATURATED: physics.saturated.tolist(),
             diag.ANSWERED: f"{core.answered():.5f}",
+            diag.PUBLISHED_STATES: s.published,
+            diag.ANSWERED_STATES: s.answered,
             diag.ENGINE: physics.engine,
             diag.GRAPH: node.graph,
             **node.path.diagnostics(),

@@ -1,0 +1,88 @@
+"""Which messages of a graph's topics are this graph's (pure Python): the rule the
+recorder (a bag holds one graph) and the Foxglove bridge (a view shows one graph per
+namespace) read their topics by.
+
+* States and commands carry the graph's identity (``header.frame_id``,
+  :mod:`arm_msgs_py.sources`): another graph's, or a second sender's, are refused.
+* ``/clock``, poses, task errors and reports carry none: a stamped message over
+  ``FOREIGN_TIME_NS`` from this graph's newest state is another graph's (the inputs are
+  exempt: a user may stamp a goal 0 at any time).
+* ``/arm/configuration`` names its graph in its text: another graph's is refused.
+
+A refusal is counted (:attr:`GraphFilter.refused`), never an error.
+"""
+
+from __future__ import annotations
+
+from arm_msgs_py import names
+from arm_msgs_py.cdr import header_frame_id, read_string
+from arm_msgs_py.configuration import parse_configuration
+from arm_msgs_py.parse import MessageError
+from arm_msgs_py.sources import GraphSources
+
+__all__ = ["FOREIGN_TIME_NS", "GraphFilter", "configuration_stamp"]
+
+# a clock, pose or report stamped this far [ns] from this graph's newest state is another's
+FOREIGN_TIME_NS = 1_000_000_000
+# told apart by their identity, or a user's (a goal may be stamped 0 at any time)
+_BY_TIME_EXEMPT = frozenset({names.JOINT_STATES, names.COMMANDS, *names.INPUT_TOPICS})
+
+
+def configuration_stamp(data: bytes, default: int) -> tuple[int, str]:
+    """The sim time of a serialized /arm/configuration message (``default`` if none) and
+    the graph it names ("" if none)."""
+    try:
+        config = parse_configuration(read_string(data, names.CONFIGURATION))
+    except MessageError:  # not a configuration: kept, at the time of the last message
+        return default, ""
+    return config.stamp_ns, config.graph
+
+
+class GraphFilter:
+    """The messages of one graph's topics (named as in the root namespace: ``/joint_states``)
+    that are its own: :meth:`keep` for each, in the order they are taken."""
+
+    def __init__(self, graph: str = "", start_ns: int | None = 0) -> None:
+        self.sources = {
+            names.JOINT_STATES: GraphSources(names.JOINT_STATES, "the simulator", graph),
+            names.COMMANDS: GraphSources(names.COMMANDS, "the controller", graph),
+        }
+        # the newest state of this graph; before the first, ``start_ns``: 0 for a reader that
+        # starts with its graph (sim time starts at 0), None for one that joins a running
+        # graph (no message is judged by its time before the first state)
+        self.graph_ns = start_ns
+        self.foreign = 0  # messages refused by their time or their configuration
+
+    @property
+    def graph(self) -> str:
+        """The graph's identity ("" until given or heard)."""
+        return self.sources[names.JOINT_STATES].graph
+
+    @property
+    def refused(self) -> int:
+        return self.foreign + sum(s.refused for s in self.sources.values())
+
+    def keep(self, topic: str, data: bytes, t_ns: int | None, now: float, graph: str = "") -> bool:
+        """Whether the message ``data`` on ``topic`` is this graph's: ``t_ns`` its stamp
+        (None: it has none), ``now`` when it was taken (monotonic [s]), ``graph`` the graph
+        a configuration names (:func:`configuration_stamp`)."""
+        sources = self.sources.get(topic)
+        if sources is not None:
+            if not sources.graph:  # one graph for both: the first identity heard on either
+                sources.graph = self.graph or self.sources[names.COMMANDS].graph
+            if not sources.take(header_frame_id(data), now):
+                return False
+        if t_ns is not None:
+            if (
+                self.graph_ns is not None
+                and topic not in _BY_TIME_EXEMPT
+                and abs(t_ns - self.graph_ns) > FOREIGN_TIME_NS
+            ):
+                self.foreign += 1  # far from this graph's time: another graph's
+                return False
+            if topic == names.JOINT_STATES:
+                self.graph_ns = t_ns
+        elif topic == names.CONFIGURATION and self.sources[names.JOINT_STATES].another_graph(graph):
+            self.foreign += 1  # another graph's node
+            return False
+        return True
