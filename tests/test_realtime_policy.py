@@ -90,3 +90,49 @@ def test_the_priority_table_orders_the_threads_below_the_stepping_thread():
     assert all(priority(role, 0) == 0 for role in PRIORITY_BELOW)
     with pytest.raises(KeyError, match="stepping"):
         priority("stepper", base)
+
+
+_PROMOTE = r"""
+import json, os, threading
+from arm_msgs_py.realtime import DdsThreads, fifo_priority, set_fifo
+
+def named(name, ready, stop):
+    with open(f"/proc/self/task/{threading.get_native_id()}/comm", "w") as fh:
+        fh.write(name)
+    ready.append(threading.get_native_id())
+    stop.wait(30)
+
+stop, ids = threading.Event(), {}
+for name in ("dds.ev.0", "other"):
+    ready = []
+    threading.Thread(target=named, args=(name, ready, stop), daemon=True).start()
+    while not ready:
+        pass
+    ids[name] = ready[0]
+error = set_fifo(10)  # the executor thread; the threads above were made before, at normal
+threads = DdsThreads()
+promoted = threads.poll(0.0)
+again = threads.poll(0.5)  # within its period: nothing looked at
+print(json.dumps({"error": error, "promoted": promoted, "again": again,
+                  "dds": fifo_priority(ids["dds.ev.0"]), "other": fifo_priority(ids["other"])}))
+stop.set()
+"""
+
+
+def test_fast_dds_threads_get_the_executor_threads_priority():
+    """Threads made by a SCHED_FIFO thread with SCHED_RESET_ON_FORK run at normal priority:
+    DdsThreads gives the process's dds.* threads the calling thread's priority, once each,
+    and leaves every other thread alone (in a process of its own: SCHED_FIFO is set)."""
+    import json
+    import subprocess
+
+    out = subprocess.run(
+        [sys.executable, "-c", _PROMOTE], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout)
+    if got["error"] is None:  # allowed to use SCHED_FIFO (root, CAP_SYS_NICE, rtprio)
+        assert got["promoted"] == ["dds.ev.0"] and got["dds"] == 10, got
+    else:  # not allowed: the caller is no FIFO thread, so nothing is promoted
+        assert got["promoted"] == [] and got["dds"] == 0, got
+    assert got["again"] == [] and got["other"] == 0, got

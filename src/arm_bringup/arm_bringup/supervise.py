@@ -70,7 +70,13 @@ def run_graph(run) -> int:
     from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
-    from arm_msgs_py.spin import CallbackGuard, StopFlag, apply_executor_priority, stop_nodes
+    from arm_msgs_py.spin import (
+        CallbackGuard,
+        DdsFollower,
+        StopFlag,
+        apply_executor_priority,
+        stop_nodes,
+    )
 
     env = dict(os.environ)  # the processes it starts: their own set-up, from their mains
     env[SUPERVISOR_ENV] = str(os.getpid())  # they stop when bringup dies, however it dies
@@ -100,6 +106,7 @@ def run_graph(run) -> int:
     # no other process may preempt it while it holds it (docs/realtime.md)
     apply_executor_priority(local)
     guard = CallbackGuard(watcher.node.get_logger())
+    dds = DdsFollower(watcher.node.get_logger())
     t0 = time.monotonic()
     procs: dict[str, subprocess.Popen] = {}
     escalated: dict[str, str] = {}
@@ -114,6 +121,7 @@ def run_graph(run) -> int:
                 print("bringup: interrupted", file=sys.stderr)
                 break
             guard.spin_once(watcher.executor, 0.05)
+            dds.poll()
             watcher.poll()
             if watcher.stopped:
                 reached = watcher.sim_time >= run.duration - 1e-9

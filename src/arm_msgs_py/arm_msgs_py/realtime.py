@@ -16,6 +16,11 @@ stepping thread, and every process of the loop is set up the same way before
   is: the interpreter's switch interval, the publication mode of Fast DDS, and
   the priority of the calling thread (the DDS threads that ``rclpy.init`` makes
   afterwards inherit it);
+* :class:`DdsThreads` gives Fast DDS's threads (its receive, event and asynchronous
+  send threads, ``dds.*``) the priority of the thread that spins the executor, as they
+  appear: a thread made by a SCHED_FIFO thread with SCHED_RESET_ON_FORK starts at normal
+  priority, so they do not inherit it, and a normal process that preempts one while it
+  holds a writer's mutex stalls the loop that waits on it;
 * :func:`effective_mode` reads the ``mode`` a node will run with from the same
   ``--ros-args`` it will read (``--params-file``, ``-p mode:=realtime``), so a
   params file that says ``mode: realtime`` gets the same set-up as a flag.
@@ -34,6 +39,7 @@ __all__ = [
     "PRIORITY_BELOW",
     "PUBLICATION_MODE_ENV",
     "SWITCH_INTERVAL_S",
+    "DdsThreads",
     "ProcessPolicy",
     "configure_process",
     "effective_parameters",
@@ -80,6 +86,71 @@ def set_fifo(prio: int, pid: int = 0) -> str | None:
     except (AttributeError, OSError) as exc:
         return f"SCHED_FIFO priority {prio} not set ({exc}): normal scheduling"
     return None
+
+
+def fifo_priority(tid: int = 0) -> int:
+    """The SCHED_FIFO priority of thread ``tid`` (0: the calling one); 0 if it is not
+    under SCHED_FIFO."""
+    try:
+        policy = os.sched_getscheduler(tid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+        if policy != os.SCHED_FIFO:
+            return 0
+        return os.sched_getparam(tid).sched_priority
+    except (AttributeError, OSError):
+        return 0
+
+
+def thread_names(task_dir: str = "/proc/self/task") -> dict[int, str]:
+    """The threads of this process: {tid: name} (Linux; {} elsewhere)."""
+    out = {}
+    try:
+        tids = os.listdir(task_dir)
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"{task_dir}/{tid}/comm") as fh:
+                out[int(tid)] = fh.read().strip()
+        except (OSError, ValueError):
+            continue  # a thread that ended meanwhile
+    return out
+
+
+class DdsThreads:
+    """Fast DDS's threads of this process under SCHED_FIFO at the priority of the thread
+    that calls :meth:`poll` (the executor's), once each, as they appear (Fast DDS starts
+    some on discovery).  Measured in the 30-minute soak: with them at normal priority, a
+    composed loop went from 0.1 % late ticks to 1-3 % a minute once the recorder, the
+    bridge and its client kept both cores busy (docs/realtime.md)."""
+
+    PREFIX = "dds."
+    PERIOD_S = 1.0  # how often poll looks for new threads
+
+    def __init__(self) -> None:
+        self.done: set[int] = set()
+        self.next = 0.0
+        self.problems: list[str] = []  # the first reason a thread could not be promoted
+
+    def poll(self, now: float) -> list[str]:
+        """Promote the new DDS threads (at most every PERIOD_S of ``now``, monotonic [s])
+        if the calling thread is under SCHED_FIFO; their names."""
+        if now < self.next:
+            return []
+        self.next = now + self.PERIOD_S
+        prio = fifo_priority()
+        if prio <= 0:
+            return []
+        promoted = []
+        for tid, name in thread_names().items():
+            if tid in self.done or not name.startswith(self.PREFIX):
+                continue
+            self.done.add(tid)
+            error = set_fifo(prio, tid)
+            if error is None:
+                promoted.append(name)
+            elif not self.problems:
+                self.problems.append(f"{name}: {error}")
+        return promoted
 
 
 @dataclass(frozen=True)

@@ -140,8 +140,10 @@ def run_nodes(
             executor.add_node(node)
         apply_executor_priority(nodes)
         guard = CallbackGuard(nodes[0].get_logger() if nodes else None)
+        dds = DdsFollower(nodes[0].get_logger() if nodes else None)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             guard.spin_once(executor, 0.05)
+            dds.poll()
         status = stop_nodes(executor, nodes, destroy=False)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -165,6 +167,32 @@ def apply_executor_priority(nodes: Sequence[Node]) -> int:
         nodes[0].get_logger().warning(f"executor thread: {error}")
         return 0
     return wanted
+
+
+class DdsFollower:
+    """:class:`arm_msgs_py.realtime.DdsThreads` polled from the executor's loop: Fast
+    DDS's threads get the executor thread's SCHED_FIFO priority (none if it has none), as
+    they appear; says once which, and once why not."""
+
+    def __init__(self, logger) -> None:
+        from arm_msgs_py.realtime import DdsThreads
+
+        self.threads = DdsThreads()
+        self.logger = logger
+        self.told = self.warned = False
+
+    def poll(self) -> None:
+        promoted = self.threads.poll(time.monotonic())
+        if self.logger is None:
+            return
+        if promoted and not self.told:
+            self.told = True
+            self.logger.info(f"Fast DDS threads under SCHED_FIFO: {', '.join(sorted(promoted))}")
+        if self.threads.problems and not self.warned:
+            self.warned = True
+            self.logger.warning(
+                f"Fast DDS threads left at normal priority: {self.threads.problems[0]}"
+            )
 
 
 class CallbackGuard:
