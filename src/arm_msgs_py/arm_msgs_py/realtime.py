@@ -14,11 +14,11 @@ stepping thread, and every process of the loop is set up the same way before
   SCHED_RESET_ON_FORK so that nothing it starts inherits it;
 * :func:`configure_process` is what every entry point calls for the process it
   is: the interpreter's switch interval, the publication mode of Fast DDS, and
-  the priority of the calling thread (the DDS threads that ``rclpy.init`` makes
-  afterwards inherit it);
+  the priority of the calling thread (the threads it makes do not inherit it:
+  SCHED_RESET_ON_FORK applies to threads too);
 * :class:`DdsThreads` gives Fast DDS's threads (its receive, event and asynchronous
-  send threads, ``dds.*``) the priority of the thread that spins the executor, as they
-  appear: a thread made by a SCHED_FIFO thread with SCHED_RESET_ON_FORK starts at normal
+  send threads, ``dds.*``) of the composed process the priority of the thread that spins
+  the executor, as they appear: a thread made by a SCHED_FIFO thread with SCHED_RESET_ON_FORK starts at normal
   priority, so they do not inherit it, and a normal process that preempts one while it
   holds a writer's mutex stalls the loop that waits on it;
 * :func:`effective_mode` reads the ``mode`` a node will run with from the same
@@ -182,7 +182,8 @@ def configure_process(policy: ProcessPolicy, env: dict | None = None) -> list[st
       within a quarter period;
     * ``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS`` (unless it is set already): a send
       that blocks never holds the interpreter lock from the stepping thread;
-    * SCHED_FIFO for the calling thread, reset on fork (inherited by the threads it makes).
+    * SCHED_FIFO for the calling thread, reset on fork (for the threads it makes too: the
+      DDS threads get theirs from :class:`DdsThreads`).
     """
     env = os.environ if env is None else env
     problems = []

@@ -140,10 +140,8 @@ def run_nodes(
             executor.add_node(node)
         apply_executor_priority(nodes)
         guard = CallbackGuard(nodes[0].get_logger() if nodes else None)
-        dds = DdsFollower(nodes[0].get_logger() if nodes else None)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             guard.spin_once(executor, 0.05)
-            dds.poll()
         status = stop_nodes(executor, nodes, destroy=False)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -170,9 +168,12 @@ def apply_executor_priority(nodes: Sequence[Node]) -> int:
 
 
 class DdsFollower:
-    """:class:`arm_msgs_py.realtime.DdsThreads` polled from the executor's loop: Fast
-    DDS's threads get the executor thread's SCHED_FIFO priority (none if it has none), as
-    they appear; says once which, and once why not."""
+    """:class:`arm_msgs_py.realtime.DdsThreads` polled from the executor's loop of the
+    process that runs the loop (bringup composed, or in-process): Fast DDS's threads get
+    the executor thread's SCHED_FIFO priority (none if it has none), as they appear; says
+    once which, and once why not.  Not in a process of a separate node: there the DDS
+    threads of the simulator, the controller and the trajectory under SCHED_FIFO took both
+    cores, and the recorder and the bridge starved (a soak's diagnostics stopped)."""
 
     def __init__(self, logger) -> None:
         from arm_msgs_py.realtime import DdsThreads
