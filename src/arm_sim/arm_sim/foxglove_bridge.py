@@ -252,26 +252,36 @@ class FoxgloveBridge(Node):
         )
 
     def _take_relayed(self) -> None:
-        """Take what the relay's readers hold (the newest message of each, at a capped
-        rate) and relay it."""
+        """Take what the relay's readers hold and relay, at a capped rate, the newest
+        message of each that is its graph's (every one with ``max_rate: 0``)."""
         now, period = time.monotonic(), 1.0 / self.max_rate if self.max_rate > 0.0 else 0.0
         for topic, sub in self.subscriptions_.items():
             due = self._due.get(topic, 0.0)  # a late timer's catch-up is no faster relay
             if now < due:
                 continue
             self._due[topic] = max(due + period, now - period)
+            newest = None
             while True:
                 with sub.handle:
                     got = sub.handle.take_message(sub.msg_type, True)
                 if got is None:
                     break
-                self._relay(topic, got[0])
+                kept = self._kept(topic, got[0])
+                if kept is not None:
+                    if period == 0.0:
+                        self._relay(topic, *kept)
+                    else:
+                        newest = kept  # a reader deeper than one (shared) holds several
+            if newest is not None:
+                self._relay(topic, *newest)
         if self.graphs.refused != self._refusals:
             self._refusals = self.graphs.refused
             self._name_refused()
 
-    def _relay(self, topic: str, data: bytes) -> None:
-        t = self.last_clock_ns  # no stamp (a MarkerArray) or a bad one: the latest sim time
+    def _kept(self, topic: str, data: bytes) -> tuple[bytes, int] | None:
+        """``(data, log time)`` of a message of this graph (None: another graph's); the log
+        time is its header stamp, or the latest sim time (no stamp, a bad one)."""
+        t = self.last_clock_ns
         stamped = self.stamped[topic]
         if stamped:
             try:
@@ -279,7 +289,10 @@ class FoxgloveBridge(Node):
             except MessageError:
                 pass
         if not self.graphs.keep(topic, data, t if stamped else None, time.monotonic()):
-            return
+            return None
+        return data, t
+
+    def _relay(self, topic: str, data: bytes, t: int) -> None:
         self.channels[topic].log(data, log_time=t)
         self.relayed += 1
 
