@@ -36,9 +36,10 @@ from arm_msgs_py.cdr import read_joint_trajectory
 from arm_msgs_py.convert import JointStateFiller, TaskErrorsFiller, diagnostics_msg
 from arm_msgs_py.parse import MessageError, parse_setpoint
 from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
-from arm_msgs_py.ros_qos import CONTROL_QOS, TOPIC_QOS, VIEW_QOS
+from arm_msgs_py.ros_qos import CONTROL_QOS, VIEW_QOS
 from arm_msgs_py.sources import new_graph_id
 from arm_msgs_py.spin import RejectLog, run_nodes
+from arm_msgs_py.unlocked import loop_publisher
 from arm_sim.registry import all_parameter_names
 
 __all__ = ["ControllerNode", "main"]
@@ -65,16 +66,13 @@ class ControllerNode(Node):
         self.controller.warm_up()  # compiled before the first state, not on it
         self.joint_names = self.controller.arm.joint_names  # of /joint_states
         self.known = self.controller.arm.setpoint_coordinates
-        self.pub_cmd = self.create_publisher(
-            JointState, names.local(names.COMMANDS), TOPIC_QOS[names.COMMANDS]
-        )
+        # the loop's topics: written with the interpreter lock released (arm_msgs_py.unlocked)
+        self.pub_cmd = loop_publisher(self, JointState, names.COMMANDS)
         self.command_out = JointStateFiller(self.joint_names, ("effort",))
         self.instance = new_graph_id()  # this controller, among those of its graph
         self.graph_known(self.opts.graph_id)
         self._stack_changed()
-        self.pub_err = self.create_publisher(
-            JointState, names.local(names.TASK_ERRORS), TOPIC_QOS[names.TASK_ERRORS]
-        )
+        self.pub_err = loop_publisher(self, JointState, names.TASK_ERRORS)
         self.pub_diag = self.create_publisher(
             DiagnosticArray, names.local(names.DIAGNOSTICS), VIEW_QOS
         )

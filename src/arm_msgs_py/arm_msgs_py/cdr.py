@@ -27,6 +27,7 @@ from arm_msgs_py.parse import MessageError
 __all__ = [
     "header_frame_id",
     "header_stamp_ns",
+    "joint_state_bytes",
     "marker_array_bytes",
     "read_joint_state",
     "read_joint_trajectory",
@@ -301,4 +302,20 @@ def marker_array_bytes(msg) -> bytes:
     w.u32(len(msg.markers))
     for m in msg.markers:
         _write_marker(w, m)
+    return bytes(w.buf)
+
+
+def joint_state_bytes(msg) -> bytes:
+    """The CDR of a sensor_msgs/JointState (any object with its fields), byte for byte what
+    a ``publish`` of it sends (tested; ``serialize_message`` appends 8 stray bytes to one
+    whose position and velocity are empty, which a bag reader refuses)."""
+    w = _Writer()
+    w.header(msg.header)
+    w.u32(len(msg.name))
+    for name in msg.name:
+        w.string(name)
+    for values in (msg.position, msg.velocity, msg.effort):
+        w.u32(len(values))
+        if len(values):
+            w.f64s(values)
     return bytes(w.buf)

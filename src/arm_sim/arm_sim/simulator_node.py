@@ -44,7 +44,6 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from arm_msgs_py import names
-from arm_msgs_py.cdr import marker_array_bytes
 from arm_msgs_py.convert import (
     ClockFiller,
     JointStateFiller,
@@ -60,6 +59,7 @@ from arm_msgs_py.ros_params import ConfigurationPublisher, declare_specs
 from arm_msgs_py.ros_qos import CLOCK_QOS, TOPIC_QOS, VIEW_QOS
 from arm_msgs_py.sources import new_graph_id
 from arm_msgs_py.spin import RejectLog, log_at, run_nodes
+from arm_msgs_py.unlocked import loop_publisher
 from arm_sim.arm_params import joint_limits
 from arm_sim.command_paths import CommandPath, DdsCommands
 from arm_sim.deadline import DeadlineLoop
@@ -120,14 +120,11 @@ class SimulatorNode(Node):
         # the outbox: what the core gives out under its lock, published after it (module doc)
         self.handoff = Handoff(name="simulator-publish", priority=priority("publishing", base))
         self._emit_lock = threading.Lock()  # the executor's and the publishing thread's emits
-        self.pub_clock = self.create_publisher(Clock, names.local(names.CLOCK), CLOCK_QOS)
-        self.pub_state = self.create_publisher(
-            JointState, names.local(names.JOINT_STATES), TOPIC_QOS[names.JOINT_STATES]
-        )
-        self.pub_pose = self.create_publisher(
-            PoseStamped, names.local(names.EE_POSE), TOPIC_QOS[names.EE_POSE]
-        )
-        self.pub_markers = self.create_publisher(MarkerArray, names.local(names.MARKERS), VIEW_QOS)
+        # the loop's topics: written with the interpreter lock released (arm_msgs_py.unlocked)
+        self.pub_clock = loop_publisher(self, Clock, names.CLOCK, CLOCK_QOS)
+        self.pub_state = loop_publisher(self, JointState, names.JOINT_STATES)
+        self.pub_pose = loop_publisher(self, PoseStamped, names.EE_POSE)
+        self.pub_markers = loop_publisher(self, MarkerArray, names.MARKERS, VIEW_QOS)
         self.pub_diag = self.create_publisher(
             DiagnosticArray, names.local(names.DIAGNOSTICS), VIEW_QOS
         )
@@ -141,9 +138,7 @@ class SimulatorNode(Node):
         # contacts (the MuJoCo engine's, with obstacles): the net force on its topic, the
         # points and arrows in the markers, counted on /diagnostics
         self.has_contacts = self.physics.reports_contacts and len(obstacles) > 0
-        self.pub_contact = self.create_publisher(
-            WrenchStamped, names.local(names.CONTACT_FORCE), TOPIC_QOS[names.CONTACT_FORCE]
-        )
+        self.pub_contact = loop_publisher(self, WrenchStamped, names.CONTACT_FORCE)
         self.contact_out = WrenchFiller()
         self.contact_ticks = 0  # written and read under the core's lock only
         self.peak_contact_force = 0.0  # the same
@@ -267,10 +262,11 @@ class SimulatorNode(Node):
             if self.has_contacts:
                 self.markers_out.set_contacts(contacts.points, contacts.forces)
             if self.pub_markers.get_subscription_count():
-                msg = self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
-                # real time: serialized here, in Python, where the stepping thread can take
+                # serialized in Python (arm_msgs_py.cdr), where the stepping thread can take
                 # the interpreter lock back; rclpy's own conversion holds it for ~0.3 ms
-                self.pub_markers.publish(msg if self.lockstep else marker_array_bytes(msg))
+                self.pub_markers.publish(
+                    self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
+                )
 
     def _contacts(self, stamp_ns: int, c) -> None:
         """The net contact force on its topic: every tick in contact, and one zero after."""
