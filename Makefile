@@ -104,7 +104,7 @@ $(VENV)/.bench-deps: bench/requirements.txt $(VENV)/.deps
 	$(VPY) -m pip install --quiet --disable-pip-version-check -r bench/requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
 	@touch $@
 
-# q5 through the ROS graph (separate processes, lockstep), recorded to bags/demo, analysed
+# q5 through the ROS graph (composed, lockstep: bringup's default), recorded to bags/demo, analysed
 DEMO_SCENARIO ?= config/scenarios/q5_obstacle_avoidance.yaml
 demo: setup
 	@rm -rf bags/demo

@@ -255,7 +255,8 @@ def _ring(env, *extra: str) -> float:
 
 
 def _bringup(env, *extra: str, record: bool = True) -> str:
-    """The output of one q5 run through bringup (recorded to a scratch bag)."""
+    """The output of one q5 run through bringup (recorded to a scratch bag): separate
+    processes unless ``extra`` names another placement (``--composed``, ``--in-process``)."""
     import shutil
     import subprocess
     import tempfile
@@ -270,6 +271,7 @@ def _bringup(env, *extra: str, record: bool = True) -> str:
                 "bringup",
                 str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
                 *(["--record", str(bag)] if record else []),
+                *([] if {"--composed", "--in-process"} & set(extra) else ["--separate"]),
                 *extra,
             ],
             capture_output=True,

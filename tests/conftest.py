@@ -60,6 +60,6 @@ def q5_bag(tmp_path_factory):
     from rosgraph import bringup
 
     bag = tmp_path_factory.mktemp("q5") / "bag"
-    res = bringup("q5_obstacle_avoidance", "--record", str(bag))
+    res = bringup("q5_obstacle_avoidance", "--separate", "--record", str(bag))
     assert res.returncode == 0, res.stdout + res.stderr
     return bag

@@ -36,13 +36,15 @@ def test_a_by_hand_run_that_holds_at_its_stop_time_says_so_at_info_only(tmp_path
 
 def test_a_bringup_run_logs_no_warning_or_error():
     """(Its nodes log at INFO: see the test of --quiet below.)"""
-    res = ros2("run", "arm_bringup", "bringup", str(Q4), "--duration", "0.5", timeout=240)
+    res = ros2(
+        "run", "arm_bringup", "bringup", str(Q4), "--duration", "0.5", "--separate", timeout=240
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     assert not ALARM.search(res.stderr), res.stderr[-3000:]
     assert "real time" in res.stdout  # the summary is there
 
 
-@pytest.mark.parametrize("mode", [[], ["--composed"]])
+@pytest.mark.parametrize("mode", [["--separate"], []])
 def test_bringup_quiet_shows_the_summary_and_none_of_the_nodes_info(mode):
     res = ros2(
         "run", "arm_bringup", "bringup", str(Q4), "--duration", "0.3", "--quiet", *mode,

@@ -183,7 +183,7 @@ def test_real_time_q5_at_speed_with_the_other_core_busy_keeps_the_barrier(tmp_pa
     try:
         graph, out = recorded(
             tmp_path, "q5_obstacle_avoidance", "--realtime", "--duration", "3.0",
-            "--params", str(fast), *(["--composed"] if mode == "composed" else []),
+            "--params", str(fast), "--composed" if mode == "composed" else "--separate",
         )  # fmt: skip
     finally:
         hog.kill()

@@ -63,7 +63,9 @@ def test_the_path_plot_says_whether_the_arm_kept_out_of_the_band(tmp_path, monke
 @pytest.mark.ros
 def test_the_drill_hits_the_wall_stops_and_leans_on_it(tmp_path, monkeypatch):
     bag = tmp_path / "drill"
-    res = bringup("q5_obstacle_avoidance", "--params", str(DRILL), "--record", str(bag))
+    res = bringup(
+        "q5_obstacle_avoidance", "--separate", "--params", str(DRILL), "--record", str(bag)
+    )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "controller task_stack := ['operational', 'posture']: set" in res.stderr
     run = read_bag(bag)

@@ -54,7 +54,7 @@ def live(tmp_path_factory):
     proc = Proc(
         "ros2", "run", "arm_bringup", "bringup",
         str(FIXTURES / "q5_obstacle_avoidance.yaml"),
-        "--realtime", "--duration", "120", "--foxglove", str(port),
+        "--separate", "--realtime", "--duration", "120", "--foxglove", str(port),
         log=tmp / "bringup.log",
     )  # fmt: skip
     client = None

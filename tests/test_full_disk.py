@@ -35,7 +35,7 @@ def small_disk(tmp_path):
 
 def test_a_full_disk_stops_the_recording_not_the_graph(small_disk, tmp_path):
     bag = small_disk / "bag"
-    res = bringup("q5_obstacle_avoidance", "--record", str(bag))
+    res = bringup("q5_obstacle_avoidance", "--separate", "--record", str(bag))
     out = res.stdout + res.stderr
     # the graph ran to its end; the summary says the recording failed
     assert "s (reached)" in out, out[-4000:]

@@ -21,7 +21,8 @@ pytestmark = pytest.mark.ros
 
 def recorded(tmp_path, scenario, *args):
     bag = tmp_path / f"{scenario}_bag"
-    res = bringup(scenario, "--record", str(bag), *args)
+    placed = {"--composed", "--in-process"} & set(args)  # else: the process graph
+    res = bringup(scenario, *([] if placed else ["--separate"]), "--record", str(bag), *args)
     assert res.returncode == 0, res.stdout + res.stderr
     return read_bag(bag), res.stdout
 
@@ -295,7 +296,7 @@ def test_the_nodes_bringup_started_stop_when_it_is_killed(tmp_path):
 
     bag = tmp_path / "bag"
     proc = Proc(
-        "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q2_joint_space.yaml"), "--duration", "600",
+        "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q2_joint_space.yaml"), "--separate", "--duration", "600",
         "--record", str(bag), log=tmp_path / "bringup.log",
     )  # fmt: skip
     try:
@@ -335,10 +336,10 @@ def _alive(pid: int) -> bool:
 def test_bringup_checks_the_bag_directory_first_and_takes_the_scenario_after_params(tmp_path):
     """A recording into a directory that exists is refused before any node starts; the
     scenario may come after the --params files; the summary's wall time includes the
-    shutdown."""
+    shutdown; with no placement given the graph runs composed."""
     taken = tmp_path / "taken"
     taken.mkdir()
-    res = bringup("q2_joint_space", "--record", str(taken), "--duration", "0.1")
+    res = bringup("q2_joint_space", "--separate", "--record", str(taken), "--duration", "0.1")
     assert res.returncode == 2 and "already exists" in res.stderr, res.stdout + res.stderr
     assert "starting" not in res.stdout + res.stderr  # nothing was started
     extra = tmp_path / "short.yaml"
@@ -351,6 +352,7 @@ def test_bringup_checks_the_bag_directory_first_and_takes_the_scenario_after_par
     wall = time.monotonic() - t0
     assert res.returncode == 0, res.stdout + res.stderr
     assert "sim time   0.200 s of 0.2 s (reached)" in res.stdout, res.stdout
+    assert "(composed: the controller in the simulator's loop)" in res.stdout, res.stdout
     import re
 
     reported = float(re.search(r"wall time\s+([\d.]+) s", res.stdout).group(1))

@@ -110,7 +110,7 @@ def test_real_time_steps_on_time_when_the_hosts_own_nic_goes_down(hosts, mode):
     bag = hosts.workdir / f"bag_nic_{mode}"
     run = bringup_on(
         hosts, "a", f"nic_{mode}", "--realtime", "--duration", "9",
-        *(["--composed"] if mode == "composed" else []),
+        "--composed" if mode == "composed" else "--separate",
     )  # fmt: skip
     rec = None
     marks = {}

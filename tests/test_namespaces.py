@@ -55,7 +55,7 @@ def test_two_namespaced_graphs_side_by_side_each_equal_its_offline_run(tmp_path)
     """Q5 in /left (separate processes) and Q4 in /right (composed) at once, in lockstep
     on one domain: each bag holds its own graph only (another arm's states or clock would
     break the equality, or the bag's time range), equal to its offline run to 1e-9."""
-    left = _bringup(tmp_path, "q5_obstacle_avoidance", "/left")
+    left = _bringup(tmp_path, "q5_obstacle_avoidance", "/left", "--separate")
     right = _bringup(tmp_path, "q4_task_hierarchy", "/right", "--composed")
     try:
         _wait([left, right], 240.0)
@@ -155,6 +155,7 @@ def test_one_bridge_shows_both_graphs_and_sets_each_ones_parameters(tmp_path):
             str(FIXTURES / "q4_task_hierarchy.yaml"),
             "--namespace",
             ns,
+            "--separate",
             "--realtime",
             "--duration",
             "120",

@@ -39,7 +39,7 @@ def _plan(tmp_path, *argv):
         run.tmp.cleanup()
 
 
-@pytest.mark.parametrize("local", [[], ["--composed"], ["--in-process"]])
+@pytest.mark.parametrize("local", [["--separate"], [], ["--in-process"]])
 def test_a_params_file_that_says_realtime_gets_the_set_up_of_the_flag(tmp_path, local):
     extra = tmp_path / "rt.yaml"
     extra.write_text("simulator:\n  ros__parameters:\n    mode: realtime\n")
@@ -49,8 +49,8 @@ def test_a_params_file_that_says_realtime_gets_the_set_up_of_the_flag(tmp_path, 
     assert by_flag == by_file
     assert by_flag[1] == priority("trajectory", 50) > 0
     assert by_flag[2]["realtime_priority"] == priority("controller", 50)
-    assert by_flag[0].realtime == bool(local)  # this process runs a loop only with nodes here
-    assert by_flag[0].asynchronous_publication == (local == ["--composed"])
+    assert by_flag[0].realtime == (local != ["--separate"])  # a loop only with nodes here
+    assert by_flag[0].asynchronous_publication == (local == [])  # composed: the default
     assert lockstep[0] == ProcessPolicy(False) and lockstep[1] == 0
     assert "realtime_priority" not in lockstep[2]
 
@@ -103,7 +103,7 @@ def named(name, ready, stop):
     stop.wait(30)
 
 stop, ids = threading.Event(), {}
-for name in ("dds.ev.0", "other"):
+for name in ("dds.shm.7411", "dds.asyn.0.1", "dds.ev.0", "other"):
     ready = []
     threading.Thread(target=named, args=(name, ready, stop), daemon=True).start()
     while not ready:
@@ -114,15 +114,16 @@ threads = DdsThreads()
 promoted = threads.poll(0.0)
 again = threads.poll(0.5)  # within its period: nothing looked at
 print(json.dumps({"error": error, "promoted": promoted, "again": again,
-                  "dds": fifo_priority(ids["dds.ev.0"]), "other": fifo_priority(ids["other"])}))
+                  **{name: fifo_priority(tid) for name, tid in ids.items()}}))
 stop.set()
 """
 
 
 def test_fast_dds_threads_get_the_executor_threads_priority():
     """Threads made by a SCHED_FIFO thread with SCHED_RESET_ON_FORK run at normal priority:
-    DdsThreads gives the process's dds.* threads the calling thread's priority, once each,
-    and leaves every other thread alone (in a process of its own: SCHED_FIFO is set)."""
+    DdsThreads gives the process's DDS receive threads the calling thread's priority, once
+    each, and leaves every other thread alone, the DDS sender and event threads too (in a
+    process of its own: SCHED_FIFO is set)."""
     import json
     import subprocess
 
@@ -132,7 +133,16 @@ def test_fast_dds_threads_get_the_executor_threads_priority():
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout)
     if got["error"] is None:  # allowed to use SCHED_FIFO (root, CAP_SYS_NICE, rtprio)
-        assert got["promoted"] == ["dds.ev.0"] and got["dds"] == 10, got
+        assert got["promoted"] == ["dds.shm.7411"] and got["dds.shm.7411"] == 10, got
     else:  # not allowed: the caller is no FIFO thread, so nothing is promoted
-        assert got["promoted"] == [] and got["dds"] == 0, got
-    assert got["again"] == [] and got["other"] == 0, got
+        assert got["promoted"] == [] and got["dds.shm.7411"] == 0, got
+    assert got["again"] == [], got
+    assert got["dds.asyn.0.1"] == got["dds.ev.0"] == got["other"] == 0, got
+
+
+def test_bringup_runs_composed_unless_told_and_takes_one_placement():
+    assert parse_args([str(Q4)]).placement == "composed"
+    assert parse_args([str(Q4), "--separate"]).placement == "separate"
+    assert parse_args([str(Q4), "--in-process"]).placement == "in-process"
+    with pytest.raises(SystemExit):  # argparse: "not allowed with argument"
+        parse_args([str(Q4), "--separate", "--composed"])

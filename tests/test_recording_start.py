@@ -56,7 +56,7 @@ def _recorder_overrides(*argv):
         run.tmp.cleanup()
 
 
-@pytest.mark.parametrize("local", [[], ["--composed"], ["--in-process"]])
+@pytest.mark.parametrize("local", [["--separate"], [], ["--in-process"]])
 def test_bringup_has_its_recorder_wait_for_the_loop_topics(tmp_path, local):
     p = _recorder_overrides("--record", str(tmp_path / "bag"), *local)
     assert p["wait_for_publishers"] == sorted([names.COMMANDS, names.TASK_ERRORS, names.SETPOINT])

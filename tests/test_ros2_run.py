@@ -204,7 +204,7 @@ def test_the_everyday_ros2_commands_on_a_running_graph(tmp_path):
     bag = tmp_path / "bag"
     graph = Proc(
         "ros2", "run", "arm_bringup", "bringup", str(SCENARIOS / "q4_task_hierarchy.yaml"),
-        "--realtime", "--duration", "120", "--record", str(bag),
+        "--separate", "--realtime", "--duration", "120", "--record", str(bag),
         log=tmp_path / "bringup.log",
     )  # fmt: skip
 

@@ -67,7 +67,7 @@ def test_the_post_is_a_middle_links_obstacle_that_the_whole_arm_rows_hold_off():
 @pytest.mark.ros
 def test_the_showcase_through_the_graph_in_lockstep_and_in_real_time(tmp_path, offline):
     bag = tmp_path / "lockstep"
-    res = bringup("redundant_7link", "--record", str(bag))
+    res = bringup("redundant_7link", "--separate", "--record", str(bag))
     assert res.returncode == 0, res.stdout + res.stderr
     graph = read_bag(bag)
     np.testing.assert_allclose(graph.q, offline.q, atol=1e-9)
@@ -77,7 +77,7 @@ def test_the_showcase_through_the_graph_in_lockstep_and_in_real_time(tmp_path, o
     # the controller answers late and acts on old states - measured in make bench, not
     # asserted; the lockstep run above is the showcase's result.)
     rt = tmp_path / "realtime"
-    res = bringup("redundant_7link", "--record", str(rt), "--realtime")
+    res = bringup("redundant_7link", "--separate", "--record", str(rt), "--realtime")
     assert res.returncode == 0 and "(reached)" in res.stdout, res.stdout + res.stderr
     run = read_bag(rt)
     assert run.t[-1] >= 7.9 and np.isfinite(run.q).all(), run.t[-1]

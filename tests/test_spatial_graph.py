@@ -56,8 +56,7 @@ def test_a_spatial_arm_through_the_graph_is_the_offline_loop(tmp_path, name, eng
     extra = tmp_path / "engine.yaml"
     extra.write_text(f"simulator:\n  ros__parameters:\n    engine: {engine}\n")
     path = SCENARIOS / f"{name}.yaml"
-    composed = ["--composed"] if mode == "composed" else []
-    bag = run(tmp_path, path, "--params", str(extra), *composed)
+    bag = run(tmp_path, path, "--params", str(extra), f"--{mode}")
     graph = read_bag(bag)
     scen = load_scenario(path, extra)
     offline = run_scenario(scen, duration=1.0)

@@ -44,7 +44,8 @@ def test_a_joint_trajectory_of_three_points_is_followed_in_the_graph(tmp_path, r
 
     bag = tmp_path / "bag"
     run = Proc(
-        "ros2", "run", "arm_bringup", "bringup", str(Q2), "--duration", "8", "--record", str(bag),
+        "ros2", "run", "arm_bringup", "bringup", str(Q2), "--separate", "--duration", "8",
+        "--record", str(bag),
         log=tmp_path / "bringup.log", env=ros_env(),
     )  # fmt: skip
     pub = ros_node.create_publisher(

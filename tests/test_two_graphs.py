@@ -75,8 +75,8 @@ def test_a_second_graph_on_the_domain_leaves_a_lockstep_run_exact(tmp_path):
     graph = None
     try:
         graph = Proc(
-            "ros2", "run", "arm_bringup", "bringup", str(Q5), "--duration", "1.5",
-            "--record", str(bag), log=tmp_path / "bringup.log",
+            "ros2", "run", "arm_bringup", "bringup", str(Q5), "--separate", "--duration",
+            "1.5", "--record", str(bag), log=tmp_path / "bringup.log",
         )  # fmt: skip
         graph.p.wait(timeout=240)
         assert stray[0].p.poll() is None and stray[1].p.poll() is None  # it ran throughout
@@ -150,8 +150,8 @@ def test_a_second_controller_of_the_same_graph_is_refused_and_the_first_goes_on(
     hold = tmp_path / "hold.yaml"
     hold.write_text("simulator:\n  ros__parameters:\n    hold_at: [1.0]\n")
     graph = Proc(
-        "ros2", "run", "arm_bringup", "bringup", str(Q5), "--duration", "6",
-        "--params", str(hold), "--record", str(bag), log=tmp_path / "bringup.log",
+        "ros2", "run", "arm_bringup", "bringup", str(Q5), "--separate", "--duration",
+        "6", "--params", str(hold), "--record", str(bag), log=tmp_path / "bringup.log",
     )  # fmt: skip
     second = None
     try:

@@ -92,7 +92,7 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
             str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
             "--realtime", "--duration", str(seconds + 30.0), "--foxglove", str(port),
             "--record", str(bag), "--timeout", str(seconds + 300.0),
-            *(["--composed"] if composed else []),
+            "--composed" if composed else "--separate",
         ],
         env=env, stdout=log, stderr=subprocess.STDOUT,
     )  # fmt: skip

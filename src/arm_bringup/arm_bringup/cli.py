@@ -1,17 +1,20 @@
 """bringup: run a scenario as a ROS 2 graph, to a duration in sim time, then stop cleanly.
 
     ros2 run arm_bringup bringup config/scenarios/q5_obstacle_avoidance.yaml \\
-        [--duration S] [--params EXTRA.yaml ...] [--record DIR] [--in-process | --composed]
-        [--realtime] [--foxglove [PORT]] [--namespace NS]
+        [--duration S] [--params EXTRA.yaml ...] [--record DIR]
+        [--composed | --separate | --in-process] [--realtime] [--foxglove [PORT]]
+        [--namespace NS]
 
-Starts the controller, trajectory, (recorder) and simulator nodes as separate
-processes with the scenario file (and the extra files, later ones override),
-or all in this process on one executor with ``--in-process`` (as ROS 2
-composition does: same topics, same results).  ``--composed`` runs the simulator
-and the controller in this process with the controller's loop inside the
-simulator's, as ros2_control's controller manager runs ``update()``
-(:mod:`arm_control.composed`): the command path never leaves the loop; the
-trajectory, the recorder and the bridge stay processes of their own.  It follows
+Runs the simulator and the controller in this process with the controller's loop
+inside the simulator's, as ros2_control's controller manager runs ``update()``
+(:mod:`arm_control.composed`, ``--composed``, the default): the command path never
+leaves the loop; the trajectory, (the recorder, the bridge) are processes of their
+own, with the scenario file (and the extra files, later ones override).
+``--separate`` starts every node as a process of its own, as ``ros2 run`` of each
+does (the distributed way); ``--in-process`` all in this process on one executor (as
+ROS 2 composition does: same topics, same results).  Composed is the default because
+it is the better loop: twice the lockstep ticks/s, and in real time every state
+answered in its own period (docs/realtime.md).  It follows
 the simulator's /diagnostics, and when sim time reaches the duration (default:
 the scenario's ``bringup.duration``) it stops every node it started: SIGINT,
 then SIGTERM, then SIGKILL, each after a grace period.  It exits non-zero if a
@@ -46,16 +49,31 @@ def parse_args(argv):
         default=None,
         help="record the run to DIR (rosbag2: metadata.yaml + .mcap)",
     )
-    parser.add_argument(
-        "--in-process", action="store_true", help="all nodes in this process on one executor"
-    )
-    parser.add_argument(
+    placement = parser.add_mutually_exclusive_group()
+    placement.add_argument(
         "--composed",
-        action="store_true",
-        help="the simulator and the controller in this process, the controller's loop in the "
-        "simulator's (read -> update -> write in one tick, as ros2_control); the other nodes "
-        "as processes",
+        dest="placement",
+        action="store_const",
+        const="composed",
+        help="(the default) the simulator and the controller in this process, the "
+        "controller's loop in the simulator's (read -> update -> write in one tick, as "
+        "ros2_control); the other nodes as processes",
     )
+    placement.add_argument(
+        "--separate",
+        dest="placement",
+        action="store_const",
+        const="separate",
+        help="every node a process of its own, as ros2 run starts them one by one",
+    )
+    placement.add_argument(
+        "--in-process",
+        dest="placement",
+        action="store_const",
+        const="in-process",
+        help="all nodes in this process on one executor",
+    )
+    parser.set_defaults(placement="composed")
     parser.add_argument(
         "--realtime",
         action="store_true",
@@ -88,11 +106,6 @@ def parse_args(argv):
         help="show none of the nodes' logs but their errors (the summary stays)",
     )
     args = parser.parse_args(argv)
-    if args.composed and args.in_process:
-        parser.error(
-            "--composed and --in-process: choose one (--composed runs the simulator "
-            "and the controller here, --in-process every node)"
-        )
     try:
         names.check_namespace(args.namespace)
     except ValueError as exc:

@@ -75,16 +75,15 @@ class Run:
         if not self.duration > 0.0:
             raise ParamError(f"--duration: must be > 0 [s], got {self.duration}")
         # the nodes this process runs itself
-        self.local = (
-            list(self.nodes)
-            if args.in_process
-            else ["controller", "simulator"]
-            if args.composed
-            else []
-        )
+        composed = args.placement == "composed"
+        self.local = {
+            "in-process": list(self.nodes),
+            "composed": ["controller", "simulator"],
+            "separate": [],
+        }[args.placement]
         # this process's real-time set-up (arm_msgs_py.realtime), before rclpy.init
         self.policy = ProcessPolicy.for_process(
-            self.realtime and bool(self.local), base, composed=bool(args.composed)
+            self.realtime and bool(self.local), base, composed=composed
         )
         self.commands = {
             n: find_executable(node_package(n), n) for n in self.nodes if n not in self.local
@@ -117,7 +116,7 @@ class Run:
                     "wait_for_subscribers": len(self.nodes)
                     - 1
                     - len(bridge)
-                    - bool(args.composed)
+                    - composed
                     + (bool(self.changes) and not self.hold),
                     "stop_time": float(self.duration),
                     **({"mode": "realtime"} if args.realtime else {}),
@@ -185,8 +184,8 @@ class Run:
 
     @property
     def mode(self) -> str:
-        if self.args.in_process:
-            return "in-process"
-        if self.args.composed:
-            return "composed: the controller in the simulator's loop"
-        return "separate processes"
+        return {
+            "in-process": "in-process",
+            "composed": "composed: the controller in the simulator's loop",
+            "separate": "separate processes",
+        }[self.args.placement]

@@ -91,7 +91,7 @@ def run_graph(run) -> int:
     )
     local = []
     try:
-        if run.args.in_process:
+        if run.args.placement == "in-process":
             local = in_process_nodes(run.nodes)
         elif run.local:
             local = composed_nodes()

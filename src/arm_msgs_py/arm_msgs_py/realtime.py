@@ -16,11 +16,11 @@ stepping thread, and every process of the loop is set up the same way before
   is: the interpreter's switch interval, the publication mode of Fast DDS, and
   the priority of the calling thread (the threads it makes do not inherit it:
   SCHED_RESET_ON_FORK applies to threads too);
-* :class:`DdsThreads` gives Fast DDS's threads (its receive, event and asynchronous
-  send threads, ``dds.*``) of the composed process the priority of the thread that spins
-  the executor, as they appear: a thread made by a SCHED_FIFO thread with SCHED_RESET_ON_FORK starts at normal
-  priority, so they do not inherit it, and a normal process that preempts one while it
-  holds a writer's mutex stalls the loop that waits on it;
+* :class:`DdsThreads` gives Fast DDS's receive threads of the composed process the
+  priority of the thread that spins the executor, as they appear: a thread made by a
+  SCHED_FIFO thread with SCHED_RESET_ON_FORK starts at normal priority, so they do not
+  inherit it, and a normal process that preempts one while it holds a mutex the executor
+  waits on stalls the loop;
 * :func:`effective_mode` reads the ``mode`` a node will run with from the same
   ``--ros-args`` it will read (``--params-file``, ``-p mode:=realtime``), so a
   params file that says ``mode: realtime`` gets the same set-up as a flag.
@@ -117,13 +117,16 @@ def thread_names(task_dir: str = "/proc/self/task") -> dict[int, str]:
 
 
 class DdsThreads:
-    """Fast DDS's threads of this process under SCHED_FIFO at the priority of the thread
-    that calls :meth:`poll` (the executor's), once each, as they appear (Fast DDS starts
-    some on discovery).  Measured in the 30-minute soak: with them at normal priority, a
-    composed loop went from 0.1 % late ticks to 1-3 % a minute once the recorder, the
-    bridge and its client kept both cores busy (docs/realtime.md)."""
+    """Fast DDS's receive threads of this process (``dds.shm.*``, ``dds.udp.*``) under
+    SCHED_FIFO at the priority of the thread that calls :meth:`poll` (the executor's), once
+    each, as they appear (Fast DDS starts some on discovery): the executor waits on the
+    mutexes they hold, and a normal process that preempts one stalls the loop.
 
-    PREFIX = "dds."
+    The asynchronous sender (``dds.asyn.*``) and the event thread (``dds.ev.*``) stay at
+    normal priority: under SCHED_FIFO the sender took 65 % of a core and the composed loop
+    went to 4.6 % late ticks in its first minute of the soak (docs/realtime.md)."""
+
+    PREFIXES = ("dds.shm.", "dds.udp.")
     PERIOD_S = 1.0  # how often poll looks for new threads
 
     def __init__(self) -> None:
@@ -142,7 +145,7 @@ class DdsThreads:
             return []
         promoted = []
         for tid, name in thread_names().items():
-            if tid in self.done or not name.startswith(self.PREFIX):
+            if tid in self.done or not name.startswith(self.PREFIXES):
                 continue
             self.done.add(tid)
             error = set_fifo(prio, tid)
