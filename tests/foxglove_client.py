@@ -18,12 +18,7 @@ CLIENT_MESSAGE_DATA = 0x01  # client -> server binary opcode
 
 class FoxgloveClient:
     def __init__(self, url: str, timeout: float = 60.0) -> None:
-        # every frame is read as it comes (max_queue=None), as the Foxglove app reads: with
-        # a bounded queue the connection stops reading while the test thread is busy, the
-        # server's pongs with it, and on a loaded machine its keepalive gives up
-        self.ws = connect(
-            url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, legacy=True, max_queue=None
-        )
+        self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, legacy=True)
         self.timeout = timeout
         self.server_info: dict[str, Any] | None = None
         self.channels: dict[str, dict[str, Any]] = {}  # topic -> channel
