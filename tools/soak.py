@@ -67,6 +67,12 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _steal_s() -> float:
+    """CPU time the hypervisor took from this VM so far, all CPUs [s] (/proc/stat)."""
+    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
 def _fds(pid: int) -> int:
     return len(os.listdir(f"/proc/{pid}/fd"))
 
@@ -131,9 +137,10 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
         reader.start()
         t0 = time.monotonic()
         last = {"ticks": 0, "late": 0, "published": 0, "answered": 0, "cpu": {}, "t": t0}
+        last["steal"] = _steal_s()
         header = f"{'min':>5} " + " ".join(f"{n[:10]:>10}" for n in NODES)
         print(
-            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds",
+            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds  steal",
             flush=True,
         )
         while time.monotonic() - t0 < seconds:
@@ -145,6 +152,7 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
                 pids["simulator"] = pids["controller"] = proc.pid
             now = time.monotonic()
             cpu = {n: _cpu_s(p) for n, p in pids.items()}
+            steal = _steal_s()
             ticks, late = int(status.get("ticks", 0)), int(status.get("late_ticks", 0))
             published = int(status.get("states_published", 0))
             answered = int(status.get("states_answered", 0))
@@ -163,10 +171,15 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
                 "answered": answered - last["answered"],
                 # the simulator's window: its newest 100,000 states (100 s at 1 kHz)
                 "latency_p99_us": float(status.get("latency_p99_us", "nan")),
+                # the share of the machine's CPUs the hypervisor took (a VM's steal time):
+                # a late minute with steal is the host's, not the loop's
+                "steal_pct": round(
+                    100.0 * (steal - last["steal"]) / span / (os.cpu_count() or 1), 2
+                ),
             }
             last = {
                 "ticks": ticks, "late": late, "published": published, "answered": answered,
-                "cpu": cpu, "t": now,
+                "cpu": cpu, "t": now, "steal": steal,
             }  # fmt: skip
             rows.append(row)
             rss = " ".join(f"{row['rss_mib'].get(n, float('nan')):>10.1f}" for n in NODES)
@@ -175,7 +188,7 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
             print(
                 f"{row['minute']:>5.1f} {rss}   {_pct(row, 'late_ticks', 'ticks'):9.3f} %  "
                 f"{_pct(row, 'answered', 'published'):7.2f} %  {row['latency_p99_us']:6.0f}  "
-                f"{load:>18}  {fds}",
+                f"{load:>18}  {fds}  {row['steal_pct']:.1f} %",
                 flush=True,
             )
         stop.set()
