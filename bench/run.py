@@ -261,6 +261,8 @@ def _bringup(env, *extra: str, record: bool = True) -> str:
     import subprocess
     import tempfile
 
+    from arm_bringup.cli import with_placement
+
     bag = Path(tempfile.mkdtemp(prefix="arm-bench-")) / "bag"
     try:
         res = subprocess.run(
@@ -270,9 +272,7 @@ def _bringup(env, *extra: str, record: bool = True) -> str:
                 "arm_bringup",
                 "bringup",
                 str(ROOT / "config/scenarios/q5_obstacle_avoidance.yaml"),
-                *(["--record", str(bag)] if record else []),
-                *([] if {"--composed", "--in-process"} & set(extra) else ["--separate"]),
-                *extra,
+                *with_placement([*(["--record", str(bag)] if record else []), *extra]),
             ],
             capture_output=True,
             text=True,

@@ -34,6 +34,15 @@ def domain_in_use(domain: int, participants: int = 4) -> bool:
     return False
 
 
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (for a bridge's WebSocket)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def domain_id() -> int:
     """A ROS_DOMAIN_ID for this test run (1-200): from the pid, so parallel runs differ,
     and the next one up that no participant on this machine uses (probed once, before

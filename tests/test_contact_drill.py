@@ -10,11 +10,11 @@ import subprocess
 
 import numpy as np
 import pytest
-from arm_bringup.cli import parse_args
-from arm_bringup.plan import Run
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from arm_bringup.cli import parse_args
+from arm_bringup.plan import Run
 from arm_control.bagdata import read_bag
 from arm_control.metrics import clearances, compute_metrics, run_obstacles
 from arm_control.offline import run_scenario

@@ -362,3 +362,58 @@ def test_our_marker_array_cdr_is_rclpys(path_points, contacts):
         assert deserialize_message(ours, MarkerArray) == deserialize_message(theirs, MarkerArray)
         # every byte but padding: rclpy's bytes decoded and written again by us are ours
         assert marker_array_bytes(deserialize_message(theirs, MarkerArray)) == ours
+
+
+@pytest.mark.parametrize("path_points", [0, 1, 5, 300])
+@pytest.mark.parametrize("contacts", [0, 2])
+def test_markers_written_from_their_arrays_are_the_messages_bytes(path_points, contacts):
+    """The simulator publishes MarkersFiller.fill_bytes (points written from arrays, the
+    static world's markers copied): byte for byte the CDR of fill's message, for a planar
+    world and a spatial one, as the path grows past its length and contacts come and go."""
+    from arm_msgs_py.cdr import marker_array_bytes
+    from arm_msgs_py.convert import MarkersFiller
+    from arm_sim.world import Obstacles
+
+    walls = np.array([[[1.45, 1.25], [2.8, 1.25]], [[0.0, 2.5], [0.5, 2.5]]])
+    spatial = Obstacles.from_params(
+        {
+            "obstacles.spheres": [0.5, 0.0, 0.8, 0.05],
+            "obstacles.boxes": [0.6, 0, 0.1, 0.2, 0.3, 0.2],
+        }
+    )
+    for make, dim in (
+        (lambda: MarkersFiller(walls, walls + 0.05, 200), 2),
+        (lambda: MarkersFiller(path_length=50, solids=spatial.primitives()), 3),
+    ):
+        typed, arrays = make(), make()  # twins: a fill prunes the arrows it drew
+        rng = np.random.default_rng(path_points + 7 * contacts)
+        for stamp in (0, 123_456_789, 5 * 10**9 + 1):
+            for _ in range(path_points):
+                xyz = rng.normal(size=3)
+                typed.add_path_point(*xyz[:dim])
+                arrays.add_path_point(*xyz[:dim])
+            c = rng.normal(size=(contacts, 2)), rng.normal(size=(contacts, 2)) * 20
+            typed.set_contacts(*c)
+            arrays.set_contacts(*c)
+            q = rng.normal(size=(4, dim))
+            assert arrays.fill_bytes(stamp, q) == marker_array_bytes(typed.fill(stamp, q))
+            contacts = 0  # then they end: the arrows are deleted
+
+
+def test_a_frozen_marker_is_written_as_the_marker_at_either_alignment():
+    """A static marker's bytes after its stamp are kept for each alignment it can start at
+    (a marker before it whose text, its last string, is longer shifts it by 4)."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from arm_msgs_py.cdr import FrozenMarker, marker_array_bytes
+    from arm_msgs_py.convert import MarkersFiller
+
+    static = MarkersFiller(np.array([[[0.0, 1.0], [2.0, 1.0]]])).static[0]
+    frozen = FrozenMarker(static)
+    for n in range(9):  # a marker before it whose text is 0-8 characters long
+        before = Marker(text="x" * n)
+        for sec in (0, 7):
+            static.header.stamp.sec = sec
+            plain = marker_array_bytes(MarkerArray(markers=[before, static]))
+            assert marker_array_bytes(MarkerArray(markers=[before, frozen])) == plain
+    assert sorted(frozen._tails) == [0, 4]

@@ -12,7 +12,6 @@ import base64
 import json
 import math
 import re
-import socket
 import subprocess
 import threading
 import time
@@ -22,17 +21,11 @@ import pytest
 from arm_msgs_py.names import TOPIC_TYPES
 
 from foxglove_client import FoxgloveClient
-from rosgraph import FIXTURES, ROOT, Proc, ros_env, stop_all
+from rosgraph import FIXTURES, ROOT, Proc, free_port, ros_env, stop_all
 
 pytestmark = pytest.mark.ros
 
 DECODER = ROOT / "tools" / "foxglove-check" / "decode-live.mjs"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def connect(url: str, proc: Proc, timeout: float = 60.0) -> FoxgloveClient:

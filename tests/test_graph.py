@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from arm_bringup.cli import with_placement
 from arm_control.bagdata import read_bag
 from arm_control.offline import run_scenario
 from arm_sim.scenario import load_scenario
@@ -21,8 +22,8 @@ pytestmark = pytest.mark.ros
 
 def recorded(tmp_path, scenario, *args):
     bag = tmp_path / f"{scenario}_bag"
-    placed = {"--composed", "--in-process"} & set(args)  # else: the process graph
-    res = bringup(scenario, *([] if placed else ["--separate"]), "--record", str(bag), *args)
+    # the process graph unless the arguments name another placement
+    res = bringup(scenario, *with_placement(["--record", str(bag), *args]))
     assert res.returncode == 0, res.stdout + res.stderr
     return read_bag(bag), res.stdout
 

@@ -37,6 +37,7 @@ def test_states_and_commands_of_another_graph_are_refused_and_counted():
     assert not f.keep(names.COMMANDS, _stamped("gbbbb0002/c9", 7), 7, 0.1)
     assert f.keep(names.COMMANDS, _stamped("gaaaa0001/c1", 5), 5, 0.1)
     assert f.refused == 2 and f.graph == "gaaaa0001"
+    assert f.refusals() == f"{names.COMMANDS} 1, {names.JOINT_STATES} 1"
 
 
 def test_a_stamped_message_far_from_the_graphs_time_is_another_graphs():
@@ -49,6 +50,7 @@ def test_a_stamped_message_far_from_the_graphs_time_is_another_graphs():
     assert f.keep(names.GOAL, _stamped("world", 0), 0, 0.0)  # a user's input: any stamp
     assert f.keep(names.MARKERS, b"", None, 0.0)  # no stamp, no identity: kept
     assert f.refused == 2
+    assert f.refused_by_topic == {names.EE_POSE: 1, names.CLOCK: 1}
 
 
 def test_a_recorder_starts_at_time_zero_a_bridge_waits_for_the_first_state():

@@ -6,9 +6,9 @@ from __future__ import annotations
 import sys
 
 import pytest
-from arm_bringup.cli import parse_args
-from arm_bringup.plan import Run
 
+from arm_bringup.cli import parse_args, with_placement
+from arm_bringup.plan import Run
 from arm_msgs_py.realtime import (
     PRIORITY_BELOW,
     ProcessPolicy,
@@ -146,3 +146,9 @@ def test_bringup_runs_composed_unless_told_and_takes_one_placement():
     assert parse_args([str(Q4), "--in-process"]).placement == "in-process"
     with pytest.raises(SystemExit):  # argparse: "not allowed with argument"
         parse_args([str(Q4), "--separate", "--composed"])
+    # scripts that measure one placement say it, whatever the default
+    assert with_placement(["--record", "b"]) == ["--separate", "--record", "b"]
+    assert with_placement(["--composed", "--realtime"]) == ["--composed", "--realtime"]
+    assert parse_args([str(Q4), *with_placement([])]).placement == "separate"
+    with pytest.raises(ValueError, match="placement '--elsewhere'"):
+        with_placement([], "--elsewhere")

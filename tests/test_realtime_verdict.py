@@ -7,8 +7,8 @@ import re
 from types import SimpleNamespace
 
 import pytest
-from arm_bringup.summary import realtime_figures, summary
 
+from arm_bringup.summary import realtime_figures, summary
 from arm_msgs_py import diagnostics as diag
 from arm_sim.realtime_verdict import GOALS, RealTimeFigures, figure_lines, verdict, verdict_text
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 import yaml
+
 from arm_bringup.cli import parse_args
 from arm_bringup.plan import Run
-
 from arm_msgs_py import names
 from arm_msgs_py.paramspec import ParamError
 from arm_sim.recorder_params import RECORDER

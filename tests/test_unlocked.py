@@ -94,3 +94,28 @@ def test_an_unlocked_publisher_refuses_a_type_it_cannot_serialize_exactly():
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+def test_a_failed_unlocked_publish_says_rcls_reason_and_clears_its_error():
+    import ctypes
+
+    import rclpy
+    from rclpy.context import Context
+    from rosgraph_msgs.msg import Clock
+
+    from arm_msgs_py.unlocked import UnlockedPublisher, rcl_library
+
+    context = Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("unlocked_fails", context=context)
+    pub = UnlockedPublisher(node.create_publisher(Clock, "/c", 1))
+    pub.publish(Clock())
+    context.try_shutdown()  # the publisher's context is no longer valid: rcl refuses
+    try:
+        with pytest.raises(RuntimeError, match=r"/c: rcl_publish_serialized_message failed"):
+            pub.publish(Clock())
+        rcutils = ctypes.CDLL(rcl_library("librcutils.so"))
+        rcutils.rcutils_error_is_set.restype = ctypes.c_bool
+        assert not rcutils.rcutils_error_is_set()  # cleared, as rclpy clears its own
+    finally:
+        node.destroy_node()

@@ -18,8 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -67,6 +67,41 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _thread_cpu_s(pid: int) -> dict[str, float]:
+    """CPU time of each thread of a process so far [s], by the thread's kernel name with
+    its instance number cut (``dds.shm.49411`` -> ``dds.shm``; threads of one name add up).
+    The loop's own threads name themselves (``sim-steps``, ``sim-publish``)."""
+    out: dict[str, float] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name = re.sub(r"[.\d]+$", "", (task / "comm").read_text().strip()) or "?"
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue  # a thread that ended meanwhile
+        ticks = int(fields[11]) + int(fields[12])
+        out[name] = out.get(name, 0.0) + ticks / os.sysconf("SC_CLK_TCK")
+    return out
+
+
+def _floor_probe(seconds: float) -> subprocess.Popen:
+    """The machine's floor measured beside the graph (bench/floor.py: a bare SCHED_FIFO
+    loop at the stepping thread's priority that wakes every 1 ms and does nothing), over
+    the next row's interval: a minute in which it is late too is the machine's."""
+    return subprocess.Popen(
+        [sys.executable, str(ROOT / "bench" / "floor.py"), f"{seconds:.3f}"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+
+
+def _floor_result(probe: subprocess.Popen) -> dict:
+    try:
+        out, _ = probe.communicate(timeout=30)
+        return json.loads(out)
+    except (subprocess.TimeoutExpired, ValueError):
+        probe.kill()
+        return {"late_pct": float("nan"), "p99_us": float("nan"), "worst_us": float("nan")}
+
+
 def _steal_s() -> float:
     """CPU time the hypervisor took from this VM so far, all CPUs [s] (/proc/stat)."""
     fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
@@ -77,20 +112,17 @@ def _fds(pid: int) -> int:
     return len(os.listdir(f"/proc/{pid}/fd"))
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dict:
+def soak(
+    minutes: float, every: float, bag: Path, composed: bool = False, log_path: Path | None = None
+) -> dict:
     from foxglove_client import FoxgloveClient
+    from rosgraph import domain_id, free_port
 
-    port = _free_port()
+    port = free_port()
     env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
+    env.setdefault("ROS_DOMAIN_ID", str(domain_id()))  # one no participant here uses
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    log = open(bag.parent / "soak.log", "w")
+    log = open(log_path or bag.parent / "soak.log", "w")  # bringup's and every node's output
     seconds = minutes * 60.0
     proc = subprocess.Popen(
         [
@@ -137,12 +169,14 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
         reader.start()
         t0 = time.monotonic()
         last = {"ticks": 0, "late": 0, "published": 0, "answered": 0, "cpu": {}, "t": t0}
+        last["threads"] = {}
         last["steal"] = _steal_s()
         header = f"{'min':>5} " + " ".join(f"{n[:10]:>10}" for n in NODES)
         print(
-            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds  steal",
+            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds  steal  floor late/p99",
             flush=True,
         )
+        probe = _floor_probe(every - 1.0)
         while time.monotonic() - t0 < seconds:
             time.sleep(max(0.0, t0 + every * (len(rows) + 1) - time.monotonic()))
             if proc.poll() is not None:
@@ -152,7 +186,11 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
                 pids["simulator"] = pids["controller"] = proc.pid
             now = time.monotonic()
             cpu = {n: _cpu_s(p) for n, p in pids.items()}
+            by_pid = {p: n for n, p in sorted(pids.items())}  # one name a process
+            threads = {n: _thread_cpu_s(p) for p, n in by_pid.items()}
             steal = _steal_s()
+            floor = _floor_result(probe)
+            probe = _floor_probe(every - 1.0)
             ticks, late = int(status.get("ticks", 0)), int(status.get("late_ticks", 0))
             published = int(status.get("states_published", 0))
             answered = int(status.get("states_answered", 0))
@@ -165,6 +203,11 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
                     n: round(100.0 * (c - last["cpu"].get(n, 0.0)) / span, 1)
                     for n, c in cpu.items()
                 },
+                # each process's threads that used at least 1 % of a core [%]
+                "thread_cpu_pct": {
+                    n: _thread_pct(ts, last["threads"].get(n, {}), span)
+                    for n, ts in threads.items()
+                },
                 "ticks": ticks - last["ticks"],
                 "late_ticks": late - last["late"],
                 "published": published - last["published"],
@@ -173,13 +216,16 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
                 "latency_p99_us": float(status.get("latency_p99_us", "nan")),
                 # the share of the machine's CPUs the hypervisor took (a VM's steal time):
                 # a late minute with steal is the host's, not the loop's
+                "floor_late_pct": round(floor["late_pct"], 3),
+                "floor_p99_us": round(floor["p99_us"], 1),
+                "floor_worst_us": round(floor.get("worst_us", float("nan")), 1),
                 "steal_pct": round(
                     100.0 * (steal - last["steal"]) / span / (os.cpu_count() or 1), 2
                 ),
             }
             last = {
                 "ticks": ticks, "late": late, "published": published, "answered": answered,
-                "cpu": cpu, "t": now, "steal": steal,
+                "cpu": cpu, "t": now, "steal": steal, "threads": threads,
             }  # fmt: skip
             rows.append(row)
             rss = " ".join(f"{row['rss_mib'].get(n, float('nan')):>10.1f}" for n in NODES)
@@ -188,9 +234,13 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
             print(
                 f"{row['minute']:>5.1f} {rss}   {_pct(row, 'late_ticks', 'ticks'):9.3f} %  "
                 f"{_pct(row, 'answered', 'published'):7.2f} %  {row['latency_p99_us']:6.0f}  "
-                f"{load:>18}  {fds}  {row['steal_pct']:.1f} %",
+                f"{load:>18}  {fds}  {row['steal_pct']:.1f} %  "
+                f"{row['floor_late_pct']:.3f} %/{row['floor_p99_us']:.0f} us",
                 flush=True,
             )
+            print(f"{'':>5} threads [% of a core]: {_busiest(row['thread_cpu_pct'])}", flush=True)
+        probe.kill()
+        probe.wait()
         stop.set()
         reader.join(timeout=5)
         client.close()
@@ -204,6 +254,20 @@ def soak(minutes: float, every: float, bag: Path, composed: bool = False) -> dic
             proc.kill()
         log.close()
     return {"rows": rows, "alive_to_the_end": alive, "exit": proc.returncode}
+
+
+def _thread_pct(now: dict, before: dict, span: float) -> dict[str, float]:
+    """The threads that used at least 1 % of a core over ``span`` [%], busiest first."""
+    pct = {t: round(100.0 * (c - before.get(t, 0.0)) / span, 1) for t, c in now.items()}
+    return {t: p for t, p in sorted(pct.items(), key=lambda kv: -kv[1]) if p >= 1.0}
+
+
+def _busiest(threads: dict[str, dict[str, float]], k: int = 4) -> str:
+    """The ``k`` busiest threads of each process, for the printed row."""
+    return " | ".join(
+        f"{n}: " + ", ".join(f"{t} {pct:.0f}" for t, pct in list(ts.items())[:k])
+        for n, ts in threads.items()
+    )
 
 
 def _pct(row: dict, part: str, whole: str) -> float:
@@ -241,8 +305,16 @@ def summary(result: dict) -> dict:
             _mean(first, "latency_p99_us"),
             _mean(final, "latency_p99_us"),
         )
+        out["floor_late_pct_first_last"] = (
+            _mean(first, "floor_late_pct"),
+            _mean(final, "floor_late_pct"),
+        )
         out["late_pct_worst_row"] = round(max(r["late_pct"] for r in rows), 4)
         out["answered_pct_worst_row"] = round(min(r["answered_pct"] for r in rows), 4)
+        # the rows whose late ticks exceed max(0.5 %, twice the floor measured beside them)
+        out["rows_late_beyond_floor"] = [
+            r["minute"] for r in rows if r["late_pct"] > max(0.5, 2.0 * r["floor_late_pct"])
+        ]
     return out
 
 
@@ -250,14 +322,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=30.0)
     parser.add_argument("--every", type=float, default=60.0, help="seconds between rows")
-    parser.add_argument("--json", default=None, help="write the rows and the summary here")
+    parser.add_argument(
+        "--json", default=None, help="write the rows and the summary here (the log beside: .log)"
+    )
     parser.add_argument(
         "--composed", action="store_true", help="the controller in the simulator's loop"
     )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="arm-soak-") as tmp:
         bag = Path(tmp) / "bag"
-        result = soak(args.minutes, args.every, bag, args.composed)
+        log = Path(args.json).with_suffix(".log") if args.json else None  # kept beside it
+        result = soak(args.minutes, args.every, bag, args.composed, log)
         s = summary(result)
         bag_ok = (bag / "metadata.yaml").is_file()
         s["bag_valid"] = bag_ok
@@ -277,7 +352,8 @@ def main(argv=None) -> int:
         print(
             f"last {k} rows against the first {k}: late {l0:.3f} -> {l1:.3f} %, "
             f"answered {a0:.2f} -> {a1:.2f} %, p99 {s['p99_us_first_last'][0]:.0f} -> "
-            f"{s['p99_us_first_last'][1]:.0f} us"
+            f"{s['p99_us_first_last'][1]:.0f} us; the floor beside them: late "
+            f"{s['floor_late_pct_first_last'][0]:.3f} -> {s['floor_late_pct_first_last'][1]:.3f} %"
         )
     if args.composed and "late_pct_worst_row" in s:
         ok = s["late_pct_worst_row"] <= 0.5 and s["answered_pct_worst_row"] >= 99.0
@@ -286,6 +362,11 @@ def main(argv=None) -> int:
             "met" if ok else "NOT MET",
             f"(worst: {s['late_pct_worst_row']:.3f} % late, "
             f"{s['answered_pct_worst_row']:.2f} % answered)",
+        )
+        beyond = s["rows_late_beyond_floor"]
+        print(
+            "rows late beyond max(0.5 %, twice the floor measured beside them):",
+            ", ".join(f"{m:g}" for m in beyond) if beyond else "none",
         )
     if args.json:
         Path(args.json).write_text(json.dumps({**result, "summary": s}, indent=2))

@@ -37,7 +37,31 @@ import sys
 from arm_msgs_py import names
 from arm_sim.scenario import add_scenario_arguments, scenario_arguments
 
-__all__ = ["main", "parse_args"]
+__all__ = ["PLACEMENTS", "main", "parse_args", "with_placement"]
+
+# where the nodes run: the flag, its value of ``args.placement``, its help
+PLACEMENTS = {
+    "--composed": (
+        "composed",
+        "(the default) the simulator and the controller in this process, the controller's "
+        "loop in the simulator's (read -> update -> write in one tick, as ros2_control); "
+        "the other nodes as processes",
+    ),
+    "--separate": (
+        "separate",
+        "every node a process of its own, as ros2 run starts them one by one",
+    ),
+    "--in-process": ("in-process", "all nodes in this process on one executor"),
+}
+
+
+def with_placement(args, default: str = "--separate") -> list[str]:
+    """bringup's arguments ``args`` with the placement ``default`` added unless they name
+    one (for scripts that measure one placement whatever bringup's default)."""
+    if default not in PLACEMENTS:
+        raise ValueError(f"placement {default!r}: one of {sorted(PLACEMENTS)}")
+    args = [str(a) for a in args]
+    return args if set(PLACEMENTS) & set(args) else [default, *args]
 
 
 def parse_args(argv):
@@ -50,29 +74,10 @@ def parse_args(argv):
         help="record the run to DIR (rosbag2: metadata.yaml + .mcap)",
     )
     placement = parser.add_mutually_exclusive_group()
-    placement.add_argument(
-        "--composed",
-        dest="placement",
-        action="store_const",
-        const="composed",
-        help="(the default) the simulator and the controller in this process, the "
-        "controller's loop in the simulator's (read -> update -> write in one tick, as "
-        "ros2_control); the other nodes as processes",
-    )
-    placement.add_argument(
-        "--separate",
-        dest="placement",
-        action="store_const",
-        const="separate",
-        help="every node a process of its own, as ros2 run starts them one by one",
-    )
-    placement.add_argument(
-        "--in-process",
-        dest="placement",
-        action="store_const",
-        const="in-process",
-        help="all nodes in this process on one executor",
-    )
+    for flag, (value, help_text) in PLACEMENTS.items():
+        placement.add_argument(
+            flag, dest="placement", action="store_const", const=value, help=help_text
+        )
     parser.set_defaults(placement="composed")
     parser.add_argument(
         "--realtime",

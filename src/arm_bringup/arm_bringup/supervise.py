@@ -22,6 +22,12 @@ from arm_msgs_py.spin import SUPERVISOR_ENV
 __all__ = ["run_graph", "signal_out"]
 
 GRACE_S = 5.0
+# how often the supervising loop looks after the graph (the children alive, the stop, the
+# watcher's requests, new DDS threads) [s]: between, it only spins.  In the composed process
+# the executor takes a callback a millisecond (the setpoints), and looking after the graph
+# on each of them (three waitpid calls among it) was work under the interpreter lock that
+# the stepping thread waited for
+HOUSEKEEPING_S = 0.02
 
 
 def signal_out(procs: dict[str, subprocess.Popen]) -> dict[str, str]:
@@ -116,11 +122,15 @@ def run_graph(run) -> int:
     try:
         procs = _start(run, env, out)
         deadline = t0 + run.args.timeout
-        while time.monotonic() < deadline:
+        due = 0.0  # the next housekeeping
+        while (now := time.monotonic()) < deadline:
             if flag.stop or not rclpy.ok():
                 print("bringup: interrupted", file=sys.stderr)
                 break
             guard.spin_once(watcher.executor, 0.05)
+            if now < due:
+                continue
+            due = now + HOUSEKEEPING_S
             dds.poll()
             watcher.poll()
             if watcher.stopped:

@@ -28,6 +28,7 @@ __all__ = [
     "header_frame_id",
     "header_stamp_ns",
     "joint_state_bytes",
+    "FrozenMarker",
     "marker_array_bytes",
     "read_joint_state",
     "read_joint_trajectory",
@@ -273,9 +274,13 @@ def _write_marker(w: _Writer, m) -> None:
     w.f32s((c.r, c.g, c.b, c.a))
     w.time(m.lifetime.sec, m.lifetime.nanosec)
     w.boolean(m.frame_locked)
-    w.u32(len(m.points))
-    if m.points:
-        w.f64s([(q.x, q.y, q.z) for q in m.points])
+    points = m.points
+    w.u32(len(points))
+    if isinstance(points, np.ndarray):  # (k, 3) [m] (arm_msgs_py.convert.MarkersFiller)
+        if len(points):
+            w.f64s(points)
+    elif points:
+        w.f64s([(q.x, q.y, q.z) for q in points])
     w.u32(len(m.colors))
     if m.colors:
         w.f32s([(q.r, q.g, q.b, q.a) for q in m.colors])
@@ -295,13 +300,42 @@ def _write_marker(w: _Writer, m) -> None:
     w.boolean(m.mesh_use_embedded_materials)
 
 
+class FrozenMarker:
+    """A marker that changes only its stamp (a static world's obstacles): its bytes after
+    the stamp are written once for each of the two alignments it can start at, and copied
+    from then on by :func:`marker_array_bytes`."""
+
+    __slots__ = ("marker", "_tails")
+
+    def __init__(self, marker) -> None:
+        self.marker = marker
+        self._tails: dict[int, bytes] = {}
+
+    def write(self, w: _Writer) -> None:
+        w._align(4)
+        k = (len(w.buf) - 4) % 8  # where the marker starts, modulo the widest alignment
+        tail = self._tails.get(k)
+        if tail is None:
+            tmp = _Writer()
+            tmp.buf += b"\x00" * k
+            _write_marker(tmp, self.marker)
+            tail = self._tails[k] = bytes(tmp.buf[4 + k + 8 :])  # after the stamp
+        stamp = self.marker.header.stamp
+        w.time(stamp.sec, stamp.nanosec)
+        w.buf += tail
+
+
 def marker_array_bytes(msg) -> bytes:
-    """The CDR of a visualization_msgs/MarkerArray (any object with its fields), as
-    ``rclpy.serialization.serialize_message`` makes it (tested byte for byte)."""
+    """The CDR of a visualization_msgs/MarkerArray (any object with its fields; a marker
+    may be a :class:`FrozenMarker`), as ``rclpy.serialization.serialize_message`` makes it
+    (tested byte for byte)."""
     w = _Writer()
     w.u32(len(msg.markers))
     for m in msg.markers:
-        _write_marker(w, m)
+        if isinstance(m, FrozenMarker):
+            m.write(w)
+        else:
+            _write_marker(w, m)
     return bytes(w.buf)
 
 

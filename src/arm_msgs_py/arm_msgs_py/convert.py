@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import array
 import math
-from collections import deque
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -27,6 +26,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from arm_msgs_py.cdr import FrozenMarker, marker_array_bytes
 from arm_msgs_py.diagnostics import status_name
 from arm_msgs_py.markers import color as _color
 from arm_msgs_py.markers import marker as _marker
@@ -245,7 +245,9 @@ class MarkersFiller:
         self.joints = _marker("joints", 1, Marker.SPHERE_LIST, 0.08, _color(0.15, 0.15, 0.15))
         self.ee = _marker("end_effector", 2, Marker.SPHERE, 0.07, _color(0.9, 0.5, 0.1))
         self.trail = _marker("path", 3, Marker.LINE_STRIP, 0.01, _color(0.9, 0.5, 0.1, 0.6))
-        self.path: deque[Point] = deque(maxlen=max(0, int(path_length)))
+        # the path: a ring of points [m], the newest at _path_n - 1 (mod its length)
+        self._path = np.zeros((max(0, int(path_length)), 3))
+        self._path_n = 0
         self.contacts = _marker("contacts", 6, Marker.SPHERE_LIST, 0.05, _color(0.95, 0.1, 0.6))
         self.arrows: list[Marker] = []
         self._arrows_drawn = 0
@@ -259,10 +261,20 @@ class MarkersFiller:
             band.points = _line_points(band_lines)
             self.static.append(band)
         self.static += solid_markers(solids)
+        # the same, for fill_bytes: written once, only their stamps change
+        self._static_frozen = [FrozenMarker(m) for m in self.static]
 
     def add_path_point(self, x: float, y: float, z: float = 0.0) -> None:
-        if self.path.maxlen:
-            self.path.append(Point(x=float(x), y=float(y), z=float(z)))
+        if len(self._path):
+            self._path[self._path_n % len(self._path)] = (x, y, z)
+            self._path_n += 1
+
+    def path_points(self) -> np.ndarray:
+        """The path drawn, oldest first: ``(k, 3)`` [m]."""
+        k, n = len(self._path), self._path_n
+        if n <= k:
+            return self._path[:n].copy()
+        return np.roll(self._path, -(n % k), axis=0)
 
     def set_contacts(self, points: np.ndarray, forces: np.ndarray) -> None:
         """The contacts to draw with the next fill: a sphere at each point and an arrow of
@@ -288,23 +300,59 @@ class MarkersFiller:
         self.arrows = arrows
 
     def fill(self, stamp_ns: int, joint_positions: np.ndarray) -> MarkerArray:
+        """The markers now, a message."""
+        return MarkerArray(markers=self._markers(stamp_ns, joint_positions, arrays=False))
+
+    def fill_bytes(self, stamp_ns: int, joint_positions: np.ndarray) -> bytes:
+        """The markers now, serialized: the bytes of :meth:`fill`'s message
+        (:func:`arm_msgs_py.cdr.marker_array_bytes`, tested), written from the point arrays
+        without a ``Point`` for each (a 200-point path took 0.3 ms that way)."""
+        markers = self._markers(stamp_ns, joint_positions, arrays=True)
+        return marker_array_bytes(_WithPoints(None, None, markers))
+
+    def _markers(self, stamp_ns: int, joint_positions: np.ndarray, arrays: bool) -> list:
         at = np.asarray(joint_positions, dtype=float)  # (n+1, 2) planar, (n+1, 3) spatial
-        points = [Point(x=r[0], y=r[1], z=r[2] if len(r) > 2 else 0.0) for r in at.tolist()]
-        self.links.points = points
-        self.joints.points = points[:-1]
-        self.ee.pose.position = points[-1]
-        self.trail.points = list(self.path)
-        out = [self.links, self.joints, self.ee]
-        if len(self.path) >= 2:
-            out.append(self.trail)
-        out.extend(self.static)
+        xyz = np.zeros((len(at), 3))
+        xyz[:, : min(3, at.shape[1])] = at[:, :3]
+        path = self.path_points()
+        e = self.ee.pose.position
+        e.x, e.y, e.z = (float(v) for v in xyz[-1])
+        if arrays:
+            out = [_WithPoints(self.links, xyz), _WithPoints(self.joints, xyz[:-1]), self.ee]
+            trail = _WithPoints(self.trail, path)
+            static = self._static_frozen
+        else:
+            points = _points(xyz)
+            self.links.points, self.joints.points = points, points[:-1]
+            self.trail.points = _points(path)
+            out, trail, static = [self.links, self.joints, self.ee], self.trail, self.static
+        if len(path) >= 2:
+            out.append(trail)
+        out.extend(static)
+        extra = []
         if self.arrows or self.contacts.points:
-            out.append(self.contacts)  # (empty once: the points of an ended contact go)
-            out.extend(self.arrows)
+            extra = [self.contacts, *self.arrows]  # (contacts empty once: an ended contact's)
             self.arrows = [a for a in self.arrows if a.action == Marker.ADD]
-        for m in out:
+        for m in (self.links, self.joints, self.ee, self.trail, *self.static, *extra):
             _stamp(m.header.stamp, stamp_ns)
-        return MarkerArray(markers=out)
+        return out + extra
+
+
+class _WithPoints:
+    """A marker whose ``points`` are an ``(k, 3)`` array (for the CDR writer), its other
+    fields the marker's own; or, with ``markers``, a MarkerArray of such."""
+
+    __slots__ = ("_m", "points", "markers")
+
+    def __init__(self, marker, points, markers=None) -> None:
+        self._m, self.points, self.markers = marker, points, markers
+
+    def __getattr__(self, name: str):
+        return getattr(self._m, name)
+
+
+def _points(xyz: np.ndarray) -> list[Point]:
+    return [Point(x=x, y=y, z=z) for x, y, z in xyz.tolist()]
 
 
 def markers_msg(

@@ -52,6 +52,7 @@ class GraphFilter:
         # graph (no message is judged by its time before the first state)
         self.graph_ns = start_ns
         self.foreign = 0  # messages refused by their time or their configuration
+        self.refused_by_topic: dict[str, int] = {}  # every refusal, by topic
 
     @property
     def graph(self) -> str:
@@ -71,18 +72,26 @@ class GraphFilter:
             if not sources.graph:  # one graph for both: the first identity heard on either
                 sources.graph = self.graph or self.sources[names.COMMANDS].graph
             if not sources.take(header_frame_id(data), now):
-                return False
+                return self._refuse(topic, by_identity=True)
         if t_ns is not None:
             if (
                 self.graph_ns is not None
                 and topic not in _BY_TIME_EXEMPT
                 and abs(t_ns - self.graph_ns) > FOREIGN_TIME_NS
             ):
-                self.foreign += 1  # far from this graph's time: another graph's
-                return False
+                return self._refuse(topic)  # far from this graph's time: another graph's
             if topic == names.JOINT_STATES:
                 self.graph_ns = t_ns
         elif topic == names.CONFIGURATION and self.sources[names.JOINT_STATES].another_graph(graph):
-            self.foreign += 1  # another graph's node
-            return False
+            return self._refuse(topic)  # another graph's node
         return True
+
+    def _refuse(self, topic: str, by_identity: bool = False) -> bool:
+        if not by_identity:  # (the sources count theirs)
+            self.foreign += 1
+        self.refused_by_topic[topic] = self.refused_by_topic.get(topic, 0) + 1
+        return False
+
+    def refusals(self) -> str:
+        """The refusals by topic, for a log line ("" if none): ``/clock 12, /arm/ee_pose 3``."""
+        return ", ".join(f"{t} {n}" for t, n in sorted(self.refused_by_topic.items()))

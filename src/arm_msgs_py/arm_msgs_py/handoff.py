@@ -21,7 +21,7 @@ import queue
 import threading
 from collections.abc import Callable
 
-from arm_msgs_py.realtime import set_fifo
+from arm_msgs_py.realtime import name_thread, set_fifo
 
 __all__ = ["Handoff"]
 
@@ -101,6 +101,7 @@ class Handoff:
             self._thread.join(timeout)
 
     def _loop(self) -> None:
+        name_thread(self._thread.name)
         self.priority_error = set_fifo(self.priority)
         q = self._queue
         while True:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -44,6 +45,7 @@ __all__ = [
     "configure_process",
     "effective_parameters",
     "effective_mode",
+    "name_thread",
     "priority",
     "set_fifo",
 ]
@@ -98,6 +100,17 @@ def fifo_priority(tid: int = 0) -> int:
         return os.sched_getparam(tid).sched_priority
     except (AttributeError, OSError):
         return 0
+
+
+def name_thread(name: str) -> None:
+    """Give the calling thread ``name`` in the kernel (``/proc/<pid>/task/<tid>/comm``,
+    15 characters), so that ``top -H``, ``ps -L`` and the soak's per-thread rows tell the
+    loop's threads apart (Linux; nothing elsewhere)."""
+    try:
+        with open(f"/proc/self/task/{threading.get_native_id()}/comm", "w") as fh:
+            fh.write(name[:15])
+    except OSError:
+        pass
 
 
 def thread_names(task_dir: str = "/proc/self/task") -> dict[int, str]:

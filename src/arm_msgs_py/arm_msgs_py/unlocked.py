@@ -20,7 +20,7 @@ sequences).
 from __future__ import annotations
 
 import ctypes
-import threading
+import functools
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.serialization import serialize_message
@@ -62,33 +62,41 @@ class _Serialized(ctypes.Structure):  # rcl_serialized_message_t (rcutils_uint8_
     ]
 
 
-_lock = threading.Lock()
-_publish = None
+class _ErrorString(ctypes.Structure):  # rcutils_error_string_t
+    _fields_ = [("str", ctypes.c_char * 1024)]  # RCUTILS_ERROR_MESSAGE_MAX_LENGTH
 
 
-def rcl_library() -> str:
-    """The path of the librcl this process has loaded (rclpy's), from /proc/self/maps; the
-    bare name if none is found (the loader's search)."""
+def rcl_library(name: str = "librcl.so") -> str:
+    """The path of the library ``name`` (librcl, librcutils) this process has loaded
+    (rclpy's), from /proc/self/maps; the bare name if none is found (the loader's search)."""
     try:
         with open("/proc/self/maps") as fh:
             for line in fh:
                 path = line.rstrip().rsplit(" ", 1)[-1]
-                if path.rsplit("/", 1)[-1].startswith("librcl.so"):
+                if path.rsplit("/", 1)[-1].startswith(name):
                     return path
     except OSError:
         pass
-    return "librcl.so"
+    return name
 
 
+@functools.cache
 def _publish_function():
-    global _publish
-    with _lock:
-        if _publish is None:
-            fn = ctypes.CDLL(rcl_library()).rcl_publish_serialized_message
-            fn.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Serialized), ctypes.c_void_p]
-            fn.restype = ctypes.c_int
-            _publish = fn
-    return _publish
+    fn = ctypes.CDLL(rcl_library()).rcl_publish_serialized_message
+    fn.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Serialized), ctypes.c_void_p]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _take_rcl_error() -> str:
+    """rcl's error message of the call that just failed, and the error state cleared (as
+    rclpy does after each failed call: otherwise the next error warns that it overwrites
+    this one)."""
+    lib = ctypes.CDLL(rcl_library("librcutils.so"))
+    lib.rcutils_get_error_string.restype = _ErrorString
+    message = lib.rcutils_get_error_string().str.decode(errors="replace")
+    lib.rcutils_reset_error()
+    return message
 
 
 class UnlockedPublisher:
@@ -121,7 +129,7 @@ class UnlockedPublisher:
         if ret != 0:  # rcl's return codes: 1 error, 300 publisher invalid, ...
             raise RuntimeError(
                 f"{self.publisher.topic_name}: rcl_publish_serialized_message failed "
-                f"(rcl_ret_t {ret})"
+                f"(rcl_ret_t {ret}): {_take_rcl_error()}"
             )
 
     def __getattr__(self, name: str):

@@ -17,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from arm_msgs_py.realtime import set_fifo
+from arm_msgs_py.realtime import name_thread, set_fifo
 
 __all__ = ["DeadlineLoop"]
 
@@ -90,6 +90,7 @@ class DeadlineLoop:
                 self._on_priority_error(error)
 
     def _run(self) -> None:
+        name_thread(self._thread.name)
         self._set_priority()
         period = self.period
         while not self._closed:

@@ -239,7 +239,8 @@ class RecorderNode(Node):
                 f"{cpu:.2f} s of CPU while recording"
                 + (
                     f"; {refused} messages of another graph or sender left out "
-                    f"(this bag holds graph {self.filter.graph})"
+                    f"(this bag holds graph {self.filter.graph}; by topic: "
+                    f"{self.filter.refusals()})"
                     if (refused := self.filter.refused)
                     else ""
                 )

@@ -118,7 +118,7 @@ class SimulatorNode(Node):
         # preempts it while it holds the lock (run_nodes and bringup apply it)
         self.executor_priority = priority("executor", base)
         # the outbox: what the core gives out under its lock, published after it (module doc)
-        self.handoff = Handoff(name="simulator-publish", priority=priority("publishing", base))
+        self.handoff = Handoff(name="sim-publish", priority=priority("publishing", base))
         self._emit_lock = threading.Lock()  # the executor's and the publishing thread's emits
         # the loop's topics: written with the interpreter lock released (arm_msgs_py.unlocked)
         self.pub_clock = loop_publisher(self, Clock, names.CLOCK, CLOCK_QOS)
@@ -156,7 +156,7 @@ class SimulatorNode(Node):
         self.stepper = DeadlineLoop(
             self.physics.dt,
             self._tick,
-            "simulator-steps",
+            "sim-steps",
             priority=priority("stepping", base),
             on_priority_error=self.get_logger().warning,
             stamp=lambda: self.physics.t,  # the sim time of the worst tick
@@ -262,10 +262,11 @@ class SimulatorNode(Node):
             if self.has_contacts:
                 self.markers_out.set_contacts(contacts.points, contacts.forces)
             if self.pub_markers.get_subscription_count():
-                # serialized in Python (arm_msgs_py.cdr), where the stepping thread can take
-                # the interpreter lock back; rclpy's own conversion holds it for ~0.3 ms
+                # serialized in Python from the point arrays (MarkersFiller.fill_bytes: 0.1 ms
+                # at 200 path points, against 0.4 ms through Point messages), where the
+                # stepping thread can take the interpreter lock back
                 self.pub_markers.publish(
-                    self.markers_out.fill(stamp_ns, self.arm.joint_positions(q))
+                    self.markers_out.fill_bytes(stamp_ns, self.arm.joint_positions(q))
                 )
 
     def _contacts(self, stamp_ns: int, c) -> None:
