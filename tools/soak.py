@@ -6,7 +6,9 @@ client subscribed to every topic, for a long time (``make soak``: 30 min).
 
 Every ``--every`` seconds it prints one row: the resident memory [MiB] and open file
 descriptors of every node process, and the simulator's late ticks and answered share
-over that interval (from its /diagnostics, read by the client through the bridge).
+over that interval (from its /diagnostics, read by a node of the soak's own), the
+messages a second the client got through the bridge, each process's busiest threads, and
+the machine's floor measured beside the graph (bench/floor.py).
 At the end: the memory growth of each node after the first row, and whether the
 per-interval figures drift (the last third against the first third).  Exit status 0
 when it ran to the end with every node alive and the bag valid; the goals (growth
@@ -18,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -30,86 +31,20 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-NODES = ("simulator", "controller", "trajectory", "recorder", "foxglove_bridge")
+sys.path.insert(0, str(ROOT / "tools"))
 
-
-def _children(pid: int) -> dict[str, int]:
-    """The node processes under bringup: {node: pid}, by their command line."""
-    out = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            ppid = int(stat.rsplit(")", 1)[1].split()[1])
-            cmd = (entry / "cmdline").read_bytes().split(b"\0")
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid != pid:
-            continue
-        for arg in cmd[:3]:
-            name = Path(arg.decode(errors="replace")).name
-            if name in NODES:
-                out[name] = int(entry.name)
-    return out
-
-
-def _rss_mib(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    return float("nan")
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU time of a process so far [s] (/proc/PID/stat)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _thread_cpu_s(pid: int) -> dict[str, float]:
-    """CPU time of each thread of a process so far [s], by the thread's kernel name with
-    its instance number cut (``dds.shm.49411`` -> ``dds.shm``; threads of one name add up).
-    The loop's own threads name themselves (``sim-steps``, ``sim-publish``)."""
-    out: dict[str, float] = {}
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            name = re.sub(r"[.\d]+$", "", (task / "comm").read_text().strip()) or "?"
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
-        except (OSError, IndexError):
-            continue  # a thread that ended meanwhile
-        ticks = int(fields[11]) + int(fields[12])
-        out[name] = out.get(name, 0.0) + ticks / os.sysconf("SC_CLK_TCK")
-    return out
-
-
-def _floor_probe(seconds: float) -> subprocess.Popen:
-    """The machine's floor measured beside the graph (bench/floor.py: a bare SCHED_FIFO
-    loop at the stepping thread's priority that wakes every 1 ms and does nothing), over
-    the next row's interval: a minute in which it is late too is the machine's."""
-    return subprocess.Popen(
-        [sys.executable, str(ROOT / "bench" / "floor.py"), f"{seconds:.3f}"],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-    )  # fmt: skip
-
-
-def _floor_result(probe: subprocess.Popen) -> dict:
-    try:
-        out, _ = probe.communicate(timeout=30)
-        return json.loads(out)
-    except (subprocess.TimeoutExpired, ValueError):
-        probe.kill()
-        return {"late_pct": float("nan"), "p99_us": float("nan"), "worst_us": float("nan")}
-
-
-def _steal_s() -> float:
-    """CPU time the hypervisor took from this VM so far, all CPUs [s] (/proc/stat)."""
-    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
-    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
-
-
-def _fds(pid: int) -> int:
-    return len(os.listdir(f"/proc/{pid}/fd"))
+from soak_probes import (  # noqa: E402
+    NODES,
+    Figures,
+    children,
+    cpu_s,
+    fds,
+    floor_probe,
+    floor_result,
+    rss_mib,
+    steal_s,
+    thread_cpu_s,
+)
 
 
 def soak(
@@ -146,59 +81,53 @@ def soak(
                     raise
                 time.sleep(0.5)
         client.wait_for(lambda: len(client.channels) >= 10, 30.0)
-        subs = {t: client.subscribe(t) for t in client.channels}  # everything
-        diag_sub = subs.get("/diagnostics")
-        status: dict[str, str] = {}
+        for topic in list(client.channels):  # everything
+            client.subscribe(topic)
         stop = threading.Event()
+        received = [0]  # messages the client got
 
         def pump() -> None:  # a client that reads everything, as Foxglove does
-            from diagnostic_msgs.msg import DiagnosticArray
-            from rclpy.serialization import deserialize_message
-
             while not stop.is_set():
                 client.pump(0.2)
-                for sub, _, payload in client.messages:
-                    if sub == diag_sub:
-                        msg = deserialize_message(payload, DiagnosticArray)
-                        for st in msg.status:
-                            if st.name == "arm/simulator":
-                                status.update({kv.key: kv.value for kv in st.values})
+                received[0] += len(client.messages)
                 client.messages.clear()
 
+        figures = Figures(int(env["ROS_DOMAIN_ID"]))
+        status = figures.status
         reader = threading.Thread(target=pump, daemon=True)
         reader.start()
         t0 = time.monotonic()
         last = {"ticks": 0, "late": 0, "published": 0, "answered": 0, "cpu": {}, "t": t0}
-        last["threads"] = {}
-        last["steal"] = _steal_s()
+        last["threads"], last["received"] = {}, 0
+        last["steal"] = steal_s()
         header = f"{'min':>5} " + " ".join(f"{n[:10]:>10}" for n in NODES)
         print(
-            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds  steal  floor late/p99",
+            f"{header}   (RSS MiB)  late ticks  answered  p99 us  CPU % (same order)  fds  steal  floor late/p99  client",
             flush=True,
         )
-        probe = _floor_probe(every - 1.0)
+        probe = floor_probe(every - 1.0)
         while time.monotonic() - t0 < seconds:
             time.sleep(max(0.0, t0 + every * (len(rows) + 1) - time.monotonic()))
             if proc.poll() is not None:
                 break
-            pids = _children(proc.pid)
+            pids = children(proc.pid)
             if composed:  # the simulator and the controller live in bringup itself
                 pids["simulator"] = pids["controller"] = proc.pid
             now = time.monotonic()
-            cpu = {n: _cpu_s(p) for n, p in pids.items()}
+            cpu = {n: cpu_s(p) for n, p in pids.items()}
             by_pid = {p: n for n, p in sorted(pids.items())}  # one name a process
-            threads = {n: _thread_cpu_s(p) for p, n in by_pid.items()}
-            steal = _steal_s()
-            floor = _floor_result(probe)
-            probe = _floor_probe(every - 1.0)
+            threads = {n: thread_cpu_s(p) for p, n in by_pid.items()}
+            steal = steal_s()
+            floor = floor_result(probe)
+            probe = floor_probe(every - 1.0)
             ticks, late = int(status.get("ticks", 0)), int(status.get("late_ticks", 0))
             published = int(status.get("states_published", 0))
             answered = int(status.get("states_answered", 0))
             span = now - last["t"]
             row = {
                 "minute": round((now - t0) / 60.0, 2),
-                "rss_mib": {n: round(_rss_mib(p), 1) for n, p in pids.items()},
-                "fds": {n: _fds(p) for n, p in pids.items()},
+                "rss_mib": {n: round(rss_mib(p), 1) for n, p in pids.items()},
+                "fds": {n: fds(p) for n, p in pids.items()},
                 "cpu_pct": {
                     n: round(100.0 * (c - last["cpu"].get(n, 0.0)) / span, 1)
                     for n, c in cpu.items()
@@ -208,6 +137,8 @@ def soak(
                     n: _thread_pct(ts, last["threads"].get(n, {}), span)
                     for n, ts in threads.items()
                 },
+                # what the client reading everything got through the bridge [1/s]
+                "client_msgs_per_s": round((received[0] - last["received"]) / span, 1),
                 "ticks": ticks - last["ticks"],
                 "late_ticks": late - last["late"],
                 "published": published - last["published"],
@@ -225,17 +156,18 @@ def soak(
             }
             last = {
                 "ticks": ticks, "late": late, "published": published, "answered": answered,
-                "cpu": cpu, "t": now, "steal": steal, "threads": threads,
+                "cpu": cpu, "t": now, "steal": steal, "threads": threads, "received": received[0],
             }  # fmt: skip
             rows.append(row)
             rss = " ".join(f"{row['rss_mib'].get(n, float('nan')):>10.1f}" for n in NODES)
-            fds = "/".join(str(row["fds"].get(n, "-")) for n in NODES)
+            open_fds = "/".join(str(row["fds"].get(n, "-")) for n in NODES)
             load = "/".join(f"{row['cpu_pct'].get(n, 0.0):.0f}" for n in NODES)
             print(
                 f"{row['minute']:>5.1f} {rss}   {_pct(row, 'late_ticks', 'ticks'):9.3f} %  "
                 f"{_pct(row, 'answered', 'published'):7.2f} %  {row['latency_p99_us']:6.0f}  "
-                f"{load:>18}  {fds}  {row['steal_pct']:.1f} %  "
-                f"{row['floor_late_pct']:.3f} %/{row['floor_p99_us']:.0f} us",
+                f"{load:>18}  {open_fds}  {row['steal_pct']:.1f} %  "
+                f"{row['floor_late_pct']:.3f} %/{row['floor_p99_us']:.0f} us  "
+                f"client {row['client_msgs_per_s']:.0f}/s",
                 flush=True,
             )
             print(f"{'':>5} threads [% of a core]: {_busiest(row['thread_cpu_pct'])}", flush=True)
@@ -244,6 +176,7 @@ def soak(
         stop.set()
         reader.join(timeout=5)
         client.close()
+        figures.close()
         alive = proc.poll() is None
     finally:
         if proc.poll() is None:
