@@ -44,13 +44,32 @@ def test_a_stamped_message_far_from_the_graphs_time_is_another_graphs():
     f = GraphFilter("gaaaa0001")
     assert f.keep(names.JOINT_STATES, _stamped("gaaaa0001/s1", 3 * S), 3 * S, 0.0)
     assert f.keep(names.EE_POSE, _stamped("world", 3 * S + 10), 3 * S + 10, 0.0)
-    far = 3 * S + FOREIGN_TIME_NS + 1
+    far = 3 * S + 10 + FOREIGN_TIME_NS + 1  # far from the state and the last pose
     assert not f.keep(names.EE_POSE, _stamped("world", far), far, 0.0)
     assert not f.keep(names.CLOCK, b"", 500 * S, 0.0)  # another graph's clock
     assert f.keep(names.GOAL, _stamped("world", 0), 0, 0.0)  # a user's input: any stamp
     assert f.keep(names.MARKERS, b"", None, 0.0)  # no stamp, no identity: kept
     assert f.refused == 2
     assert f.refused_by_topic == {names.EE_POSE: 1, names.CLOCK: 1}
+
+
+def test_a_reader_behind_on_the_states_keeps_its_graphs_other_topics():
+    """A recorder that has taken the states up to 3 s while its graph's clock, setpoints
+    and reports are at 5 s (its state reader is behind) keeps them: each continues its
+    topic's stream. Another graph's, far from both, is still refused."""
+    f = GraphFilter("gaaaa0001")
+    assert f.keep(names.JOINT_STATES, _stamped("gaaaa0001/s1", 3 * S), 3 * S, 0.0)
+    for k in range(1, 40):  # 0.1 s apart, up to 3.9 s ahead of the newest state taken
+        t = 3 * S + k * S // 10
+        assert f.keep(names.CLOCK, b"", t, 0.0), k
+        assert f.keep(names.SETPOINT, _stamped("", t), t, 0.0), k
+    assert not f.keep(names.CLOCK, b"", 500 * S, 0.0)  # another graph's clock
+    assert not f.keep(names.SETPOINT, _stamped("", 0), 0, 0.0)  # far from both
+    assert f.keep(names.JOINT_STATES, _stamped("gaaaa0001/s1", 6 * S), 6 * S, 0.0)
+    # behind the newest state by over a second: another graph's, whatever came before
+    assert f.keep(names.CLOCK, b"", 6 * S, 0.0)
+    assert not f.keep(names.CLOCK, b"", 4 * S, 0.0)
+    assert f.refused_by_topic == {names.CLOCK: 2, names.SETPOINT: 1}
 
 
 def test_a_recorder_starts_at_time_zero_a_bridge_waits_for_the_first_state():

@@ -5,8 +5,12 @@ namespace) read their topics by.
 * States and commands carry the graph's identity (``header.frame_id``,
   :mod:`arm_msgs_py.sources`): another graph's, or a second sender's, are refused.
 * ``/clock``, poses, task errors and reports carry none: a stamped message over
-  ``FOREIGN_TIME_NS`` from this graph's newest state is another graph's (the inputs are
-  exempt: a user may stamp a goal 0 at any time).
+  ``FOREIGN_TIME_NS`` from this graph's newest state is another graph's, unless it is ahead
+  of that state and within ``FOREIGN_TIME_NS`` of the last message kept on its own topic
+  (the inputs are exempt: a user may stamp a goal 0 at any time).  That exception is for
+  a reader behind on the states: a recorder that has taken the states only up to a second
+  ago still keeps its own graph's clock, setpoints and reports, which run ahead of them in
+  their topics' streams.
 * ``/arm/configuration`` names its graph in its text: another graph's is refused.
 
 A refusal is counted (:attr:`GraphFilter.refused`), never an error.
@@ -53,6 +57,7 @@ class GraphFilter:
         self.graph_ns = start_ns
         self.foreign = 0  # messages refused by their time or their configuration
         self.refused_by_topic: dict[str, int] = {}  # every refusal, by topic
+        self._last_kept_ns: dict[str, int] = {}  # the stamp of the last message kept, by topic
 
     @property
     def graph(self) -> str:
@@ -74,12 +79,13 @@ class GraphFilter:
             if not sources.take(header_frame_id(data), now):
                 return self._refuse(topic, by_identity=True)
         if t_ns is not None:
-            if (
-                self.graph_ns is not None
-                and topic not in _BY_TIME_EXEMPT
-                and abs(t_ns - self.graph_ns) > FOREIGN_TIME_NS
-            ):
-                return self._refuse(topic)  # far from this graph's time: another graph's
+            if self.graph_ns is not None and topic not in _BY_TIME_EXEMPT:
+                last = self._last_kept_ns.get(topic)
+                if abs(t_ns - self.graph_ns) > FOREIGN_TIME_NS and (
+                    last is None or t_ns < self.graph_ns or abs(t_ns - last) > FOREIGN_TIME_NS
+                ):
+                    return self._refuse(topic)  # far from this graph's time: another graph's
+                self._last_kept_ns[topic] = t_ns
             if topic == names.JOINT_STATES:
                 self.graph_ns = t_ns
         elif topic == names.CONFIGURATION and self.sources[names.JOINT_STATES].another_graph(graph):
