@@ -2,15 +2,16 @@
 """The soak: the q5 graph in real time at 1 kHz, recorded, with the Foxglove bridge and a
 client subscribed to every topic, for a long time (``make soak``: 30 min).
 
-    python tools/soak.py --minutes 30 [--every 60] [--json out.json]
+    python tools/soak.py --minutes 30 [--every 60] [--json out.json] [--composed]
+        [--params EXTRA.yaml ...]
 
 Every ``--every`` seconds it prints one row: the resident memory [MiB] and open file
 descriptors of every node process, and the simulator's late ticks and answered share
 over that interval (from its /diagnostics, read by a node of the soak's own), the
 messages a second the client got through the bridge, each process's busiest threads, and
 the machine's floor measured beside the graph (bench/floor.py).
-At the end: the memory growth of each node after the first row, and whether the
-per-interval figures drift (the last third against the first third).  Exit status 0
+At the end: the memory growth of each node after the first row, the last five rows
+against the first five, and the rows late beyond max(0.5 %, twice the floor beside them).  Exit status 0
 when it ran to the end with every node alive and the bag valid; the goals (growth
 under 5 %, no drift) are printed, not asserted, as make bench does.
 """
@@ -48,7 +49,12 @@ from soak_probes import (  # noqa: E402
 
 
 def soak(
-    minutes: float, every: float, bag: Path, composed: bool = False, log_path: Path | None = None
+    minutes: float,
+    every: float,
+    bag: Path,
+    composed: bool = False,
+    log_path: Path | None = None,
+    params: tuple[str, ...] = (),
 ) -> dict:
     from foxglove_client import FoxgloveClient
     from rosgraph import domain_id, free_port
@@ -66,6 +72,7 @@ def soak(
             "--realtime", "--duration", str(seconds + 30.0), "--foxglove", str(port),
             "--record", str(bag), "--timeout", str(seconds + 300.0),
             "--composed" if composed else "--separate",
+            *(arg for f in params for arg in ("--params", f)),
         ],
         env=env, stdout=log, stderr=subprocess.STDOUT,
     )  # fmt: skip
@@ -261,11 +268,18 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--composed", action="store_true", help="the controller in the simulator's loop"
     )
+    parser.add_argument(
+        "--params",
+        action="append",
+        default=[],
+        metavar="EXTRA.yaml",
+        help="parameters over the scenario's, as bringup --params (repeatable)",
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="arm-soak-") as tmp:
         bag = Path(tmp) / "bag"
         log = Path(args.json).with_suffix(".log") if args.json else None  # kept beside it
-        result = soak(args.minutes, args.every, bag, args.composed, log)
+        result = soak(args.minutes, args.every, bag, args.composed, log, tuple(args.params))
         s = summary(result)
         bag_ok = (bag / "metadata.yaml").is_file()
         s["bag_valid"] = bag_ok

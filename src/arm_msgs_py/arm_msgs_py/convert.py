@@ -16,6 +16,7 @@ from __future__ import annotations
 import array
 import math
 from collections.abc import Mapping, Sequence
+from types import SimpleNamespace
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -308,7 +309,7 @@ class MarkersFiller:
         (:func:`arm_msgs_py.cdr.marker_array_bytes`, tested), written from the point arrays
         without a ``Point`` for each (a 200-point path took 0.3 ms that way)."""
         markers = self._markers(stamp_ns, joint_positions, arrays=True)
-        return marker_array_bytes(_WithPoints(None, None, markers))
+        return marker_array_bytes(SimpleNamespace(markers=markers))
 
     def _markers(self, stamp_ns: int, joint_positions: np.ndarray, arrays: bool) -> list:
         at = np.asarray(joint_positions, dtype=float)  # (n+1, 2) planar, (n+1, 3) spatial
@@ -340,12 +341,12 @@ class MarkersFiller:
 
 class _WithPoints:
     """A marker whose ``points`` are an ``(k, 3)`` array (for the CDR writer), its other
-    fields the marker's own; or, with ``markers``, a MarkerArray of such."""
+    fields the marker's own."""
 
-    __slots__ = ("_m", "points", "markers")
+    __slots__ = ("_m", "points")
 
-    def __init__(self, marker, points, markers=None) -> None:
-        self._m, self.points, self.markers = marker, points, markers
+    def __init__(self, marker, points) -> None:
+        self._m, self.points = marker, points
 
     def __getattr__(self, name: str):
         return getattr(self._m, name)
