@@ -92,7 +92,7 @@ PROFILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"
 
 def apply_dds_defaults(env: dict | None = None) -> None:
     """Give this process (or ``env``, for the processes it starts) the arm nodes' default
-    Fast DDS profile (``dds/fastdds_local.xml``: 10 ms heartbeats on reliable writers, a shared-memory port of 4,096 messages),
+    Fast DDS profile (``dds/fastdds_local.xml``: 10 ms heartbeats on reliable writers),
     unless a profile is named already.  Call it before ``rclpy.init``."""
     env = os.environ if env is None else env
     if not any(env.get(k) for k in PROFILE_ENV) and DDS_PROFILE.is_file():
