@@ -156,7 +156,7 @@ def soak(
                 # a late minute with steal is the host's, not the loop's
                 "floor_late_pct": round(floor["late_pct"], 3),
                 "floor_p99_us": round(floor["p99_us"], 1),
-                "floor_worst_us": round(floor.get("worst_us", float("nan")), 1),
+                "floor_worst_us": round(floor["worst_us"], 1),
                 "steal_pct": round(
                     100.0 * (steal - last["steal"]) / span / (os.cpu_count() or 1), 2
                 ),

@@ -45,10 +45,15 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
+def _stat_cpu_s(stat: Path) -> float:
+    """User + system CPU time so far [s] in a /proc ``stat`` file (a process's, a thread's)."""
+    fields = stat.read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def cpu_s(pid: int) -> float:
     """User + system CPU time of a process so far [s] (/proc/PID/stat)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return _stat_cpu_s(Path(f"/proc/{pid}/stat"))
 
 
 def thread_cpu_s(pid: int) -> dict[str, float]:
@@ -59,11 +64,10 @@ def thread_cpu_s(pid: int) -> dict[str, float]:
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
             name = re.sub(r"[.\d]+$", "", (task / "comm").read_text().strip()) or "?"
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            cpu = _stat_cpu_s(task / "stat")
         except (OSError, IndexError):
             continue  # a thread that ended meanwhile
-        ticks = int(fields[11]) + int(fields[12])
-        out[name] = out.get(name, 0.0) + ticks / os.sysconf("SC_CLK_TCK")
+        out[name] = out.get(name, 0.0) + cpu
     return out
 
 
