@@ -18,7 +18,11 @@ CLIENT_MESSAGE_DATA = 0x01  # client -> server binary opcode
 
 class FoxgloveClient:
     def __init__(self, url: str, timeout: float = 60.0) -> None:
-        self.ws = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, legacy=True)
+        # no pings of its own, as a browser's WebSocket (the Foxglove app): a client whose
+        # test stops reading for a while would otherwise time out on its own unread pong
+        self.ws = connect(
+            url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, ping_interval=None, legacy=True
+        )
         self.timeout = timeout
         self.server_info: dict[str, Any] | None = None
         self.channels: dict[str, dict[str, Any]] = {}  # topic -> channel

@@ -12,7 +12,11 @@ import pytest
 
 from arm_control.control_loop import FUTURE_TOLERANCE_NS, ControlLoop
 from arm_control.controller import Controller
-from arm_control.schedule import CLOCK_DRIVEN_AFTER_STEPS, SetpointSchedule
+from arm_control.schedule import (
+    CLOCK_DRIVEN_AFTER_STEPS,
+    RESYNC_AFTER_FAR_CLOCKS,
+    SetpointSchedule,
+)
 from arm_control.setpoint_buffer import SetpointBuffer
 from arm_control.setpoints import SetpointGenerator, measured_start
 from arm_control.trajectories import Trajectory
@@ -447,6 +451,49 @@ def test_another_graphs_clock_on_the_domain_drives_nothing():
     assert out.stamps == sorted(set(out.stamps))
 
 
+def test_a_trajectory_stopped_a_while_takes_its_graphs_time_again_from_the_states():
+    """A trajectory driven by /clock that was stopped for 3 s finds every /clock over 1 s
+    from the last one it took.  It must not take them for another graph's forever (no
+    setpoint again for the rest of the run): after RESYNC_AFTER_FAR_CLOCKS of them in a
+    row it listens to the states, and their time brings the clock back."""
+    sch, out = schedule(coords=("joint1",), lookahead=4)
+    sch.state(0, Q0)
+    for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
+        sch.state(k * MS)
+    now = CLOCK_DRIVEN_AFTER_STEPS * MS
+    sch.clock(now)
+    sch.clock(now + 10 * MS)
+    assert sch.clock_driven
+    back = now + 3_000 * MS  # the clock when it runs again
+    for k in range(RESYNC_AFTER_FAR_CLOCKS - 1):
+        sch.clock(back + 10 * k * MS)
+    assert sch.clock_driven and out.stamps[-1] == now + 30 * MS  # not yet: one may be a stray
+    sch.clock(back + 10 * RESYNC_AFTER_FAR_CLOCKS * MS)
+    assert sch.wants_states and not sch.clock_driven
+    assert any("listening to the states again" in m for _, m in out.logs)
+    t = back + 300 * MS
+    sch.state(t)  # this graph's state: its setpoints again, from its own time
+    assert out.stamps[-1] == t + 4 * MS and t in out.stamps
+    sch.clock(t + 1 * MS)
+    sch.clock(t + 11 * MS)  # near the states' time: /clock drives it again
+    assert sch.clock_driven and out.stamps[-1] == t + 11 * MS + 20 * MS
+    assert out.stamps == sorted(set(out.stamps))
+
+
+def test_a_strays_clock_between_this_graphs_never_makes_it_lose_its_time():
+    sch, out = schedule(coords=("joint1",), lookahead=4)
+    sch.state(0, Q0)
+    for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
+        sch.state(k * MS)
+    now = CLOCK_DRIVEN_AFTER_STEPS * MS
+    for k in range(3 * RESYNC_AFTER_FAR_CLOCKS):
+        sch.clock(now + 10 * k * MS)  # this graph's
+        for _ in range(RESYNC_AFTER_FAR_CLOCKS - 1):
+            sch.clock(now + 9_000 * MS + k * MS)  # a stray's, as many as can be
+    assert sch.clock_driven
+    assert out.stamps[-1] == now + 10 * (3 * RESYNC_AFTER_FAR_CLOCKS - 1) * MS + 20 * MS
+
+
 def test_nothing_is_published_past_the_stop_time():
     sch, out = schedule(coords=("joint1",), stop_time=0.003)
     sch.state(0, Q0)
@@ -541,6 +588,36 @@ def test_a_lost_trajectory_is_waited_for_once_then_the_last_setpoint_is_held_at_
     assert len(out.commands) == 3
     loop.setpoint(3 * MS, joint_ref(0.1))
     assert ("info", "setpoints are back") in out.logs
+
+
+def test_states_faster_than_the_timeout_wait_it_out_once_not_each():
+    """Real time, a trajectory that stopped publishing (or fell behind): every state
+    comes 1 ms after the last, long before the 0.5 s timeout, and answers the one before
+    with what is there.  The wait runs from the first of them: after 0.5 s the states
+    are answered at once, in their own period, not each one a period late for ever."""
+    loop, out, clock = make_loop(timeout=0.5)
+    loop.setpoint(0, joint_ref(0.4))
+    loop.state(0, Q0, QD, clock_ns=0)
+    late = 0
+    for k in range(1, 800):
+        before = len(out.commands)
+        loop.state(k * MS, Q0, QD, clock_ns=k * MS)
+        late += len(out.commands) == before or out.commands[-1][0] != k * MS
+        clock.now += 0.001
+    assert loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 1
+    assert 490 <= late <= 510, late  # the first 0.5 s waited, then answered at once
+    assert [s for s, _ in out.commands] == list(range(0, 799 * MS + 1, MS))
+    for k in range(800, 810):  # a trajectory behind: old setpoints end each give-up
+        loop.setpoint((k - 500) * MS, joint_ref(0.3))
+        loop.state(k * MS, Q0, QD, clock_ns=k * MS)
+        assert out.commands[-1][0] == k * MS  # at once still
+    assert loop.counts[diag.SETPOINT_WAITS_TIMED_OUT] == 1  # one run of them: said once
+    assert sum("no setpoint for t" in m for _, m in out.logs) == 1
+    loop.setpoint(810 * MS, joint_ref(0.2))  # the trajectory is back: its own again
+    loop.state(810 * MS, Q0, QD, clock_ns=810 * MS)
+    np.testing.assert_allclose(out.commands[-1][1].result.columns()[0], 0.2 - Q0)
+    loop.state(811 * MS, Q0, QD, clock_ns=811 * MS)  # and waits for the next one again
+    assert out.commands[-1][0] == 810 * MS
 
 
 def test_lockstep_waits_for_a_setpoint_while_the_trajectory_is_there():

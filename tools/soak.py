@@ -55,6 +55,7 @@ def soak(
     composed: bool = False,
     log_path: Path | None = None,
     params: tuple[str, ...] = (),
+    stalls: tuple[tuple[str, float, float], ...] = (),
 ) -> dict:
     from foxglove_client import FoxgloveClient
     from rosgraph import domain_id, free_port
@@ -93,8 +94,13 @@ def soak(
         stop = threading.Event()
         received = [0]  # messages the client got
 
+        paused = threading.Event()  # --stall client: the client stops reading
+
         def pump() -> None:  # a client that reads everything, as Foxglove does
             while not stop.is_set():
+                if paused.is_set():
+                    time.sleep(0.05)
+                    continue
                 client.pump(0.2)
                 received[0] += len(client.messages)
                 client.messages.clear()
@@ -104,6 +110,10 @@ def soak(
         reader = threading.Thread(target=pump, daemon=True)
         reader.start()
         t0 = time.monotonic()
+        for name, at, length in stalls:  # faults injected: a reader that stops a while
+            threading.Thread(
+                target=_stall, args=(proc.pid, name, t0 + at, length, paused), daemon=True
+            ).start()
         last = {"ticks": 0, "late": 0, "published": 0, "answered": 0, "cpu": {}, "t": t0}
         last["threads"], last["received"] = {}, 0
         last["steal"] = steal_s()
@@ -196,6 +206,22 @@ def soak(
     return {"rows": rows, "alive_to_the_end": alive, "exit": proc.returncode}
 
 
+def _stall(bringup: int, name: str, at: float, length: float, paused) -> None:
+    """Stop node ``name`` (SIGSTOP, or the client's reading) for ``length`` s at ``at``."""
+    time.sleep(max(0.0, at - time.monotonic()))
+    pid = None if name == "client" else children(bringup).get(name, bringup)
+    print(f"stall: {name} stopped for {length:g} s", flush=True)
+    if pid is None:
+        paused.set()
+    else:
+        os.kill(pid, signal.SIGSTOP)
+    time.sleep(length)
+    if pid is None:
+        paused.clear()
+    else:
+        os.kill(pid, signal.SIGCONT)
+
+
 def _thread_pct(now: dict, before: dict, span: float) -> dict[str, float]:
     """The threads that used at least 1 % of a core over ``span`` [%], busiest first."""
     pct = {t: round(100.0 * (c - before.get(t, 0.0)) / span, 1) for t, c in now.items()}
@@ -275,11 +301,27 @@ def main(argv=None) -> int:
         metavar="EXTRA.yaml",
         help="parameters over the scenario's, as bringup --params (repeatable)",
     )
+    parser.add_argument(
+        "--stall",
+        action="append",
+        default=[],
+        metavar="NODE@AT:SECONDS",
+        help="stop a node (SIGSTOP) or the client for SECONDS at AT s from the start (repeatable)",
+    )
     args = parser.parse_args(argv)
+    stalls = []
+    for spec in args.stall:
+        name, _, rest = spec.partition("@")
+        at, _, length = rest.partition(":")
+        if name not in (*NODES, "client") or not at or not length:
+            parser.error(f"--stall {spec!r}: NODE@AT:SECONDS, NODE one of {NODES} or client")
+        stalls.append((name, float(at), float(length)))
     with tempfile.TemporaryDirectory(prefix="arm-soak-") as tmp:
         bag = Path(tmp) / "bag"
         log = Path(args.json).with_suffix(".log") if args.json else None  # kept beside it
-        result = soak(args.minutes, args.every, bag, args.composed, log, tuple(args.params))
+        result = soak(
+            args.minutes, args.every, bag, args.composed, log, tuple(args.params), tuple(stalls)
+        )
         s = summary(result)
         bag_ok = (bag / "metadata.yaml").is_file()
         s["bag_valid"] = bag_ok

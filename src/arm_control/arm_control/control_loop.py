@@ -19,7 +19,11 @@ transport:
   setpoints are expected, the state waits (a setpoint of its stamp, or
   :meth:`ControlLoop.watch`, resumes it) up to the buffer's timeout, then the
   latest setpoint is held at rest; with the buffer's ``while_published`` wait, as
-  long as a setpoint publisher is there (lockstep).
+  long as a setpoint publisher is there (lockstep).  With the ``timeout`` wait, the
+  time waited runs from the first state since the last one answered with its own
+  setpoint: states that come faster than the timeout, each answering the one before
+  with what is there, do not wait out a new timeout each (every state a period late,
+  for a trajectory that fell behind or stopped, forever).
 * The answer is :meth:`Controller.update`'s torque (always finite), handed to
   :meth:`LoopOutputs.command`; the loop counts ticks, fallbacks, torque-limited
   ticks and barrier ticks for the diagnostics.
@@ -105,6 +109,9 @@ class ControlLoop:
         self._answer: tuple[int, np.ndarray] | None = None  # the last state's stamp, torque
         self.levels_cut: list[str] = []  # the levels the torque limits cut last, with scales
         self.disturbance: np.ndarray | None = None
+        # the wall time the first state came since the last answered with its own setpoint
+        self._missing_since: float | None = None
+        self._missing_said = False  # its timeout was counted and said
 
     # ------------------------------------------------------------------ inputs
     def state(self, stamp_ns: int, q, qd, clock_ns: int | None = None) -> str | None:
@@ -195,8 +202,11 @@ class ControlLoop:
     # ------------------------------------------------------------------ control
     def _process(self, give_up: bool = False) -> None:
         stamp_ns, t, q, qd, arrived = self.pending
+        since = arrived
+        if self._missing_since is not None and self.setpoints.wait == "timeout":
+            since = self._missing_since  # module doc: one timeout for a run of them
         found = self.setpoints.lookup(
-            stamp_ns, self.clock() - arrived, expected=self.expected(), give_up=give_up
+            stamp_ns, self.clock() - since, expected=self.expected(), give_up=give_up
         )
         if found.wait:
             if found.overdue:
@@ -207,7 +217,10 @@ class ControlLoop:
                     "while_published)",
                 )
             return  # the watch or the setpoint itself resumes
-        if found.timed_out:
+        if found.timed_out and not self._missing_said:
+            # (once a run of states without their own: a trajectory behind them sends
+            # setpoints that end each give-up, and each would say it again)
+            self._missing_said = True
             self.counts[diag.SETPOINT_WAITS_TIMED_OUT] += 1
             why = (
                 "the setpoint publisher is gone"
@@ -220,6 +233,11 @@ class ControlLoop:
                 "measured pose) until setpoints come again",
             )
         self.pending = None
+        if found.exact:
+            self._missing_since = None
+            self._missing_said = False
+        elif self._missing_since is None:
+            self._missing_since = arrived
         out = self.controller.update(t, q, qd, found.reference)  # finite: see update
         counts = self.counts
         tick = counts[diag.TICKS]

@@ -18,6 +18,11 @@ and what the offline runner drives through its in-memory transport:
   tops up on /clock instead (:attr:`SetpointSchedule.clock_driven`: the node then
   stops listening to states).  The interval is the smallest seen: a /clock
   message it was too busy to take never makes it publish further ahead.
+* **A /clock far from this graph's time** (``FOREIGN_CLOCK_NS``) is another graph's and
+  drives nothing.  But a trajectory that was itself stopped a while (a stalled process,
+  a machine that froze it) finds every /clock far from the last one it took: after
+  ``RESYNC_AFTER_FAR_CLOCKS`` of them in a row it listens to the states again, which
+  say which graph they are of, takes this graph's time from them, and so its clock.
 * **A reader that matched late.**  :meth:`SetpointSchedule.republish` sends the
   setpoints from the last state heard to the newest published again: the node calls
   it when its writer matches another reader, which a volatile reader needs (it gets
@@ -43,6 +48,7 @@ from arm_msgs_py.reference import Reference
 __all__ = [
     "CLOCK_DRIVEN_AFTER_STEPS",
     "CLOCK_DRIVEN_MAX_TICKS",
+    "RESYNC_AFTER_FAR_CLOCKS",
     "ScheduleOutputs",
     "SetpointSchedule",
 ]
@@ -53,6 +59,9 @@ CLOCK_DRIVEN_AFTER_STEPS = 20  # states seen (for the period) before it is drive
 # is another graph's (/clock has no header to carry the graph's identity): a stray
 # simulator's clock must not drive the setpoints
 FOREIGN_CLOCK_NS = 1_000_000_000
+# this many /clock messages in a row far from this graph's last one: this graph's time moved
+# on while the trajectory did not take it (it was stopped); the states tell it again
+RESYNC_AFTER_FAR_CLOCKS = 20
 
 
 class ScheduleOutputs(Protocol):
@@ -94,6 +103,7 @@ class SetpointSchedule:
         self.published_ns = -1
         self.last_clock_ns: int | None = None
         self.clock_interval: int | None = None
+        self.far_clocks = 0  # /clock messages in a row far from this graph's time
 
     @property
     def started(self) -> bool:
@@ -139,7 +149,12 @@ class SetpointSchedule:
         if ref is None or abs(now_ns - ref) > self._foreign_clock_ns():
             # before this graph's first state nothing tells whose it is; after, one far
             # from this graph's time is another graph's clock on the domain
+            if self.clock_driven:
+                self.far_clocks += 1
+                if self.far_clocks >= RESYNC_AFTER_FAR_CLOCKS:
+                    self._resync(now_ns, ref)
             return
+        self.far_clocks = 0
         last, self.last_clock_ns = self.last_clock_ns, now_ns
         dt = self.dt_ns
         if not self.started or dt is None or last is None or now_ns <= last:
@@ -229,6 +244,21 @@ class SetpointSchedule:
         while k <= stamp_ns + dt_ns * self.lookahead and not self.stopped:
             self._publish(k)
             k += dt_ns
+
+    def _resync(self, now_ns: int, ref: int) -> None:
+        """Every /clock lately was far from the last one taken: listen to the states again
+        (module doc); the next /clock near their time drives the schedule again."""
+        self.out.log(
+            "warning",
+            f"{self.far_clocks} /clock messages in a row over "
+            f"{self._foreign_clock_ns() / 1e9:g} s from this graph's last one "
+            f"(t = {ref / 1e9:.3f} s; the newest t = {now_ns / 1e9:.3f} s): its time moved "
+            "on while the trajectory did not take it, or another graph's clock is all that "
+            "comes; listening to the states again for this graph's time",
+        )
+        self.clock_driven = False
+        self.last_clock_ns = None
+        self.far_clocks = 0
 
     def _foreign_clock_ns(self) -> int:
         """How far [ns] a /clock may be from this graph's last one (its states' before):

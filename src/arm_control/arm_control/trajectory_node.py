@@ -280,6 +280,17 @@ class TrajectoryNode(Node):
         self._readers = readers
         if not self._listening and readers > 0:
             self._listening = True
+            self._after_event()
+
+    def _after_event(self) -> None:
+        """Listen to the states while the schedule wants them: drop the subscription once
+        /clock drives the schedule, take it again when /clock no longer can (the
+        schedule lost this graph's time)."""
+        wants = self.schedule.wants_states
+        if self.state_sub is not None and not wants:
+            self.destroy_subscription(self.state_sub)
+            self.state_sub = None
+        elif self.state_sub is None and wants and self._listening:
             self.state_sub = self.create_subscription(
                 JointState,
                 names.local(names.JOINT_STATES),
@@ -287,12 +298,6 @@ class TrajectoryNode(Node):
                 CONTROL_QOS,
                 raw=True,
             )
-
-    def _after_event(self) -> None:
-        """Drop the states' subscription once /clock drives the schedule."""
-        if self.state_sub is not None and not self.schedule.wants_states:
-            self.destroy_subscription(self.state_sub)
-            self.state_sub = None
 
 
 class _Discard:
