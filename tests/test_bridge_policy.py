@@ -119,3 +119,20 @@ def test_a_namespaced_nodes_parameters_are_writable_as_the_nodes_are():
     assert p.parameter_refusal("left/controller.kp") is None
     assert p.parameter_refusal("lab/left/trajectory.goal_speed") is None
     assert "read-only" in p.parameter_refusal("left/simulator.mode")
+
+
+def test_the_bridge_reads_only_latched_state_reliably():
+    """The loop's topics are offered transient local (for a recorder that matched late),
+    but a viewer drained at its max_rate reads them best effort: as a reliable reader it
+    was repaired in bursts that overflowed its port again, a storm that never ended."""
+    from arm_msgs_py import names
+    from arm_msgs_py.qos import TOPIC_QOS, viewer_reads_latched
+
+    for topic in (names.JOINT_STATES, names.SETPOINT, names.COMMANDS, names.TASK_ERRORS):
+        assert TOPIC_QOS[topic].durability == "transient_local"
+        assert not viewer_reads_latched(topic, True)
+        assert not viewer_reads_latched("/left" + topic, True)  # in a namespace too
+    for topic in (names.CONFIGURATION, names.ROBOT_DESCRIPTION):
+        assert viewer_reads_latched(topic, True) and viewer_reads_latched("/right" + topic, True)
+        assert not viewer_reads_latched(topic, False)  # it would match no volatile writer
+    assert viewer_reads_latched("/tf_static", True) and not viewer_reads_latched("/tf", False)

@@ -451,11 +451,8 @@ def test_another_graphs_clock_on_the_domain_drives_nothing():
     assert out.stamps == sorted(set(out.stamps))
 
 
-def test_a_trajectory_stopped_a_while_takes_its_graphs_time_again_from_the_states():
-    """A trajectory driven by /clock that was stopped for 3 s finds every /clock over 1 s
-    from the last one it took.  It must not take them for another graph's forever (no
-    setpoint again for the rest of the run): after RESYNC_AFTER_FAR_CLOCKS of them in a
-    row it listens to the states, and their time brings the clock back."""
+def clock_driven():
+    """A schedule driven by /clock every 10 periods from ``now`` (states before it)."""
     sch, out = schedule(coords=("joint1",), lookahead=4)
     sch.state(0, Q0)
     for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
@@ -464,6 +461,15 @@ def test_a_trajectory_stopped_a_while_takes_its_graphs_time_again_from_the_state
     sch.clock(now)
     sch.clock(now + 10 * MS)
     assert sch.clock_driven
+    return sch, out, now
+
+
+def test_a_trajectory_stopped_a_while_takes_its_graphs_time_again_from_the_states():
+    """A trajectory driven by /clock that was stopped for 3 s finds every /clock over 1 s
+    from the last one it took.  It must not take them for another graph's forever (no
+    setpoint again for the rest of the run): after RESYNC_AFTER_FAR_CLOCKS of them in a
+    row it listens to the states, and their time brings the clock back."""
+    sch, out, now = clock_driven()
     back = now + 3_000 * MS  # the clock when it runs again
     for k in range(RESYNC_AFTER_FAR_CLOCKS - 1):
         sch.clock(back + 10 * k * MS)
@@ -481,12 +487,8 @@ def test_a_trajectory_stopped_a_while_takes_its_graphs_time_again_from_the_state
 
 
 def test_a_strays_clock_between_this_graphs_never_makes_it_lose_its_time():
-    sch, out = schedule(coords=("joint1",), lookahead=4)
-    sch.state(0, Q0)
-    for k in range(1, CLOCK_DRIVEN_AFTER_STEPS + 1):
-        sch.state(k * MS)
-    now = CLOCK_DRIVEN_AFTER_STEPS * MS
-    for k in range(3 * RESYNC_AFTER_FAR_CLOCKS):
+    sch, out, now = clock_driven()
+    for k in range(2, 3 * RESYNC_AFTER_FAR_CLOCKS):
         sch.clock(now + 10 * k * MS)  # this graph's
         for _ in range(RESYNC_AFTER_FAR_CLOCKS - 1):
             sch.clock(now + 9_000 * MS + k * MS)  # a stray's, as many as can be

@@ -24,10 +24,12 @@ __all__ = [
     "CONTROL",
     "CONTROL_WRITER",
     "GOAL",
+    "LATCHED_TOPICS",
     "LATEST",
     "TOPIC_QOS",
     "VIEW",
     "QosSpec",
+    "viewer_reads_latched",
 ]
 
 
@@ -86,3 +88,25 @@ TOPIC_QOS: dict[str, QosSpec] = {
     names.CONFIGURATION: CONFIGURATION,
     names.ROBOT_DESCRIPTION: DESCRIPTION,  # latched, as robot_state_publisher does
 }
+
+# the graph's topics whose newest message is state that a late joiner needs, as
+# robot_state_publisher latches its URDF: a viewer reads them reliable and transient local
+LATCHED_TOPICS = frozenset({names.CONFIGURATION, names.ROBOT_DESCRIPTION})
+
+
+def viewer_reads_latched(topic: str, every_publisher_transient_local: bool) -> bool:
+    """Whether a viewer that takes the newest message now and then (the Foxglove bridge, at
+    its ``max_rate``) reads ``topic`` (a full name, in any namespace) reliable and
+    transient local (only where every publisher offers it: a transient local reader
+    matches no volatile writer).  The graph's own topics: only :data:`LATCHED_TOPICS`.  The loop's are
+    transient local for a recorder that matched late, and a viewer reads them best effort:
+    a reliable reader of a 1 kHz topic that misses some (its shared-memory port overflowed
+    while it was descheduled) is repaired in bursts of up to the writer's 1,000-sample
+    history, which overflow its port again; in the composed soak that storm never ended,
+    the trajectory's sender at 15 % of a core repairing setpoints the bridge never relays
+    (docs/reliability.md).  Another topic: latched when every publisher offers transient
+    local, as foxglove_bridge does."""
+    _, graph_topic = names.split_namespace(topic)
+    if graph_topic is not None and graph_topic not in LATCHED_TOPICS:
+        return False
+    return every_publisher_transient_local

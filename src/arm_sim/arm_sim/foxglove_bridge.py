@@ -60,6 +60,7 @@ from rosbags.typesys import Stores, get_typestore
 from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.parse import MessageError
+from arm_msgs_py.qos import viewer_reads_latched
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.sources import SHARED_DEPTH
 from arm_msgs_py.spin import run_nodes
@@ -237,11 +238,14 @@ class FoxgloveBridge(Node):
         )
 
     def _qos_for(self, topic: str) -> QoSProfile:
-        """Best effort, volatile (transient local where every publisher is), depth 1 at a
-        capped rate or enough for every message between two takes."""
+        """Best effort, volatile (reliable and transient local for a latched topic:
+        :func:`arm_msgs_py.qos.viewer_reads_latched`), depth 1 at a capped rate or enough
+        for every message between two takes."""
         infos = self.get_publishers_info_by_topic(topic)
-        latched = bool(infos) and all(
-            i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+        latched = viewer_reads_latched(
+            topic,
+            bool(infos)
+            and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos),
         )
         depth = SHARED_DEPTH if topic in self.shared else 1  # (one history for all writers)
         return QoSProfile(
