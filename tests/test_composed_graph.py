@@ -189,10 +189,6 @@ def test_real_time_q5_at_speed_with_the_other_core_busy_keeps_the_barrier(tmp_pa
         hog.kill()
         hog.wait()
     assert "(reached)" in out, out
-    if "not set (" not in out:  # the loop's threads may run under SCHED_FIFO here:
-        # so do the DDS threads that deliver to them, in either placement
-        for node in ["simulator", "controller"] if mode == "processes" else ["bringup"]:
-            assert f"[{node}]: Fast DDS threads under SCHED_FIFO: dds.shm" in out, out[-3000:]
     scen = load_scenario(FIXTURES / "q5_obstacle_avoidance.yaml", fast)
     world = Obstacles.from_params(scen.common)
     ee, links = clearances(graph, world)

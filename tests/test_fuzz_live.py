@@ -69,7 +69,7 @@ def graph(tmp_path_factory):
     port = free_port()
     proc = Proc(
         "ros2", "run", "arm_bringup", "bringup", str(FIXTURES / "q5_obstacle_avoidance.yaml"),
-        "--separate", "--realtime", "--duration", "90", "--foxglove", str(port),
+        "--separate", "--realtime", "--duration", "900", "--foxglove", str(port),
         "--record", str(tmp / "bag"),
         log=tmp / "bringup.log",
     )  # fmt: skip
