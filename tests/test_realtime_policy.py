@@ -4,6 +4,7 @@ the scenario, a params file, or ``ros2 run ... -p mode:=realtime``."""
 from __future__ import annotations
 
 import sys
+import time
 
 import pytest
 
@@ -157,37 +158,25 @@ def test_bringup_runs_composed_unless_told_and_takes_one_placement():
 
 
 @pytest.mark.ros
-def test_a_separate_real_time_simulator_and_controller_promote_their_dds_receive_threads(
-    tmp_path,
-):
+def test_only_the_composed_process_promotes_its_dds_threads(tmp_path):
     """The loop's two ends as processes of their own (``ros2 run``, --separate): each
-    executor runs under SCHED_FIFO, and so do the Fast DDS threads that deliver to it, as
-    in the composed process; the trajectory's stay at normal priority.  Read from /proc:
-    each thread's scheduling policy and priority."""
+    executor runs under SCHED_FIFO, but their Fast DDS threads stay at normal priority (with
+    the receive threads promoted there the recorder fell behind and every writer repaired
+    it: docs/realtime.md).  Read from /proc: each thread's scheduling policy."""
     rt = ["--ros-args", "--params-file", str(Q4), "-p", "mode:=realtime"]
     sim = Proc("ros2", "run", "arm_sim", "simulator", *rt, log=tmp_path / "sim.log")
     ctl = Proc(
         "ros2", "run", "arm_control", "controller", "--ros-args", "--params-file", str(Q4),
         "-p", "realtime_priority:=49", log=tmp_path / "ctl.log",
     )  # fmt: skip
-    traj = Proc("ros2", "run", "arm_control", "trajectory", *rt[:3], log=tmp_path / "tr.log")
     try:
-        said = "Fast DDS threads under SCHED_FIFO: dds.shm"
-        refused = "not set ("
+        assert sim.wait_for("waiting for", 60), sim.text()[-2000:]
+        time.sleep(2.0)  # past DdsThreads.PERIOD_S, were it polled
         for p in (sim, ctl):
-            assert p.wait_for(said, 60) or refused in p.text(), p.text()[-2000:]
-        if refused in sim.text():
-            return  # no permission for SCHED_FIFO here: nothing to promote, as it says
-        for p in (sim, ctl, traj):
             assert p.p.poll() is None, p.text()[-2000:]
-            prio = fifo_priority(p.p.pid)  # the main thread's: the executor's
             threads = thread_names(f"/proc/{p.p.pid}/task").items()
             got = {f"{n}/{t}": fifo_priority(t) for t, n in threads if n.startswith("dds.")}
-            if p is traj:  # no executor priority: nothing promoted
-                assert prio == 0 and not any(got.values()), got
-                continue
-            assert prio > 0
-            assert any(n.startswith("dds.shm.") and v == prio for n, v in got.items()), got
-            assert not any(v for n, v in got.items() if n.startswith(("dds.asyn", "dds.ev"))), got
+            assert got and not any(got.values()), got
+            assert "Fast DDS threads under SCHED_FIFO" not in p.text()
     finally:
-        stop_all(sim, ctl, traj)
+        stop_all(sim, ctl)

@@ -138,14 +138,10 @@ def run_nodes(
         executor = make_executor(executor_kind)
         for node in nodes:
             executor.add_node(node)
-        # a real-time simulator's or controller's executor: the DDS threads that deliver
-        # to it run at its priority too (DdsFollower)
-        dds = DdsFollower(nodes[0].get_logger()) if apply_executor_priority(nodes) else None
+        apply_executor_priority(nodes)
         guard = CallbackGuard(nodes[0].get_logger() if nodes else None)
         while rclpy.ok() and not flag.stop and not (until is not None and until()):
             guard.spin_once(executor, 0.05)
-            if dds is not None:
-                dds.poll()
         status = stop_nodes(executor, nodes, destroy=False)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -172,14 +168,14 @@ def apply_executor_priority(nodes: Sequence[Node]) -> int:
 
 
 class DdsFollower:
-    """:class:`arm_msgs_py.realtime.DdsThreads` polled from the executor's loop of a
-    process whose executor runs under SCHED_FIFO (bringup composed or in-process, a
-    separate real-time simulator or controller): Fast DDS's receive threads get the
-    executor thread's priority, as they appear; says once which, and once why not.
-    Their senders stay at normal priority (DdsThreads), and so does every thread of the
-    trajectory, the recorder and the bridge: with the senders of the simulator, the
-    controller and the trajectory under SCHED_FIFO too, the loop took both cores and the
-    recorder and the bridge starved (a soak's diagnostics stopped)."""
+    """:class:`arm_msgs_py.realtime.DdsThreads` polled from the executor's loop of the
+    process that runs the loop (bringup composed, or in-process): Fast DDS's receive
+    threads get the executor thread's SCHED_FIFO priority (none if it has none), as they
+    appear; says once which, and once why not.  Not in a process of a separate node: with
+    every DDS thread of the simulator, the controller and the trajectory under SCHED_FIFO
+    the loop took both cores and the recorder and the bridge starved (a soak's
+    diagnostics stopped); with the simulator's and the controller's receive threads only,
+    the recorder fell behind and every writer repaired it (docs/realtime.md)."""
 
     def __init__(self, logger) -> None:
         from arm_msgs_py.realtime import DdsThreads
