@@ -213,6 +213,39 @@ def test_foxglove_parsers_decode_every_message(q5_bag):
         assert ch["qos"], topic
 
 
+def test_a_recorder_says_how_many_states_its_bag_misses(tmp_path, ros_node):
+    """States published with a gap of 250 ticks (what a recorder that fell behind by more
+    than the writers keep would miss): the bag holds the others and the recorder says
+    that 250 of 500 are missing."""
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+
+    from arm_msgs_py.ros_qos import profile
+
+    bag = tmp_path / "bag"
+    rec = recorder(tmp_path, bag)
+    pub = ros_node.create_publisher(
+        JointState, names.JOINT_STATES, profile(TOPIC_QOS[names.JOINT_STATES])
+    )
+    try:
+        assert rec.wait_for("recording", timeout=60), rec.text()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and pub.get_subscription_count() == 0:
+            spin_for(ros_node, 0.05)
+        assert pub.get_subscription_count() == 1, rec.text()
+        msg = JointState(name=["joint1"], position=[0.0], velocity=[0.0], effort=[0.0])
+        sent = [k for k in range(500) if not 100 <= k < 350]
+        for k in sent:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+            pub.publish(msg)
+        assert pub.wait_for_all_acked(Duration(seconds=30)), rec.text()
+    finally:
+        code = rec.stop(signal.SIGINT)
+    assert code == 0, rec.text()
+    assert read_all(bag)["/joint_states"] == len(sent)
+    assert "250 of 500 states missing from /joint_states" in rec.text(), rec.text()
+
+
 def _realtime_graph(tmp_path, bag):
     scen = str(FIXTURES / "q5_obstacle_avoidance.yaml")
     ctrl = scenario_node("arm_control", "controller", tmp_path, scen)

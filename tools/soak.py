@@ -284,6 +284,26 @@ def summary(result: dict) -> dict:
     return out
 
 
+def bag_gaps(t_s, largest: int = 5) -> dict:
+    """The bag's states, how many of the tick grid between its first and last are missing,
+    and where the largest gaps are ([sim time s, states missing])."""
+    import numpy as np
+
+    ns = np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64)
+    out = {"bag_states": int(ns.size), "bag_states_missing": 0, "bag_largest_gaps": []}
+    steps = np.diff(ns)
+    if not (steps > 0).any():
+        return out
+    step = int(steps[steps > 0].min())
+    lost = np.maximum(np.round(steps / step).astype(np.int64) - 1, 0)
+    out["bag_states_missing"] = int(lost.sum())
+    worst = np.argsort(lost)[::-1][:largest]
+    out["bag_largest_gaps"] = [
+        [round(float(t_s[i]), 3), int(lost[i])] for i in worst if lost[i] > 0
+    ]
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=30.0)
@@ -328,7 +348,7 @@ def main(argv=None) -> int:
         if bag_ok:
             from arm_control.bagdata import read_bag
 
-            s["bag_states"] = int(read_bag(bag).t.size)
+            s.update(bag_gaps(read_bag(bag).t))
     print(json.dumps(s, indent=2))
     growth = s.get("rss_growth_pct_after_first_sample", {})
     print(

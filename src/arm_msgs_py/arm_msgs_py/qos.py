@@ -43,13 +43,16 @@ class QosSpec(NamedTuple):
     durability: str = "volatile"
 
 
-# a reliable writer keeps this many samples for a reader that has not acknowledged them:
-# 1 s at 1 kHz, so that a recorder a moment behind (on a busy machine) loses nothing
+# the nodes' own reliable readers of the control topics
 CONTROL = QosSpec("keep_last", 1000)
-# what the control topics are published with: the same history, offered to late joiners
-# (transient local): a recorder whose reader matched after the first messages still gets
-# them; the nodes' own readers stay volatile (a node restarted mid-run wants the present)
-CONTROL_WRITER = QosSpec("keep_last", 1000, "reliable", "transient_local")
+# what the control topics are published with: a reliable writer keeps this many samples
+# for a reader that has not acknowledged them, 5 s at 1 kHz, so that a recorder that falls
+# behind on a busy machine still gets every one (with 1 s, the recorder of a 3-minute
+# processes soak missed 5 % of the states; with 5 s, none: docs/reliability.md); offered
+# to late joiners (transient local): a recorder whose reader matched after the first
+# messages still gets them; the nodes' own readers stay volatile (a node restarted mid-run
+# wants the present)
+CONTROL_WRITER = QosSpec("keep_last", 5000, "reliable", "transient_local")
 # for a subscriber that acts on the newest message only: in lockstep only one is in flight,
 # and in real-time mode a controller that falls behind skips to the newest state
 LATEST = QosSpec("keep_last", 1)
@@ -101,8 +104,7 @@ def viewer_reads_latched(topic: str, every_publisher_transient_local: bool) -> b
     matches no volatile writer).  The graph's own topics: only :data:`LATCHED_TOPICS`.  The loop's are
     transient local for a recorder that matched late, and a viewer reads them best effort:
     a reliable reader of a 1 kHz topic that misses some (its shared-memory port overflowed
-    while it was descheduled) is repaired in bursts of up to the writer's 1,000-sample
-    history, which overflow its port again; in the composed soak that storm never ended,
+    while it was descheduled) is repaired in bursts of up to the writer's history (then 1,000 samples), which overflow its port again; in the composed soak that storm never ended,
     the trajectory's sender at 15 % of a core repairing setpoints the bridge never relays
     (docs/reliability.md).  Another topic: latched when every publisher offers transient
     local, as foxglove_bridge does."""

@@ -42,7 +42,7 @@ from arm_msgs_py import names
 from arm_msgs_py.cdr import header_stamp_ns
 from arm_msgs_py.graph_filter import GraphFilter, configuration_stamp
 from arm_msgs_py.parse import MessageError
-from arm_msgs_py.qos import TOPIC_QOS
+from arm_msgs_py.qos import CONTROL_WRITER, TOPIC_QOS
 from arm_msgs_py.ros_params import declare_specs
 from arm_msgs_py.spin import run_nodes
 from arm_sim.bagtools import main as recover_main
@@ -51,6 +51,7 @@ from arm_sim.msgtypes import message_class, starts_with_stamp
 from arm_sim.recorder_params import RECORDER
 from arm_sim.recording_start import RecordingStart
 from arm_sim.scenario import load_scenario
+from arm_sim.stamp_gaps import StampGaps
 
 __all__ = ["RECORD_QOS", "RecorderNode", "main"]
 
@@ -117,6 +118,7 @@ class RecorderNode(Node):
         # a bag holds one graph: another's messages (a stray simulator on the domain) are
         # counted, not recorded (arm_msgs_py.graph_filter)
         self.filter = GraphFilter(p.graph_id)
+        self.gaps = StampGaps()  # the states the bag misses (said when it is finished)
         self.start = RecordingStart(p.wait_for_publishers)
         self.subs = {}
         for topic in topics:
@@ -192,6 +194,8 @@ class RecorderNode(Node):
             return
         if stamped and topic != names.DIAGNOSTICS:
             self.last_ns = max(self.last_ns, t)
+            if topic == names.JOINT_STATES:
+                self.gaps.add(t)
         try:
             self.writer.write(self.connections[topic], t, data)
         except OSError as exc:
@@ -245,6 +249,15 @@ class RecorderNode(Node):
                     else ""
                 )
             )
+            if missing := self.gaps.missing:
+                self.get_logger().warning(
+                    f"{self.path}: {missing} of {self.gaps.expected} states missing from "
+                    f"{names.JOINT_STATES} (gaps in its stamps): the recorder fell behind by "
+                    f"more than the writers keep for it ({CONTROL_WRITER.depth} samples a "
+                    f"topic), or the simulator dropped publishing batches (its /diagnostics "
+                    f"count them); on a busy machine compose the loop (bringup --composed), "
+                    f"give the graph more CPU or record fewer topics (-p topics:=[...])"
+                )
 
     def destroy_node(self) -> None:
         try:
