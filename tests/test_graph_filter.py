@@ -66,10 +66,30 @@ def test_a_reader_behind_on_the_states_keeps_its_graphs_other_topics():
     assert not f.keep(names.CLOCK, b"", 500 * S, 0.0)  # another graph's clock
     assert not f.keep(names.SETPOINT, _stamped("", 0), 0, 0.0)  # far from both
     assert f.keep(names.JOINT_STATES, _stamped("gaaaa0001/s1", 6 * S), 6 * S, 0.0)
-    # behind the newest state by over a second: another graph's, whatever came before
+    # behind the newest state by over a second and before its topic's last: another's
     assert f.keep(names.CLOCK, b"", 6 * S, 0.0)
     assert not f.keep(names.CLOCK, b"", 4 * S, 0.0)
     assert f.refused_by_topic == {names.CLOCK: 2, names.SETPOINT: 1}
+
+
+def test_a_reader_behind_on_the_reports_keeps_them():
+    """A recorder that has taken the states up to 10 s while its graph's poses and task
+    errors come in up to 3 s behind (their writer repairing them) keeps them: each
+    continues its topic's stream forward. A pose that steps back, or one far ahead of its
+    stream and of the states, is another graph's."""
+    f = GraphFilter("gaaaa0001")
+    assert f.keep(names.JOINT_STATES, _stamped("gaaaa0001/s1", 7 * S), 7 * S, 0.0)
+    assert f.keep(names.EE_POSE, _stamped("world", 7 * S), 7 * S, 0.0)
+    assert f.keep(names.TASK_ERRORS, _stamped("", 7 * S), 7 * S, 0.0)
+    assert f.keep(names.JOINT_STATES, _stamped("gaaaa0001/s1", 10 * S), 10 * S, 0.0)
+    for k in range(1, 30):  # 0.1 s apart, 2.9-0.1 s behind the newest state taken
+        t = 7 * S + k * S // 10
+        assert f.keep(names.EE_POSE, _stamped("world", t), t, 0.0), k
+        assert f.keep(names.TASK_ERRORS, _stamped("", t), t, 0.0), k
+    back = 7 * S + 5 * S // 10  # behind its topic's last kept, far behind the state
+    assert not f.keep(names.EE_POSE, _stamped("world", back), back, 0.0)
+    assert not f.keep(names.EE_POSE, _stamped("world", 30 * S), 30 * S, 0.0)
+    assert f.refused_by_topic == {names.EE_POSE: 2}
 
 
 def test_a_recorder_starts_at_time_zero_a_bridge_waits_for_the_first_state():

@@ -5,12 +5,13 @@ namespace) read their topics by.
 * States and commands carry the graph's identity (``header.frame_id``,
   :mod:`arm_msgs_py.sources`): another graph's, or a second sender's, are refused.
 * ``/clock``, poses, task errors and reports carry none: a stamped message over
-  ``FOREIGN_TIME_NS`` from this graph's newest state is another graph's, unless it is ahead
-  of that state and within ``FOREIGN_TIME_NS`` of the last message kept on its own topic
-  (the inputs are exempt: a user may stamp a goal 0 at any time).  That exception is for
-  a reader behind on the states: a recorder that has taken the states only up to a second
-  ago still keeps its own graph's clock, setpoints and reports, which run ahead of them in
-  their topics' streams.
+  ``FOREIGN_TIME_NS`` from this graph's newest state is another graph's, unless it
+  continues its own topic's stream: not before the last message kept there, and within
+  ``FOREIGN_TIME_NS`` after it (the inputs are exempt: a user may stamp a goal 0 at any
+  time).  That exception is for a reader whose topics are taken at different paces: a
+  recorder behind on the states still keeps its own graph's clock and setpoints, which run
+  ahead of them, and a recorder behind on the controller's poses and task errors (their
+  writer repairing them, processes on a busy machine) still keeps those, which run behind.
 * ``/arm/configuration`` names its graph in its text: another graph's is refused.
 
 A refusal is counted (:attr:`GraphFilter.refused`), never an error.
@@ -82,7 +83,7 @@ class GraphFilter:
             if self.graph_ns is not None and topic not in _BY_TIME_EXEMPT:
                 last = self._last_kept_ns.get(topic)
                 if abs(t_ns - self.graph_ns) > FOREIGN_TIME_NS and (
-                    last is None or t_ns < self.graph_ns or abs(t_ns - last) > FOREIGN_TIME_NS
+                    last is None or not 0 <= t_ns - last <= FOREIGN_TIME_NS
                 ):
                     return self._refuse(topic)  # far from this graph's time: another graph's
                 self._last_kept_ns[topic] = t_ns
