@@ -9,6 +9,7 @@ import pytest
 from arm_msgs_py.cdr import header_frame_id
 from arm_msgs_py.paramspec import ParamError
 from arm_msgs_py.sources import (
+    NAME_WAIT_S,
     TAKEOVER_MESSAGES,
     TAKEOVER_S,
     GraphSources,
@@ -27,6 +28,22 @@ def test_a_reader_takes_its_graph_and_refuses_and_names_another_once():
     assert "another graph (bbbb0002, from /simulator (pid 7 on host))" in line
     assert "serves graph aaaa0001" in line
     assert g.take("", 0.3)  # no identity (a tool): taken as before
+
+
+def test_a_sender_is_named_once_its_node_is_known_or_after_a_wait():
+    """A stray's states can come before its latched configuration (which names its node,
+    pid and host): the reader holds the line back until it knows the sender, or until it
+    has refused it for NAME_WAIT_S (then it names what it can)."""
+    g = GraphSources("/joint_states", "the simulator", "aaaa0001")
+    known: set[str] = set()
+    assert g.take("aaaa0001/s1", 0.0)
+    assert not g.take("bbbb0002/s9", 1.0) and not g.take("cccc0003/s8", 1.0)
+    assert g.untold(known.__contains__, 1.5) == []  # neither is known yet
+    known.add("bbbb0002/s9")  # its configuration came in
+    assert g.untold(known.__contains__, 1.6) == [("bbbb0002/s9", True)]
+    assert g.untold(known.__contains__, 1.0 + NAME_WAIT_S - 0.01) == []
+    assert g.untold(known.__contains__, 1.0 + NAME_WAIT_S) == [("cccc0003/s8", True)]
+    assert g.untold(known.__contains__, 9.0) == []  # each once
 
 
 def test_without_an_identity_the_first_graph_heard_is_its_own():

@@ -132,21 +132,22 @@ class DdsStates(StatePath):
         if self.sub is not None:
             sources = self.simulators
             self.publishers = self.sub.get_publisher_count()
-            for sender, foreign in sources.untold():
+            # named by its configuration (node, pid, host) when that has come in time
+            for sender, foreign in sources.untold(self.senders.__contains__, time.monotonic()):
                 who = self.senders.get(sender) or "one of " + ", ".join(
                     publisher_nodes(node, names.JOINT_STATES)
                 )
                 node.get_logger().warning(sources.refusal_line(sender, foreign, who))
-                if self.depth < SHARED_DEPTH:
-                    # one history for every writer of the topic: in a reader one deep,
-                    # another sender's states would push this graph's out before they
-                    # are taken
-                    node.get_logger().info(
-                        f"{names.JOINT_STATES} is shared with another sender: its reader "
-                        f"keeps {SHARED_DEPTH} states instead of {self.depth}"
-                    )
-                    node.destroy_subscription(self.sub)
-                    self._listen(SHARED_DEPTH)
+            if sources.heard and self.depth < SHARED_DEPTH:
+                # one history for every writer of the topic: in a reader one deep,
+                # another sender's states would push this graph's out before they
+                # are taken
+                node.get_logger().info(
+                    f"{names.JOINT_STATES} is shared with another sender: its reader "
+                    f"keeps {SHARED_DEPTH} states instead of {self.depth}"
+                )
+                node.destroy_subscription(self.sub)
+                self._listen(SHARED_DEPTH)
         if (
             self.sub is None
             and node.pub_cmd.get_subscription_count() > 0

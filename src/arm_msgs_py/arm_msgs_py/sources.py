@@ -28,6 +28,7 @@ from arm_msgs_py.paramspec import ParamError, ParamSpec
 
 __all__ = [
     "GRAPH_ID",
+    "NAME_WAIT_S",
     "SHARED_DEPTH",
     "TAKEOVER_MESSAGES",
     "TAKEOVER_S",
@@ -43,6 +44,9 @@ TAKEOVER_MESSAGES = 20
 # a reader's depth once another sender shares its topic: one DDS history holds every
 # writer's samples, so in a reader one deep a 1 kHz stray pushes this graph's out
 SHARED_DEPTH = 16
+# a refused sender is named once its configuration says which node it is (it is latched,
+# and may come after its first messages), or when it has been refused this long [s]
+NAME_WAIT_S = 2.0
 
 
 def new_graph_id() -> str:
@@ -83,6 +87,7 @@ class GraphSources:
         self.unserved = 0  # messages of other senders of the graph since the served one's
         self.refused = 0  # messages refused: another graph's, or a second sender's
         self.heard: dict[str, float] = {}  # refused sender (graph/instance) -> last heard [s]
+        self.first_heard: dict[str, float] = {}  # refused sender -> first heard [s]
         self.told: set[str] = set()  # refused senders already named in the log
 
     def take(self, frame_id: str, now: float) -> bool:
@@ -104,6 +109,7 @@ class GraphSources:
                 self.instance, self.last_served, self.unserved = instance, now, 0
                 return True
         self.heard[frame_id] = now
+        self.first_heard.setdefault(frame_id, now)
         self.refused += 1
         return False
 
@@ -113,10 +119,16 @@ class GraphSources:
         graph = sender.partition("/")[0]
         return bool(graph) and bool(self.graph) and graph != self.graph
 
-    def untold(self) -> list[tuple[str, bool]]:
+    def untold(self, known=None, now: float = 0.0) -> list[tuple[str, bool]]:
         """The refused senders not named yet, each once: ``(graph/instance, foreign)``
-        (foreign: another graph's; else a second sender of this graph)."""
-        new = sorted(set(self.heard) - self.told)
+        (foreign: another graph's; else a second sender of this graph).  With ``known``
+        (a predicate on ``graph/instance``), a sender it does not know yet is held back
+        until it has been refused for :data:`NAME_WAIT_S` at ``now`` (monotonic [s])."""
+        new = [
+            f
+            for f in sorted(set(self.heard) - self.told)
+            if known is None or known(f) or now - self.first_heard[f] >= NAME_WAIT_S
+        ]
         self.told.update(new)
         return [(f, f.partition("/")[0] != self.graph) for f in new]
 
