@@ -104,7 +104,8 @@ def viewer_reads_latched(topic: str, every_publisher_transient_local: bool) -> b
     matches no volatile writer).  The graph's own topics: only :data:`LATCHED_TOPICS`.  The loop's are
     transient local for a recorder that matched late, and a viewer reads them best effort:
     a reliable reader of a 1 kHz topic that misses some (its shared-memory port overflowed
-    while it was descheduled) is repaired in bursts of up to the writer's history (then 1,000 samples), which overflow its port again; in the composed soak that storm never ended,
+    while it was descheduled) is repaired in bursts of up to the writer's history (then
+    1,000 samples), which overflow its port again; in the composed soak that storm never ended,
     the trajectory's sender at 15 % of a core repairing setpoints the bridge never relays
     (docs/reliability.md).  Another topic: latched when every publisher offers transient
     local, as foxglove_bridge does."""
